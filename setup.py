@@ -10,13 +10,13 @@ setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(include=[PACKAGE, f"{PACKAGE}.*"]),
-    package_data={f"{PACKAGE}.models": ["*.urdf"]},
+    package_data={f"{PACKAGE}.core.models": ["*.urdf"]},
     include_package_data=True,
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml"))),
-        (f"share/{PACKAGE}/models", sorted(glob(f"{PACKAGE}/models/*.urdf"))),
+        (f"share/{PACKAGE}/models", sorted(glob(f"{PACKAGE}/core/models/*.urdf"))),
     ],
     # rclpy and the message packages are deliberately absent: on a ROS machine they come
     # from the ROS installation (package.xml / rosdep), in a plain venv from the
@@ -31,11 +31,11 @@ setup(
     tests_require=["pytest", "hypothesis"],
     entry_points={
         "console_scripts": [
-            f"filter_node = {PACKAGE}.filter_node:main",
-            f"simulator_node = {PACKAGE}.simulator_node:main",
-            f"scripted_teleop = {PACKAGE}.scripted_teleop:main",
-            f"singular_filter_demo = {PACKAGE}.demo:main",
-            f"reproduce_paper = {PACKAGE}.reproduction.cli:main",
+            f"filter_node = {PACKAGE}.ros.filter_node:main",
+            f"simulator_node = {PACKAGE}.ros.simulator_node:main",
+            f"scripted_teleop = {PACKAGE}.ros.scripted_teleop:main",
+            f"singular_filter_demo = {PACKAGE}.tools.demo:main",
+            f"reproduce_paper = {PACKAGE}.tools.reproduction.cli:main",
         ],
     },
 )

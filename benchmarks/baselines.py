@@ -49,9 +49,9 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from singular_filter.errors import ConfigError, ShapeError
-from singular_filter.solver import StepResult
-from singular_filter.status import Status
+from singular_filter.core.errors import ConfigError, ShapeError
+from singular_filter.core.solver import StepResult
+from singular_filter.core.status import Status
 
 JacobianAt = Callable[[np.ndarray], np.ndarray]
 

@@ -1,7 +1,7 @@
 """The filter node in a loop with the simulator, measured from outside, at 250/500/1000 Hz.
 
-Processes: ``python -m singular_filter.filter_node`` (PUMA 560, ``rate_hz`` = R) and
-``python -m singular_filter.simulator_node`` (joint_states at 250 Hz, a typical
+Processes: ``python -m singular_filter.ros.filter_node`` (PUMA 560, ``rate_hz`` = R) and
+``python -m singular_filter.ros.simulator_node`` (joint_states at 250 Hz, a typical
 joint_state_broadcaster rate, for every R), each its own process; this process runs the
 monitor node, which publishes ``cmd_vel`` (geometry_msgs/Twist) at 50 Hz (each slot
 delayed by a random 0-5 ms, so the twists sample every phase of the filter's cycle) and
@@ -192,11 +192,11 @@ def measure_rate(rate_hz: float, window: float, logdir: Path,
     from rclpy.executors import SingleThreadedExecutor
 
     logdir.mkdir(parents=True, exist_ok=True)
-    sim = _start("singular_filter.simulator_node",
+    sim = _start("singular_filter.ros.simulator_node",
                  {"robot_model": "puma560", "rate_hz": SIM_HZ}, logdir / f"sim_{rate_hz:g}.log")
     # joint_names given explicitly, so both nodes agree on the order whatever the defaults
     # (an early filter_node failed to start with the empty default).
-    filt = _start("singular_filter.filter_node",
+    filt = _start("singular_filter.ros.filter_node",
                   {"robot_model": "puma560", "rate_hz": float(rate_hz),
                    "joint_names": "[" + ",".join(PUMA_JOINTS) + "]", "executor": executor},
                   logdir / f"filter_{rate_hz:g}_{executor}.log")

@@ -18,9 +18,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from singular_filter.demo_scenario import HOME_POSES
-from singular_filter.errors import ModelError
-from singular_filter.kinematics import ArmKinematics
+from singular_filter.tools.demo_scenario import HOME_POSES
+from singular_filter.core.errors import ModelError
+from singular_filter.core.kinematics import ArmKinematics
 
 
 class RobotSpec(NamedTuple):

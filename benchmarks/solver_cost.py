@@ -10,7 +10,7 @@ spell of the shared machine hits all methods alike), with the garbage collector 
 during sampling. Reported: median and p99 [µs]; ratios of medians to the exact-SVD
 implementation of the same law and to constant damping, from the same run.
 
-``*_patched`` rows time a copy of singular_filter/solver.py built at run time with the
+``*_patched`` rows time a copy of singular_filter/core/solver.py built at run time with the
 rewrites of `PATCHES` applied; the copy is not committed and solver.py itself is unchanged:
 the proposed cheap speed-up, measured beside the original in the same interleaved run.
 
@@ -36,8 +36,8 @@ import numpy as np
 
 from benchmarks import robots
 from benchmarks.baselines import KdlWdls, MoveItServoStyle, WdlsConfig
-from singular_filter import solver as solver_module
-from singular_filter.solver import Solver, SolverConfig
+from singular_filter.core import solver as solver_module
+from singular_filter.core.solver import Solver, SolverConfig
 
 #: λ_max [m/rad] and α of the paper's PUMA runs; θ̇_max = 1/(2λ_max) (eq. 10).
 LAMBDA_MAX = 0.08
@@ -91,7 +91,7 @@ PATCHES = (
 
 @lru_cache(maxsize=1)
 def patched_solver_module():
-    """A copy of singular_filter.solver with `PATCHES` applied (see module docstring)."""
+    """A copy of singular_filter.core.solver with `PATCHES` applied (see module docstring)."""
     src = Path(solver_module.__file__).read_text()
     src = src.replace("from .", "from singular_filter.")
     for old, new, _ in PATCHES:

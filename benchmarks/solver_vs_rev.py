@@ -1,4 +1,4 @@
-"""Before/after timing of singular_filter/solver.py against the same file at a git revision.
+"""Before/after timing of singular_filter/core/solver.py against the same file at a git revision.
 
 Both versions run in one process on the same PUMA path, interleaved round by round with the
 garbage collector off, so a claimed speed-up is a ratio measured in one run:
@@ -17,15 +17,18 @@ from pathlib import Path
 
 import numpy as np
 
-from singular_filter import solver as current
-from singular_filter.kinematics import ArmKinematics
+from singular_filter.core import solver as current
+from singular_filter.core.kinematics import ArmKinematics
 
 
 def load_revision(rev: str):
     """Import solver.py as it was at `rev` (relative imports made absolute)."""
-    src = subprocess.run(["git", "show", f"{rev}:singular_filter/solver.py"],
-                         capture_output=True, text=True, check=True).stdout
-    src = src.replace("from .", "from singular_filter.")
+    for where in ("singular_filter/core/solver.py", "singular_filter/solver.py"):  # new, old
+        proc = subprocess.run(["git", "show", f"{rev}:{where}"], capture_output=True, text=True)
+        if proc.returncode == 0:
+            break
+    proc.check_returncode()
+    src = proc.stdout.replace("from .", "from singular_filter.core.")
     path = Path(tempfile.mkdtemp()) / "solver_at_rev.py"
     path.write_text(src)
     spec = importlib.util.spec_from_file_location("solver_at_rev", path)

@@ -1,6 +1,6 @@
 """Tracking through singularities: six methods, one joint-speed bound, eight paths.
 
-Paths: the paper's 2-link square and PUMA A/B/C (``singular_filter.reproduction``), and four
+Paths: the paper's 2-link square and PUMA A/B/C (``singular_filter.tools.reproduction``), and four
 of ours on example-robot-data arms, built with the same `Trajectory` record:
 
 ``ur5_wrist``     the tool poses of a sweep of θ5 from −0.3 to 0.3 rad in 200 intervals,
@@ -25,7 +25,7 @@ pseudoinverse (no bound); constant DLS λ = λ_max; MoveIt-style (condition-numb
 3-D arms: α = 0.01 as in the paper's PUMA runs); filtered_node, the filter node's defaults
 (α per command and the same-cycle correction, see docs/reproduction.md).
 
-Closed loop: `singular_filter.reproduction.simulate.run` (eq. 36, k_p = 0.1 for the 2-link,
+Closed loop: `singular_filter.tools.reproduction.simulate.run` (eq. 36, k_p = 0.1 for the 2-link,
 0.5 for the rest), one solver step per interval.
 
 Figures, per method and path:
@@ -52,13 +52,13 @@ import numpy as np
 
 from benchmarks import robots
 from benchmarks.baselines import KdlWdls, MoveItServoStyle, WdlsConfig
-from singular_filter.kinematics import ArmKinematics, pose_error, solve_pose
-from singular_filter.reproduction import cases as paper
-from singular_filter.reproduction.simulate import SimResult, run, task_jacobian
-from singular_filter.reproduction.trajectories import (Trajectory, planar_square, puma_a,
+from singular_filter.core.kinematics import ArmKinematics, pose_error, solve_pose
+from singular_filter.tools.reproduction import cases as paper
+from singular_filter.tools.reproduction.simulate import SimResult, run, task_jacobian
+from singular_filter.tools.reproduction.trajectories import (Trajectory, planar_square, puma_a,
                                                        puma_b, puma_c)
-from singular_filter.solver import Solver, SolverConfig
-from singular_filter.task_space import TaskSpace
+from singular_filter.core.solver import Solver, SolverConfig
+from singular_filter.core.task_space import TaskSpace
 
 METHODS = ("pseudoinverse", "constant", "moveit_style", "kdl_wdls", "variable", "filtered",
            "filtered_node")

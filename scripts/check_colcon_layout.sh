@@ -47,13 +47,13 @@ for exe in "${EXECUTABLES[@]}"; do
 done
 check -f "$prefix/share/$PKG/package.xml" "package.xml"
 check -f "$prefix/share/ament_index/resource_index/packages/$PKG" "ament index marker"
-for src in "$REPO"/config/*.yaml "$REPO"/$PKG/models/*.urdf; do
+for src in "$REPO"/config/*.yaml "$REPO"/$PKG/core/models/*.urdf; do
     [[ -e "$src" ]] || continue
     rel="${src#"$REPO"/}"
     case "$rel" in
         config/*) check -f "$prefix/share/$PKG/$rel" "installed config" ;;
         *) check -f "$prefix/share/$PKG/models/$(basename "$src")" "installed URDF"
-           site="$(find "$prefix/lib" -path "*/site-packages/$PKG/models/$(basename "$src")" | head -1)"
+           site="$(find "$prefix/lib" -path "*/site-packages/$PKG/core/models/$(basename "$src")" | head -1)"
            check -f "${site:-/nonexistent}" "URDF as package data" ;;
     esac
 done
@@ -61,7 +61,7 @@ done
 # The installed entry points must import: run one with the installed package on PYTHONPATH.
 site_dir="$(dirname "$(find "$prefix/lib" -type d -path "*/site-packages/$PKG" | head -1)")"
 if ! PYTHONPATH="$site_dir" "$work/venv/bin/python" -c \
-        "import $PKG.models as m; [m.builtin_urdf_path(n) for n in m.BUILTIN_MODELS]"; then
+        "import $PKG.core.models as m; [m.builtin_urdf_path(n) for n in m.BUILTIN_MODELS]"; then
     echo "  installed package cannot find its built-in URDFs" >&2
     failures=$((failures + 1))
 fi

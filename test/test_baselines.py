@@ -9,8 +9,8 @@ from hypothesis import strategies as st
 
 from benchmarks.baselines import (KdlWdls, MoveItServoStyle, ServoThresholds, WdlsConfig,
                                   servo_singularity_scale, wdls_gains)
-from singular_filter.errors import ConfigError
-from singular_filter.status import Status
+from singular_filter.core.errors import ConfigError
+from singular_filter.core.status import Status
 
 L1, L2 = 1.1, 1.0
 T = ServoThresholds()

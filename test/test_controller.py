@@ -1,4 +1,4 @@
-"""Tests of singular_filter.controller (the composed cycle) and singular_filter.status."""
+"""Tests of singular_filter.core.controller (the composed cycle) and singular_filter.core.status."""
 
 import math
 from dataclasses import replace
@@ -9,12 +9,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from singular_filter.controller import ControllerConfig, TeleopController
-from singular_filter.errors import ConfigError, InputError, ShapeError
-from singular_filter.kinematics import ArmKinematics
-from singular_filter.solver import SolverConfig, StepResult
-from singular_filter.status import Status, classify, describe
-from singular_filter.task_space import TaskSpace
+from singular_filter.core.controller import ControllerConfig, TeleopController
+from singular_filter.core.errors import ConfigError, InputError, ShapeError
+from singular_filter.core.kinematics import ArmKinematics
+from singular_filter.core.solver import SolverConfig, StepResult
+from singular_filter.core.status import Status, classify, describe
+from singular_filter.core.task_space import TaskSpace
 
 PUMA = ArmKinematics.from_builtin("puma560")
 PLANAR = ArmKinematics.from_builtin("planar_2link")
@@ -363,7 +363,7 @@ def test_stale_joint_state_and_slow_loops_never_cross_a_limit(rate_hz, delay_cyc
 
 def test_joint_without_velocity_limit_is_refused():
     """A URDF velocity="0" (or no <limit>) must not mean 'unlimited': ConfigError names it."""
-    from singular_filter.models import builtin_urdf_path
+    from singular_filter.core.models import builtin_urdf_path
     xml = builtin_urdf_path("planar_2link").read_text()
     import re
     xml = re.sub(r'velocity="[^"]*"', 'velocity="0"', xml)

@@ -9,8 +9,8 @@ import singular_filter
 
 REPO = Path(__file__).resolve().parents[1]
 
-#: modules that are ROS nodes or drive them: the only ones allowed to import ROS
-ROS_MODULES = {"filter_node", "simulator_node", "scripted_teleop", "demo"}
+#: the subpackages that must run without ROS: the core, and the tools that only need the core
+ROS_FREE = ("singular_filter.core", "singular_filter.tools.reproduction")
 FORBIDDEN = ("rclpy", "std_msgs", "geometry_msgs", "sensor_msgs", "diagnostic_msgs",
              "rcl_interfaces", "builtin_interfaces")
 
@@ -39,10 +39,10 @@ def core_modules() -> list[str]:
 
     ``__main__`` modules are skipped: importing one runs its program.
     """
-    names = []
+    names = list(ROS_FREE)
     for info in pkgutil.walk_packages(singular_filter.__path__, prefix="singular_filter."):
-        parts = info.name.split(".")
-        if parts[1] not in ROS_MODULES and parts[-1] != "__main__":
+        if info.name.startswith(tuple(p + "." for p in ROS_FREE)) and not info.name.endswith(
+                ".__main__"):
             names.append(info.name)
     return sorted(names)
 
@@ -50,10 +50,12 @@ def core_modules() -> list[str]:
 def test_module_discovery_finds_the_core():
     """Discovery sees the core modules and none of the ROS ones."""
     names = core_modules()
-    for expected in ("singular_filter.solver", "singular_filter.kinematics",
-                     "singular_filter.joint_integrator", "singular_filter.models"):
+    for expected in ("singular_filter.core.solver", "singular_filter.core.kinematics",
+                     "singular_filter.core.joint_integrator", "singular_filter.core.models",
+                     "singular_filter.tools.reproduction.cli"):
         assert expected in names
-    assert not any(n.split(".")[1] in ROS_MODULES for n in names)
+    assert not any(n.startswith(("singular_filter.ros", "singular_filter.tools.demo"))
+                   for n in names)
 
 
 def test_core_modules_import_without_any_ros_package():
@@ -68,7 +70,7 @@ def test_core_modules_import_without_any_ros_package():
 
 def test_the_probe_does_catch_a_ros_import():
     """The blocking hook really fails an import of rclpy (the test above is not vacuous)."""
-    code = _PROBE.format(forbidden=FORBIDDEN, modules=["singular_filter.simulator_node"])
+    code = _PROBE.format(forbidden=FORBIDDEN, modules=["singular_filter.ros.simulator_node"])
     proc = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True,
                           text=True, timeout=120)
     assert proc.returncode != 0

@@ -6,14 +6,14 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from singular_filter.damping import (
+from singular_filter.core.damping import (
     check_law_settings,
     condition_lambda,
     joint_speed_lambda,
     lambda_max_from_qdot_max,
     residual_lambda,
 )
-from singular_filter.errors import ConfigError
+from singular_filter.core.errors import ConfigError
 
 qdot_maxes = st.floats(1e-3, 1e3)
 sigmas = st.floats(0.0, 1e4)

@@ -11,15 +11,15 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from singular_filter.demo_scenario import HOME_POSES  # noqa: E402
-from singular_filter.kinematics import ArmKinematics  # noqa: E402
+from singular_filter.core.models import HOME_POSES  # noqa: E402
+from singular_filter.core.kinematics import ArmKinematics  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 
 
 def _demo(tmp_path, *args, timeout=240):
     env = dict(os.environ, MPLBACKEND="Agg")
-    cmd = [sys.executable, "-m", "singular_filter.demo", "--output", str(tmp_path / "demo.png"),
+    cmd = [sys.executable, "-m", "singular_filter.tools.demo", "--output", str(tmp_path / "demo.png"),
            "--summary-json", str(tmp_path / "summary.json"),
            "--domain-id", os.environ["ROS_DOMAIN_ID"], *args]
     return subprocess.run(cmd, cwd=REPO, env=env, capture_output=True, text=True,

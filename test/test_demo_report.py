@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from singular_filter.demo_report import (STATE_FIELDS, Recorder, format_summary,
+from singular_filter.tools.demo_report import (STATE_FIELDS, Recorder, format_summary,
                                          plot_recording, sign_changes, status_line, summarize)
-from singular_filter.status import Status
+from singular_filter.core.status import Status
 
 NAMES = ("a", "b")
 LIMITS = (2.0, 4.0)

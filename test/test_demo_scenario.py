@@ -5,11 +5,11 @@ import math
 import numpy as np
 import pytest
 
-from singular_filter.demo_scenario import HOME_POSES, SCRIPTS, TwistSegment, get_script
-from singular_filter.errors import ConfigError
-from singular_filter.kinematics import ArmKinematics
-from singular_filter.params import SPEC_BY_NAME
-from singular_filter.solver import Solver, SolverConfig
+from singular_filter.tools.demo_scenario import HOME_POSES, SCRIPTS, TwistSegment, get_script
+from singular_filter.core.errors import ConfigError
+from singular_filter.core.kinematics import ArmKinematics
+from singular_filter.ros.params import SPEC_BY_NAME
+from singular_filter.core.solver import Solver, SolverConfig
 
 #: the filter node's default bound, so the check matches what the demo runs
 QDOT_MAX = SPEC_BY_NAME["qdot_max"].default

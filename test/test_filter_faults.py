@@ -14,8 +14,8 @@ import pytest
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 
-from singular_filter import params
-from singular_filter.status import Status
+from singular_filter.ros import params
+from singular_filter.core.status import Status
 from test_filter_node import Rig, replay_matches, ros  # noqa: F401 (ros is a fixture)
 
 MOVE = ((0.05, -0.02, 0.03), (0.0, 0.1, 0.0))

@@ -22,10 +22,10 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from ros_helpers import ros_harness
-from singular_filter import filter_node, params
-from singular_filter.controller import TeleopController
-from singular_filter.filter_node import FILTER_STATE_FIELDS, FilterNode
-from singular_filter.status import Status
+from singular_filter.ros import filter_node, params
+from singular_filter.core.controller import TeleopController
+from singular_filter.ros.filter_node import FILTER_STATE_FIELDS, FilterNode
+from singular_filter.core.status import Status
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -423,7 +423,7 @@ def test_main_publishes_zeros_when_signalled(ros, sig):
     arm moves, sends a final zero command and exits 0."""
     rig = _Peer(ros).rig
     proc = subprocess.Popen(
-        [sys.executable, "-m", "singular_filter.filter_node"], cwd=ROOT, env=dict(os.environ),
+        [sys.executable, "-m", "singular_filter.ros.filter_node"], cwd=ROOT, env=dict(os.environ),
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
@@ -460,7 +460,7 @@ def test_events_executor_option_runs_the_loop(tmp_path):
         "end = time.monotonic() + 8\n"
         "while time.monotonic() < end and len(got) < 20: rclpy.spin_once(n, timeout_sec=0.05)\n"
         "print(len(got))\n")
-    node = subprocess.Popen([sys.executable, "-m", "singular_filter.filter_node", "--ros-args",
+    node = subprocess.Popen([sys.executable, "-m", "singular_filter.ros.filter_node", "--ros-args",
                              "-p", "executor:=events"], env=env, stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
     try:

@@ -15,15 +15,15 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from singular_filter.controller import ControllerConfig, TeleopController
-from singular_filter.errors import ConfigError, InputError, ShapeError
-from singular_filter.kinematics import ArmKinematics
-from singular_filter.limits import guard_position_limits, scale_to_velocity_limits
-from singular_filter.models.dh import PUMA_DH
-from singular_filter.solver import SolverConfig
-from singular_filter.status import Status
-from singular_filter.task_space import TaskSpace
-from singular_filter.validation import check_stamp, check_twist, map_joint_state, resolve_frame
+from singular_filter.core.controller import ControllerConfig, TeleopController
+from singular_filter.core.errors import ConfigError, InputError, ShapeError
+from singular_filter.core.kinematics import ArmKinematics
+from singular_filter.core.limits import guard_position_limits, scale_to_velocity_limits
+from singular_filter.core.models.dh import PUMA_DH
+from singular_filter.core.solver import SolverConfig
+from singular_filter.core.status import Status
+from singular_filter.core.task_space import TaskSpace
+from singular_filter.core.validation import check_stamp, check_twist, map_joint_state, resolve_frame
 
 TRIED: Counter = Counter()
 BAD: Counter = Counter()

@@ -17,7 +17,7 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 from rclpy.context import Context
 from sensor_msgs.msg import JointState
 
-from singular_filter.filter_node import FilterNode
+from singular_filter.ros.filter_node import FilterNode
 
 NAMES = ["joint1", "joint2", "joint3", "joint4", "joint5", "joint6"]
 TALLY = {"messages": 0, "bad_outputs": 0, "rejected": 0}
@@ -124,7 +124,7 @@ def test_non_finite_twist_is_counted_and_stops(node):
 
 def test_clock_jumping_back_makes_inputs_stale_not_fresh(node):
     """A clock that steps back (sim time reset, NTP) must not turn old inputs into fresh ones."""
-    from singular_filter.status import Status
+    from singular_filter.core.status import Status
     node._on_joint_state(JointState(name=NAMES, position=[0.0, -0.78, 2.36, 0.0, 0.52, 0.0]))
     node._on_twist(Twist(linear=vec([0.05, 0.0, 0.0])))
     tick = node.compute(node._now() - 100.0)

@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from singular_filter.errors import ConfigError, InputError, ShapeError
-from singular_filter.joint_integrator import JointIntegrator
+from singular_filter.core.errors import ConfigError, InputError, ShapeError
+from singular_filter.core.joint_integrator import JointIntegrator
 
 LOWER = np.array([-1.0, -2.0, -math.inf])
 UPPER = np.array([1.0, 2.0, math.inf])

@@ -10,10 +10,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from singular_filter.errors import ConfigError, InputError, ModelError, ShapeError
-from singular_filter.kinematics import ArmKinematics, pose_error
-from singular_filter.models import builtin_urdf_path
-from singular_filter.models.dh import PUMA_DH, dh_forward, dh_matrix
+from singular_filter.core.errors import ConfigError, InputError, ModelError, ShapeError
+from singular_filter.core.kinematics import ArmKinematics, pose_error
+from singular_filter.core.models import builtin_urdf_path
+from singular_filter.core.models.dh import PUMA_DH, dh_forward, dh_matrix
 
 UR5_URDF = (
     Path(sysconfig.get_paths()["purelib"])
@@ -317,8 +317,8 @@ def test_continuous_chain_jacobian_matches_finite_differences(seed):
 
 def test_solve_pose_reaches_a_reachable_pose_and_refuses_an_unreachable_one():
     """solve_pose returns q with forward(q) = target, and ModelError beyond the reach."""
-    from singular_filter.errors import ModelError
-    from singular_filter.kinematics import solve_pose
+    from singular_filter.core.errors import ModelError
+    from singular_filter.core.kinematics import solve_pose
     kin = ArmKinematics.from_builtin("puma560")
     q_true = np.array([0.3, -0.8, 2.2, 0.4, 0.6, -0.2])
     R, p = kin.forward(q_true)

@@ -1,4 +1,4 @@
-"""Tests of singular_filter.limits: uniform velocity scaling and the position guard."""
+"""Tests of singular_filter.core.limits: uniform velocity scaling and the position guard."""
 
 import math
 
@@ -8,8 +8,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from singular_filter.errors import ConfigError, InputError, ShapeError
-from singular_filter.limits import guard_position_limits, scale_to_velocity_limits
+from singular_filter.core.errors import ConfigError, InputError, ShapeError
+from singular_filter.core.limits import guard_position_limits, scale_to_velocity_limits
 
 N = 6
 speeds = arrays(float, N, elements=st.floats(-1e6, 1e6, allow_nan=False))

@@ -5,11 +5,11 @@ import math
 import numpy as np
 import pytest
 
-from singular_filter.kinematics import ArmKinematics
-from singular_filter.models import BUILTIN_MODELS, builtin_urdf_path
-from singular_filter.models.dh import PUMA_DH, PUMA_LIMITS, dh_forward, puma560_urdf
-from singular_filter.errors import ModelError
-from singular_filter.task_space import TaskSpace
+from singular_filter.core.kinematics import ArmKinematics
+from singular_filter.core.models import BUILTIN_MODELS, builtin_urdf_path
+from singular_filter.core.models.dh import PUMA_DH, PUMA_LIMITS, dh_forward, puma560_urdf
+from singular_filter.core.errors import ModelError
+from singular_filter.core.task_space import TaskSpace
 
 A2, D2 = PUMA_DH[1].a, PUMA_DH[1].d
 A3, D4 = PUMA_DH[2].a, PUMA_DH[3].d

@@ -130,11 +130,11 @@ def test_data_files_exist_and_cover_the_ament_conventions(monkeypatch):
     assert (f"share/{PACKAGE}", "package.xml") in installed
     for yaml in (REPO / "config").glob("*.yaml"):
         assert (f"share/{PACKAGE}/config", f"config/{yaml.name}") in installed
-    urdfs = sorted((REPO / PACKAGE / "models").glob("*.urdf"))
+    urdfs = sorted((REPO / PACKAGE / "core" / "models").glob("*.urdf"))
     assert urdfs
     for urdf in urdfs:
-        assert (f"share/{PACKAGE}/models", f"{PACKAGE}/models/{urdf.name}") in installed
-    assert kwargs["package_data"][f"{PACKAGE}.models"] == ["*.urdf"]
+        assert (f"share/{PACKAGE}/models", f"{PACKAGE}/core/models/{urdf.name}") in installed
+    assert kwargs["package_data"][f"{PACKAGE}.core.models"] == ["*.urdf"]
 
 
 def test_setup_cfg_sends_scripts_where_ros2_run_looks():

@@ -8,9 +8,10 @@ from pathlib import Path
 import pytest
 import yaml
 
-from singular_filter import param_docs, params
-from singular_filter.damping import lambda_max_from_qdot_max
-from singular_filter.errors import ConfigError, ModelError
+from singular_filter.ros import params
+from singular_filter.tools import param_docs
+from singular_filter.core.damping import lambda_max_from_qdot_max
+from singular_filter.core.errors import ConfigError, ModelError
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "config"
@@ -257,6 +258,6 @@ def test_readme_table_is_up_to_date():
     current = param_docs.readme_table(readme.read_text()) if readme.is_file() else None
     if current is None:
         pytest.skip("README.md has no <!-- params:begin --> ... <!-- params:end --> section "
-                    "yet; paste the output of `python -m singular_filter.param_docs` there")
+                    "yet; paste the output of `python -m singular_filter.tools.param_docs` there")
     assert current == param_docs.table(), \
-        "README parameter table is stale: regenerate with python -m singular_filter.param_docs"
+        "README parameter table is stale: regenerate with python -m singular_filter.tools.param_docs"

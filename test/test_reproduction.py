@@ -6,9 +6,9 @@ import math
 import numpy as np
 import pytest
 
-from singular_filter.kinematics import ArmKinematics
-from singular_filter.reproduction import cli
-from singular_filter.reproduction.trajectories import (
+from singular_filter.core.kinematics import ArmKinematics
+from singular_filter.tools.reproduction import cli
+from singular_filter.tools.reproduction.trajectories import (
     L1_CM, L2_CM, planar_square, puma_a, puma_b, puma_c, puma_c_modified)
 
 

@@ -9,9 +9,9 @@ from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 
 from ros_helpers import ros_harness  # noqa: E402
-from singular_filter.demo_scenario import get_script  # noqa: E402
-from singular_filter.errors import ConfigError  # noqa: E402
-from singular_filter.scripted_teleop import ScriptedTeleop  # noqa: E402
+from singular_filter.tools.demo_scenario import get_script  # noqa: E402
+from singular_filter.core.errors import ConfigError  # noqa: E402
+from singular_filter.ros.scripted_teleop import ScriptedTeleop  # noqa: E402
 
 
 def _collapse(values):

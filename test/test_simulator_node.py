@@ -13,9 +13,9 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 from ros_helpers import ros_harness  # noqa: E402
-from singular_filter.demo_scenario import HOME_POSES  # noqa: E402
-from singular_filter.kinematics import ArmKinematics  # noqa: E402
-from singular_filter.simulator_node import JointSimulator  # noqa: E402
+from singular_filter.core.models import HOME_POSES  # noqa: E402
+from singular_filter.core.kinematics import ArmKinematics  # noqa: E402
+from singular_filter.ros.simulator_node import JointSimulator  # noqa: E402
 
 PUMA = ArmKinematics.from_builtin("puma560")
 

@@ -7,8 +7,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 from jacobians import Built, jacobians, orthogonal, unit_vectors
-from singular_filter.errors import ConfigError, InputError, ShapeError
-from singular_filter.solver import FORMULATIONS, Solver, SolverConfig
+from singular_filter.core.errors import ConfigError, InputError, ShapeError
+from singular_filter.core.solver import FORMULATIONS, Solver, SolverConfig
 
 SETTINGS = dict(max_examples=150, derandomize=True, deadline=None,
                 suppress_health_check=[HealthCheck.too_slow])

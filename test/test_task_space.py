@@ -7,9 +7,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from singular_filter.errors import ConfigError, ShapeError
-from singular_filter.kinematics import ArmKinematics
-from singular_filter.task_space import AXES, TaskSpace
+from singular_filter.core.errors import ConfigError, ShapeError
+from singular_filter.core.kinematics import ArmKinematics
+from singular_filter.core.task_space import AXES, TaskSpace
 
 axis_subsets = st.lists(st.sampled_from(AXES), min_size=1, max_size=6, unique=True)
 lengths = st.floats(0.01, 10.0)

@@ -1,4 +1,4 @@
-"""Tests of singular_filter.validation: twists, joint states, stamps and frames."""
+"""Tests of singular_filter.core.validation: twists, joint states, stamps and frames."""
 
 import array
 import math
@@ -8,8 +8,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from singular_filter.errors import ConfigError, InputError, ShapeError
-from singular_filter.validation import check_stamp, check_twist, map_joint_state, resolve_frame
+from singular_filter.core.errors import ConfigError, InputError, ShapeError
+from singular_filter.core.validation import check_stamp, check_twist, map_joint_state, resolve_frame
 
 # ---------------------------------------------------------------- twists
 

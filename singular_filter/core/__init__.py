@@ -1,0 +1,1 @@
+"""The numerical core: plain Python, never imports ROS (a test enforces it)."""

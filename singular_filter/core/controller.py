@@ -1,0 +1,320 @@
+"""The ROS-free teleoperation cycle: twist in, safe joint speeds out.
+
+:class:`TeleopController` composes the core once per control tick:
+
+1. check the twist (finite, below the absurd-magnitude thresholds) and apply the twist scales;
+2. forward kinematics and the base-axes Jacobian at ``q``; a twist given in the tip frame is
+   rotated into base axes, ``v_b = R v_t``, ``w_b = R w_t`` (both are vectors of the tip
+   origin's motion, so only their axes change);
+3. task selection ``x = S W [v; w]``, ``J_task = S W J6`` (:mod:`singular_filter.core.task_space`);
+4. one solver step (Maciejewski & Klein filtering, :mod:`singular_filter.core.solver`);
+5. position guard: joints in the margin band that would move further into a limit are
+   blocked and the task is solved once more without their Jacobian columns, so the other
+   joints make up for them as well as they can (:func:`~singular_filter.core.limits.
+   guard_position_limits`). A joint that the re-solve itself pushes into a limit is stopped
+   outright (last resort, reported as blocked as well);
+6. uniform velocity scaling to the joint velocity limits (direction kept);
+7. status and message; and a final check that everything sent is finite, else zeros with
+   status NON_FINITE_OUTPUT.
+
+Solver state. The solver carries the estimate of the minimum singular vector from cycle to
+cycle (eq. 26), so it must see one Jacobian family. The main solver therefore always steps
+on the full task Jacobian, once per tick; the re-solve with blocked columns uses a second
+solver whose estimate tracks the reduced Jacobian and is reset whenever the blocked set
+changes. The status (approaching / leaving a singularity) follows the main solver's estimate,
+i.e. the configuration of the arm.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from singular_filter.core.errors import ConfigError, InputError, ShapeError
+from singular_filter.core.limits import (guard_position_limits, scale_to_velocity_limits,
+                                    travel_speed_caps)
+from singular_filter.core.solver import Solver, SolverConfig, StepResult
+from singular_filter.core.status import Status, classify, describe
+from singular_filter.core.task_space import TaskSpace
+from singular_filter.core.validation import check_twist
+
+FRAMES = ("base", "tip")
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Everything the cycle needs besides the arm model.
+
+    solver: settings of the filter (task units: m/s, see task_space).
+    task: selected twist axes and characteristic length L [m].
+    twist_scale_linear, twist_scale_angular: factors [1] applied to the incoming twist
+        (0 disables that part), after the absurd-magnitude check.
+    velocity_limits: per-joint limits [rad/s or m/s] in joint order; None takes the URDF's.
+        Explicit limits can only tighten the URDF's (the element-wise minimum is used): the
+        URDF states what the hardware is rated for.
+    velocity_limit_scale: fraction (0, 1] of the limits actually used.
+    position_margin: band [rad or m] inside each position limit where a joint may only move
+        away from the limit.
+    max_linear_speed [m/s], max_angular_speed [rad/s]: absurd-magnitude thresholds on the raw
+        twist norms; larger commands raise InputError instead of being executed.
+    """
+
+    solver: SolverConfig = field(default_factory=SolverConfig)
+    task: TaskSpace = field(default_factory=TaskSpace)
+    twist_scale_linear: float = 1.0
+    twist_scale_angular: float = 1.0
+    velocity_limits: tuple[float, ...] | None = None
+    velocity_limit_scale: float = 1.0
+    position_margin: float = 0.02
+    max_linear_speed: float = 5.0
+    max_angular_speed: float = 10.0
+
+    def validate(self, n: int) -> "ControllerConfig":
+        """Raise ConfigError naming the field and value unless the config suits an n-joint arm."""
+        if not isinstance(self.solver, SolverConfig):
+            raise ConfigError(f"solver must be a SolverConfig, got {type(self.solver).__name__}")
+        if not isinstance(self.task, TaskSpace):
+            raise ConfigError(f"task must be a TaskSpace, got {type(self.task).__name__}")
+        self.solver.validate()
+        self.task.validate_for(n)
+        for name in ("twist_scale_linear", "twist_scale_angular"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ConfigError(f"{name}={value!r} must be a finite factor >= 0")
+        if not 0.0 < self.velocity_limit_scale <= 1.0:
+            raise ConfigError(
+                f"velocity_limit_scale={self.velocity_limit_scale!r} must lie in (0, 1]")
+        if not (math.isfinite(self.position_margin) and self.position_margin >= 0.0):
+            raise ConfigError(
+                f"position_margin={self.position_margin!r} must be finite and >= 0 (rad or m)")
+        for name in ("max_linear_speed", "max_angular_speed"):
+            value = getattr(self, name)
+            if not value > 0.0:
+                raise ConfigError(f"{name}={value!r} must be > 0")
+        if self.velocity_limits is not None:
+            limits = tuple(self.velocity_limits)
+            if len(limits) != n:
+                raise ConfigError(
+                    f"velocity_limits has {len(limits)} entries but the arm has {n} joints: "
+                    "give one limit per joint, or None for the URDF's")
+            bad = [x for x in limits if not x > 0.0]
+            if bad:
+                raise ConfigError(f"velocity_limits must all be > 0 (inf allowed), got {limits}")
+        return self
+
+
+@dataclass(frozen=True)
+class ControlOutput:
+    """Result of one cycle.
+
+    qdot: joint speeds to send (n,) [rad/s or m/s], always finite and within the limits.
+    step: the solver result whose speeds were used (the re-solve when joints were blocked);
+        None for :meth:`TeleopController.zero_output`.
+    velocity_scale: uniform factor in [0, 1] applied for the velocity limits (see VelocityScaling).
+    blocked: (n,) bool, joints held at a position limit.
+    status, message: the :class:`~singular_filter.core.status.Status` and a readable line.
+    tracking_error: eq. 37 for what is actually sent, ``||x - J_task qdot|| / ||x||`` with x
+        the task command (0 for a zero command); it includes the effect of blocking and of
+        velocity scaling, unlike ``step.tracking_error``.
+    task_command: the task vector x (m,) [m/s] the solver was asked for.
+    """
+
+    qdot: np.ndarray
+    step: StepResult | None
+    velocity_scale: float
+    blocked: np.ndarray
+    status: Status
+    message: str
+    tracking_error: float
+    task_command: np.ndarray
+
+
+class TeleopController:
+    """One arm, one configuration, one call of :meth:`update` per control tick."""
+
+    def __init__(self, kinematics, config: ControllerConfig) -> None:
+        self._kin = kinematics
+        self._config = config.validate(kinematics.n)
+        self._limits = self._effective_limits(config)
+        # speeds sent recently, for the joint travel still in flight when q arrives late
+        self._sent: deque = deque(maxlen=256)
+        self._solver = Solver(config.solver)
+        self._reduced = Solver(config.solver)
+        self._reduced_mask: np.ndarray | None = None
+        self._prev_sigma: float | None = None
+        self._prev_status: Status | None = None
+
+    # ------------------------------------------------------------------ configuration
+    @property
+    def config(self) -> ControllerConfig:
+        return self._config
+
+    @property
+    def kinematics(self):
+        return self._kin
+
+    @property
+    def velocity_limits(self) -> np.ndarray:
+        """Limits in force (n,): URDF or configured, times velocity_limit_scale."""
+        return self._limits.copy()
+
+    def _effective_limits(self, config: ControllerConfig) -> np.ndarray:
+        limits = np.asarray(self._kin.velocity_limits, dtype=float).copy()
+        if config.velocity_limits is not None:
+            limits = np.minimum(limits, np.asarray(config.velocity_limits, dtype=float))
+        unlimited = [name for name, lim in zip(self._kin.joint_names, limits)
+                     if not np.isfinite(lim)]
+        if unlimited:
+            # A URDF velocity="0" or a missing <limit> would otherwise mean "no limit at all".
+            raise ConfigError(
+                f"joints {unlimited} have no velocity limit (URDF <limit velocity> missing or "
+                f"0): set the velocity_limits parameter [rad/s or m/s] for every joint")
+        return limits * config.velocity_limit_scale
+
+    def reconfigure(self, config: ControllerConfig) -> None:
+        """Switch to ``config`` from the next cycle on; ConfigError leaves the old one in force.
+
+        The singular-vector estimate survives a solver change; a change of task space (other
+        axes or characteristic length) changes the Jacobian and resets it.
+        """
+        config.validate(self._kin.n)
+        limits = self._effective_limits(config)
+        # Nothing below can fail: the config has been validated.
+        if config.task != self._config.task:
+            self._solver.reset()
+            self._prev_sigma = None
+            self._prev_status = None
+        self._solver.reconfigure(config.solver)
+        self._reduced = Solver(config.solver)
+        self._reduced_mask = None
+        self._limits = limits
+        self._config = config
+
+    def reset(self) -> None:
+        """Forget the solver estimates and the status history (e.g. after a long pause)."""
+        self._sent.clear()
+        self._solver.reset()
+        self._reduced.reset()
+        self._reduced_mask = None
+        self._prev_sigma = None
+        self._prev_status = None
+
+    # ------------------------------------------------------------------ the cycle
+    def zero_output(self, status: Status = Status.COMMAND_STALE, detail: str = "") -> ControlOutput:
+        """All-zero joint speeds with the given status (nothing to execute or unsafe to)."""
+        n = self._kin.n
+        return ControlOutput(qdot=np.zeros(n), step=None, velocity_scale=1.0,
+                             blocked=np.zeros(n, dtype=bool), status=Status(status),
+                             message=describe(status, detail=detail), tracking_error=0.0,
+                             task_command=np.zeros(self._config.task.m))
+
+    def update(self, q, twist6, frame: str = "base", period: float = 0.01,
+               age: float = 0.0) -> ControlOutput:
+        """Joint speeds for the commanded tip twist ``twist6 = [v; w]`` (m/s, rad/s).
+
+        ``period`` [s]: how long these speeds act before the next command replaces them.
+        ``age`` [s]: how old the joint state ``q`` is. For the position limits the joints are
+        taken where ``q`` plus the commands sent since it was measured (the last
+        ``age/period`` outputs of this controller) have put them, and each joint is slowed so
+        that it cannot enter its margin band within ``period``.
+
+        ``frame`` says which axes the twist is written in: "base" or "tip" (tip-frame twists
+        are rotated into base axes). Raises InputError / ShapeError for an unusable ``q``,
+        twist or frame (nothing is executed; the caller sends :meth:`zero_output`). A
+        numerical failure inside the cycle does not raise: it returns zeros with status
+        NON_FINITE_OUTPUT.
+        """
+        cfg = self._config
+        try:
+            twist = np.asarray(twist6, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"twist must be numeric, got {twist6!r}") from exc
+        if twist.shape != (6,):
+            raise ShapeError(f"twist must have shape (6,) [vx vy vz wx wy wz], got {twist.shape}")
+        if frame not in FRAMES:
+            raise InputError(f"frame={frame!r}: the twist must be given in one of {FRAMES}")
+        twist = check_twist(twist[:3], twist[3:], cfg.max_linear_speed, cfg.max_angular_speed)
+        q = np.asarray(q, dtype=float)
+        R, _p, J6 = self._kin.forward_and_jacobian(q, "base")  # checks q: ShapeError/InputError
+        v = cfg.twist_scale_linear * twist[:3]
+        w = cfg.twist_scale_angular * twist[3:]
+        if frame == "tip":
+            v, w = R @ v, R @ w
+        x = cfg.task.twist_to_task(v, w)
+        J = cfg.task.select(J6)
+        try:
+            with np.errstate(all="ignore"):  # non-finite results are caught below, by value
+                return self._solve(q, J, x, period, self._in_flight(period, age))
+        except (np.linalg.LinAlgError, FloatingPointError, InputError) as exc:
+            # InputError here can only come from the solver or the limits rejecting a
+            # non-finite intermediate: the inputs were checked above.
+            return self.zero_output(Status.NON_FINITE_OUTPUT, f"numerical failure: {exc}")
+
+    def _in_flight(self, period: float, age: float) -> np.ndarray:
+        """Joint travel commanded since the joint state was measured (``age`` ago)."""
+        n = min(int(math.ceil(max(age, 0.0) / period - 1e-9)), len(self._sent))
+        if n == 0:
+            return np.zeros(self._kin.n)
+        return period * np.sum([self._sent[-k] for k in range(1, n + 1)], axis=0)
+
+    def _solve(self, q: np.ndarray, J: np.ndarray, x: np.ndarray, period: float,
+               in_flight: np.ndarray) -> ControlOutput:
+        kin, cfg = self._kin, self._config
+        main = self._solver.step(J, x)
+        step = main
+        qdot = np.array(main.qdot, dtype=float)
+        if not np.isfinite(qdot).all():
+            return self.zero_output(Status.NON_FINITE_OUTPUT, "solver returned non-finite speeds")
+        q_lim = q + in_flight  # where the joints are by the time this command acts
+        guard = guard_position_limits(q_lim, qdot, kin.lower, kin.upper, cfg.position_margin,
+                                      kin.continuous)
+        blocked = guard.blocked
+        if guard.any:
+            step, qdot = self._resolve_without(J, x, blocked)
+            if not np.isfinite(qdot).all():
+                return self.zero_output(Status.NON_FINITE_OUTPUT,
+                                        "re-solve returned non-finite speeds")
+            # The re-solve may push another joint into its limit: stop that one outright.
+            again = guard_position_limits(q_lim, qdot, kin.lower, kin.upper, cfg.position_margin,
+                                          kin.continuous).blocked
+            blocked = blocked | again
+            qdot[blocked] = 0.0
+        else:
+            self._reduced_mask = None
+        caps = travel_speed_caps(q_lim, qdot, kin.lower, kin.upper, cfg.position_margin, period,
+                                 kin.continuous)
+        scaling = scale_to_velocity_limits(qdot, np.minimum(self._limits, caps))
+        qdot = scaling.qdot
+        x_norm = float(np.linalg.norm(x))
+        error = float(np.linalg.norm(x - J @ qdot)) / x_norm if x_norm > 0.0 else 0.0
+        if not (np.isfinite(qdot).all() and math.isfinite(error)):
+            return self.zero_output(Status.NON_FINITE_OUTPUT, "non-finite result")
+        status = classify(main, self._prev_sigma, blocked_any=bool(blocked.any()),
+                          velocity_scale=scaling.scale, previous=self._prev_status)
+        if math.isfinite(main.sigma_min):
+            self._prev_sigma = float(main.sigma_min)
+        self._prev_status = status
+        names = [kin.joint_names[i] for i in np.flatnonzero(blocked)]
+        message = describe(status, step, velocity_scale=scaling.scale, blocked_names=names)
+        self._sent.append(qdot.copy())
+        return ControlOutput(qdot=qdot, step=step, velocity_scale=scaling.scale,
+                             blocked=blocked, status=status, message=message,
+                             tracking_error=error, task_command=x)
+
+    def _resolve_without(self, J: np.ndarray, x: np.ndarray, blocked: np.ndarray):
+        """Solve again with the blocked joints' columns of J zeroed (they get exactly 0)."""
+        if self._reduced_mask is None or not np.array_equal(self._reduced_mask, blocked):
+            self._reduced.reset()  # another reduced Jacobian: the old estimate is meaningless
+            self._reduced_mask = blocked.copy()
+        J_red = J.copy()
+        J_red[:, blocked] = 0.0
+        step = self._reduced.step(J_red, x)
+        qdot = np.array(step.qdot, dtype=float)
+        # J_red^T z is exactly 0 there for the damped forms; the SVD-based pseudoinverse
+        # leaves round-off, which must not nudge a joint into its limit.
+        qdot[blocked] = 0.0
+        return step, qdot
+

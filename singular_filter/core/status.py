@@ -1,0 +1,151 @@
+"""Status codes of the filter and their human-readable description.
+
+Codes 0-6 keep the meaning and value of MoveIt Servo's ``StatusCode`` so that tools and people
+who know Servo read them correctly; codes from 10 up are this package's own. Servo's 4/5
+(collision) are not defined because this package does no collision checking.
+"""
+
+from __future__ import annotations
+
+import math
+from enum import IntEnum
+from typing import TYPE_CHECKING, Sequence
+
+if TYPE_CHECKING:  # only for annotations: status must stay importable on its own
+    from singular_filter.core.solver import StepResult
+
+
+class Status(IntEnum):
+    """One code per control cycle; higher-priority conditions win (see :func:`classify`)."""
+
+    NO_WARNING = 0
+    #: damping active and the estimated minimum singular value fell since the last cycle
+    DECELERATE_FOR_APPROACHING_SINGULARITY = 1
+    #: kept for Servo compatibility; never emitted, the filter damps through singularities
+    HALT_FOR_SINGULARITY = 2
+    #: damping active and the estimated minimum singular value rose since the last cycle
+    DECELERATE_FOR_LEAVING_SINGULARITY = 3
+    #: at least one joint was blocked at a position limit
+    JOINT_BOUND = 6
+    #: joint speeds were scaled down uniformly to respect the velocity limits
+    VELOCITY_LIMITED = 10
+    #: no fresh command: zero output
+    COMMAND_STALE = 11
+    #: no fresh joint state: zero output
+    JOINT_STATE_STALE = 12
+    #: the last command or joint state was rejected by validation: zero output
+    INPUT_REJECTED = 13
+    #: the computation produced a non-finite value: zero output
+    NON_FINITE_OUTPUT = 14
+    #: no joint state received yet: zero output
+    WAITING_FOR_JOINT_STATE = 15
+
+
+#: relative rounding noise of the sigma_min estimate (about 7 sqrt(eps)), see classify
+_NOISE = 1e-7
+
+#: statuses that mean the commanded motion is being damped near a singularity
+SINGULARITY_STATUSES = frozenset({
+    Status.DECELERATE_FOR_APPROACHING_SINGULARITY,
+    Status.DECELERATE_FOR_LEAVING_SINGULARITY,
+})
+
+
+def damping_active(lam: float, alpha: float, threshold: float = 0.0) -> bool:
+    """True when the damping factor lambda or the filter gain alpha exceeds ``threshold``."""
+    return lam > threshold or alpha > threshold
+
+
+def classify(step: "StepResult", previous_sigma_min: float | None, *,
+             blocked_any: bool = False, velocity_scale: float = 1.0,
+             previous: Status | None = None, damping_threshold: float = 0.0,
+             tolerance: float | None = None, error_threshold: float = 0.01) -> Status:
+    """Choose the status of one cycle.
+
+    Priority (first match wins): JOINT_BOUND, then the singularity codes, then
+    VELOCITY_LIMITED, else NO_WARNING. Joint blocking deviates the motion most, so it is
+    reported first; scaling near a singularity is the normal consequence of the singularity,
+    so the singularity is the more informative message.
+
+    Singularity: damping is active (``step.lam`` or ``step.alpha`` above
+    ``damping_threshold``) and it costs the command something: the solver's tracking error
+    (eq. 37) exceeds ``error_threshold`` (1 %). Near a singularity the filter's α is often
+    non-zero while the command has no singular component (or is zero) and is tracked
+    exactly; reporting "decelerate" then would be false, so it stays NO_WARNING. The direction comes from the estimate sigma_min of this cycle
+    versus ``previous_sigma_min``: fell -> approaching, rose -> leaving. A change within
+    ``tolerance`` keeps the direction of ``previous`` if that was a singularity status
+    (holding still while leaving should not flicker to "approaching"); with no history the
+    conservative answer is "approaching".
+
+    Default tolerance: the estimate is sigma^2 = 1/||u'|| - alpha^2 - lambda^2 (eq. 25), whose
+    rounding error is about eps (sigma^2 + alpha^2 + lambda^2); near sigma = 0 that makes
+    sigma uncertain by about sqrt(eps) sqrt(sigma^2 + alpha^2 + lambda^2). The default is
+    ``_NOISE`` (about 7 sqrt(eps)) times that root, so round-off at an exact singularity
+    never reads as motion, while any real motion (a change of 1e-5 or more per cycle at
+    teleop speeds) is far above it.
+    """
+    if blocked_any:
+        return Status.JOINT_BOUND
+    if (damping_active(step.lam, step.alpha, damping_threshold)
+            and step.tracking_error > error_threshold):
+        sigma = float(step.sigma_min)
+        if previous_sigma_min is None or not math.isfinite(previous_sigma_min):
+            return Status.DECELERATE_FOR_APPROACHING_SINGULARITY
+        if tolerance is None:
+            tol = _NOISE * math.sqrt(sigma * sigma + step.alpha ** 2 + step.lam ** 2)
+        else:
+            tol = float(tolerance)
+        if sigma < previous_sigma_min - tol:
+            return Status.DECELERATE_FOR_APPROACHING_SINGULARITY
+        if sigma > previous_sigma_min + tol:
+            return Status.DECELERATE_FOR_LEAVING_SINGULARITY
+        if previous in SINGULARITY_STATUSES:
+            return previous
+        return Status.DECELERATE_FOR_APPROACHING_SINGULARITY
+    if velocity_scale < 1.0:
+        return Status.VELOCITY_LIMITED
+    return Status.NO_WARNING
+
+
+_HEADLINES = {
+    Status.NO_WARNING: "ok",
+    Status.DECELERATE_FOR_APPROACHING_SINGULARITY: "near singularity (approaching)",
+    Status.HALT_FOR_SINGULARITY: "halted at singularity",
+    Status.DECELERATE_FOR_LEAVING_SINGULARITY: "near singularity (leaving)",
+    Status.JOINT_BOUND: "joint at position limit",
+    Status.VELOCITY_LIMITED: "joint speeds scaled to velocity limits",
+    Status.COMMAND_STALE: "command stale, holding still",
+    Status.JOINT_STATE_STALE: "joint state stale, holding still",
+    Status.INPUT_REJECTED: "input rejected, holding still",
+    Status.NON_FINITE_OUTPUT: "non-finite result, holding still",
+    Status.WAITING_FOR_JOINT_STATE: "waiting for joint state",
+}
+
+
+def describe(status: Status, step: "StepResult | None" = None, *,
+             velocity_scale: float | None = None, blocked_names: Sequence[str] = (),
+             detail: str = "") -> str:
+    """A one-line text a person can read, e.g.
+    ``"near singularity (approaching), σ̂_min 0.012, damping λ 0.06"``.
+
+    Solver figures are appended when ``step`` is given: sigma_min always, lambda and alpha when
+    non-zero. ``velocity_scale`` < 1, ``blocked_names`` and ``detail`` (e.g. the text of a
+    rejected input) are appended when present.
+    """
+    parts = [_HEADLINES.get(Status(status), Status(status).name.lower())]
+    if blocked_names:
+        parts.append("blocked " + ", ".join(blocked_names))
+    if step is not None:
+        parts.append(f"σ̂_min {step.sigma_min:.3g}")
+        damping = []
+        if step.lam > 0.0:
+            damping.append(f"λ {step.lam:.3g}")
+        if step.alpha > 0.0:
+            damping.append(f"α {step.alpha:.3g}")
+        if damping:
+            parts.append("damping " + " ".join(damping))
+    if velocity_scale is not None and velocity_scale < 1.0:
+        parts.append(f"speed scale {velocity_scale:.3g}")
+    if detail:
+        parts.append(detail)
+    return ", ".join(parts)

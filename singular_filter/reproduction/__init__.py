@@ -1,4 +1,0 @@
-"""Reproduction of section VI of Maciejewski & Klein (1988): paths, simulation, figures.
-
-``python -m singular_filter.reproduction`` (executable ``reproduce_paper``) runs it all.
-"""

@@ -1,0 +1,1 @@
+"""The ROS 2 layer: the nodes and their parameter handling, thin over the core."""

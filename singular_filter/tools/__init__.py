@@ -1,0 +1,1 @@
+"""Tools built on the core and the nodes: the demo, the paper's reproduction, the docs."""

@@ -1,0 +1,3 @@
+from singular_filter.tools.reproduction.cli import main
+
+raise SystemExit(main())

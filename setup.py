@@ -4,38 +4,38 @@ from glob import glob
 
 from setuptools import find_packages, setup
 
-PACKAGE = "singular_filter"
+PACKAGE = 'singular_filter'
 
 setup(
     name=PACKAGE,
-    version="0.1.0",
-    packages=find_packages(include=[PACKAGE, f"{PACKAGE}.*"]),
-    package_data={f"{PACKAGE}.core.models": ["*.urdf"]},
+    version='0.1.0',
+    packages=find_packages(include=[PACKAGE, f'{PACKAGE}.*']),
+    package_data={f'{PACKAGE}.core.models': ['*.urdf']},
     include_package_data=True,
     data_files=[
-        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
-        (f"share/{PACKAGE}", ["package.xml"]),
-        (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml"))),
-        (f"share/{PACKAGE}/models", sorted(glob(f"{PACKAGE}/core/models/*.urdf"))),
+        ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE}']),
+        (f'share/{PACKAGE}', ['package.xml']),
+        (f'share/{PACKAGE}/config', sorted(glob('config/*.yaml'))),
+        (f'share/{PACKAGE}/models', sorted(glob(f'{PACKAGE}/core/models/*.urdf'))),
     ],
     # rclpy and the message packages are deliberately absent: on a ROS machine they come
     # from the ROS installation (package.xml / rosdep), in a plain venv from the
     # ros-jazzy-* wheels that scripts/setup_env.sh installs.
-    install_requires=["setuptools", "numpy", "scipy", "pin", "matplotlib"],
+    install_requires=['setuptools', 'numpy', 'scipy', 'pin', 'matplotlib'],
     zip_safe=False,
-    maintainer="singular_filter maintainers",
-    maintainer_email="maintainer@example.com",
-    description="Teleoperate a robot arm through kinematic singularities (Maciejewski & Klein 1988).",
-    license="Apache-2.0",
-    python_requires=">=3.10",
-    tests_require=["pytest", "hypothesis"],
+    maintainer='singular_filter maintainers',
+    maintainer_email='maintainer@example.com',
+    description='Teleoperate a robot arm through kinematic singularities (Maciejewski & Klein 1988).',
+    license='Apache-2.0',
+    python_requires='>=3.10',
+    tests_require=['pytest', 'hypothesis'],
     entry_points={
-        "console_scripts": [
-            f"filter_node = {PACKAGE}.ros.filter_node:main",
-            f"simulator_node = {PACKAGE}.ros.simulator_node:main",
-            f"scripted_teleop = {PACKAGE}.ros.scripted_teleop:main",
-            f"singular_filter_demo = {PACKAGE}.tools.demo:main",
-            f"reproduce_paper = {PACKAGE}.tools.reproduction.cli:main",
+        'console_scripts': [
+            f'filter_node = {PACKAGE}.ros.filter_node:main',
+            f'simulator_node = {PACKAGE}.ros.simulator_node:main',
+            f'scripted_teleop = {PACKAGE}.ros.scripted_teleop:main',
+            f'singular_filter_demo = {PACKAGE}.tools.demo:main',
+            f'reproduce_paper = {PACKAGE}.tools.reproduction.cli:main',
         ],
     },
 )

@@ -1,4 +1,5 @@
-"""Peer methods reimplemented with the `Solver.step(J, xdot) -> StepResult` protocol.
+"""
+Peer methods reimplemented with the `Solver.step(J, xdot) -> StepResult` protocol.
 
 ``MoveItServoStyle``: MoveIt Servo's singularity handling, from moveit2
 ``moveit_ros/moveit_servo/src/utils/common.cpp``, ``velocityScalingFactorForSingularity``
@@ -43,12 +44,11 @@ task's units (metres and radians unless a TaskSpace scales them).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 from typing import Callable, Optional
 
 import numpy as np
-
 from singular_filter.core.errors import ConfigError, ShapeError
 from singular_filter.core.solver import StepResult
 from singular_filter.core.status import Status
@@ -64,19 +64,21 @@ class ServoThresholds:
     hard_stop: float = 30.0
     leaving_multiplier: float = 2.0
 
-    def validate(self) -> "ServoThresholds":
+    def validate(self) -> 'ServoThresholds':
         """Raise ConfigError unless 0 < lower < hard_stop and the multiplier is > 0."""
         if not (0.0 < self.lower < self.hard_stop and math.isfinite(self.hard_stop)):
-            raise ConfigError(f"thresholds lower={self.lower!r}, hard_stop={self.hard_stop!r}"
-                              " must satisfy 0 < lower < hard_stop < inf")
+            raise ConfigError(
+                f'thresholds lower={self.lower!r}, hard_stop={self.hard_stop!r}'
+                ' must satisfy 0 < lower < hard_stop < inf'
+            )
         if not (self.leaving_multiplier > 0.0 and math.isfinite(self.leaving_multiplier)):
-            raise ConfigError(f"leaving_multiplier={self.leaving_multiplier!r} must be > 0")
+            raise ConfigError(f'leaving_multiplier={self.leaving_multiplier!r} must be > 0')
         return self
 
 
-def servo_singularity_scale(condition: float, approaching: bool,
-                            thresholds: ServoThresholds = ServoThresholds()
-                            ) -> tuple[float, Status]:
+def servo_singularity_scale(
+    condition: float, approaching: bool, thresholds: ServoThresholds = ServoThresholds()
+) -> tuple[float, Status]:
     """Servo's velocity scale in [0, 1] and status for condition number κ (steps 3-4 above)."""
     t = thresholds
     band = t.hard_stop - t.lower
@@ -84,8 +86,11 @@ def servo_singularity_scale(condition: float, approaching: bool,
     if condition >= t.hard_stop or math.isnan(condition):
         return 0.0, Status.HALT_FOR_SINGULARITY
     if condition > t.lower:
-        status = (Status.DECELERATE_FOR_APPROACHING_SINGULARITY if approaching
-                  else Status.DECELERATE_FOR_LEAVING_SINGULARITY)
+        status = (
+            Status.DECELERATE_FOR_APPROACHING_SINGULARITY
+            if approaching
+            else Status.DECELERATE_FOR_LEAVING_SINGULARITY
+        )
         return 1.0 - (condition - t.lower) / (upper - t.lower), status
     return 1.0, Status.NO_WARNING
 
@@ -103,8 +108,9 @@ def _check(J, xdot) -> tuple[np.ndarray, np.ndarray]:
     J = np.asarray(J, dtype=float)
     xdot = np.asarray(xdot, dtype=float)
     if J.ndim != 2 or J.shape[0] > J.shape[1] or xdot.shape != (J.shape[0],):
-        raise ShapeError(f"need J (m, n) with m <= n and xdot (m,); got J {J.shape}, "
-                         f"xdot {xdot.shape}")
+        raise ShapeError(
+            f'need J (m, n) with m <= n and xdot (m,); got J {J.shape}, xdot {xdot.shape}'
+        )
     return J, xdot
 
 
@@ -121,25 +127,39 @@ def _condition(s) -> float:
 def _step_result(J, xdot, qdot, sigma_min, lam, cls=StepResult, **extra) -> StepResult:
     x_norm = float(np.linalg.norm(xdot))
     err = float(np.linalg.norm(xdot - J @ qdot)) / x_norm if x_norm > 0.0 else 0.0
-    return cls(qdot=qdot, sigma_min=sigma_min, lam=lam, alpha=0.0, sigma_eff=math.nan,
-               tracking_error=err, qdot_norm=float(np.linalg.norm(qdot)),
-               sigma_min_exact=sigma_min, **extra)
+    return cls(
+        qdot=qdot,
+        sigma_min=sigma_min,
+        lam=lam,
+        alpha=0.0,
+        sigma_eff=math.nan,
+        tracking_error=err,
+        qdot_norm=float(np.linalg.norm(qdot)),
+        sigma_min_exact=sigma_min,
+        **extra,
+    )
 
 
 class MoveItServoStyle:
-    """MoveIt Servo's condition-number velocity scaling; see the module docstring.
+    """
+    MoveIt Servo's condition-number velocity scaling; see the module docstring.
 
     ``jacobian_at(q)`` returns the task Jacobian at configuration q; the direction test needs
     it together with the current configuration, given to `step` or beforehand through
     `observe(q)` (the tracking harness does that from its kinematics calls).
     """
 
-    def __init__(self, jacobian_at: JacobianAt, thresholds: ServoThresholds = ServoThresholds(),
-                 speed_bound: Optional[float] = None, rcond: float = 1e-10) -> None:
+    def __init__(
+        self,
+        jacobian_at: JacobianAt,
+        thresholds: ServoThresholds = ServoThresholds(),
+        speed_bound: Optional[float] = None,
+        rcond: float = 1e-10,
+    ) -> None:
         self._jacobian_at = jacobian_at
         self._thresholds = thresholds.validate()
         if speed_bound is not None and not speed_bound > 0.0:
-            raise ConfigError(f"speed_bound={speed_bound!r} must be > 0 or None")
+            raise ConfigError(f'speed_bound={speed_bound!r} must be > 0 or None')
         self._speed_bound = speed_bound
         self._rcond = rcond
         self._q: Optional[np.ndarray] = None
@@ -154,8 +174,10 @@ class MoveItServoStyle:
     def approaching(self, J: np.ndarray, xdot: np.ndarray, svd) -> bool:
         """Servo's direction test (step 2): does ẋ point towards the singularity?"""
         if self._q is None:
-            raise ConfigError("MoveItServoStyle needs the configuration q for its direction "
-                              "test: pass q to step() or call observe(q) first")
+            raise ConfigError(
+                'MoveItServoStyle needs the configuration q for its direction '
+                'test: pass q to step() or call observe(q) first'
+            )
         U, s, Vt = svd
         u = U[:, -1].copy()
         q_next = self._q + _pinv_apply(U, s, Vt, u / 100.0, self._rcond)
@@ -171,16 +193,26 @@ class MoveItServoStyle:
         svd = np.linalg.svd(J, full_matrices=False)
         U, s, Vt = svd
         kappa = _condition(s)
-        scale, status = servo_singularity_scale(kappa, self.approaching(J, xdot, svd),
-                                                self._thresholds)
+        scale, status = servo_singularity_scale(
+            kappa, self.approaching(J, xdot, svd), self._thresholds
+        )
         qdot = scale * _pinv_apply(U, s, Vt, xdot, self._rcond)
         if self._speed_bound is not None:
             limit = self._speed_bound * float(np.linalg.norm(xdot))
             norm = float(np.linalg.norm(qdot))
             if norm > limit:
                 qdot = qdot * (limit / norm)
-        return _step_result(J, xdot, qdot, float(s[-1]), 0.0, cls=ServoStep, scale=scale,
-                            status=status, condition=kappa)
+        return _step_result(
+            J,
+            xdot,
+            qdot,
+            float(s[-1]),
+            0.0,
+            cls=ServoStep,
+            scale=scale,
+            status=status,
+            condition=kappa,
+        )
 
 
 @dataclass(frozen=True)
@@ -191,10 +223,10 @@ class WdlsConfig:
     lam: float
 
     @classmethod
-    def from_qdot_max(cls, qdot_max: float) -> "WdlsConfig":
+    def from_qdot_max(cls, qdot_max: float) -> 'WdlsConfig':
         """ε = 1/θ̇_max, λ = 1/(2θ̇_max): damping starts where the bound would be reached."""
         if not qdot_max > 0.0:
-            raise ConfigError(f"qdot_max={qdot_max!r} must be > 0")
+            raise ConfigError(f'qdot_max={qdot_max!r} must be > 0')
         return cls(eps=1.0 / qdot_max, lam=0.5 / qdot_max)
 
 
@@ -214,8 +246,9 @@ class KdlWdls:
 
     def __init__(self, config: WdlsConfig) -> None:
         if not (config.eps > 0.0 and config.lam >= 0.0):
-            raise ConfigError(f"WdlsConfig eps={config.eps!r} must be > 0, "
-                              f"lam={config.lam!r} >= 0")
+            raise ConfigError(
+                f'WdlsConfig eps={config.eps!r} must be > 0, lam={config.lam!r} >= 0'
+            )
         self._config = config
 
     def reset(self) -> None:

@@ -1,4 +1,5 @@
-"""The filter node in a loop with the simulator, measured from outside, at 250/500/1000 Hz.
+"""
+The filter node in a loop with the simulator, measured from outside, at 250/500/1000 Hz.
 
 Processes: ``python -m singular_filter.ros.filter_node`` (PUMA 560, ``rate_hz`` = R) and
 ``python -m singular_filter.ros.simulator_node`` (joint_states at 250 Hz, a typical
@@ -38,14 +39,14 @@ the machine's, shared with other work.
 from __future__ import annotations
 
 import argparse
+from dataclasses import dataclass
 import math
 import os
+from pathlib import Path
 import signal
 import subprocess
 import sys
 import time
-from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
@@ -54,7 +55,7 @@ DOMAIN_ID = 63
 TWIST_HZ = 50.0
 SPEED = 0.02  # m/s
 SIM_HZ = 250.0
-PUMA_JOINTS = tuple(f"joint{i}" for i in range(1, 7))
+PUMA_JOINTS = tuple(f'joint{i}' for i in range(1, 7))
 
 
 @dataclass(frozen=True)
@@ -64,7 +65,7 @@ class LoopRow:
     rate_hz: float
     executor: str
     achieved_hz: float
-    node_hz: float          # cycles counted by the filter itself (its /diagnostics)
+    node_hz: float  # cycles counted by the filter itself (its /diagnostics)
     node_late_share: float  # its own late_cycles counter: starts > 1.5 periods apart
     late_share: float
     jitter_p99_us: float
@@ -80,25 +81,29 @@ class LoopRow:
 
 def _env() -> dict:
     env = dict(os.environ)
-    env.update(ROS_DOMAIN_ID=str(DOMAIN_ID), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-               PYTHONPATH=str(REPO) + os.pathsep + env.get("PYTHONPATH", ""),
-               PYTHONUNBUFFERED="1")
+    env.update(
+        ROS_DOMAIN_ID=str(DOMAIN_ID),
+        ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+        PYTHONPATH=str(REPO) + os.pathsep + env.get('PYTHONPATH', ''),
+        PYTHONUNBUFFERED='1',
+    )
     return env
 
 
 def _cpu_seconds(pid: int) -> float:
-    """utime + stime [s] of process pid (fields 14 and 15 of /proc/<pid>/stat)."""
-    raw = Path(f"/proc/{pid}/stat").read_text()
-    fields = raw[raw.rindex(")") + 2:].split()  # after "(comm)"; fields[0] is field 3
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    """Utime + stime [s] of process pid (fields 14 and 15 of /proc/<pid>/stat)."""
+    raw = Path(f'/proc/{pid}/stat').read_text()
+    fields = raw[raw.rindex(')') + 2 :].split()  # after "(comm)"; fields[0] is field 3
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
 def _start(module: str, params: dict, log: Path) -> subprocess.Popen:
-    args = [sys.executable, "-m", module, "--ros-args"]
+    args = [sys.executable, '-m', module, '--ros-args']
     for k, v in params.items():
-        args += ["-p", f"{k}:={v}"]
-    return subprocess.Popen(args, cwd=REPO, env=_env(), stdout=log.open("w"),
-                            stderr=subprocess.STDOUT)
+        args += ['-p', f'{k}:={v}']
+    return subprocess.Popen(
+        args, cwd=REPO, env=_env(), stdout=log.open('w'), stderr=subprocess.STDOUT
+    )
 
 
 def _stop(proc: subprocess.Popen) -> None:
@@ -121,28 +126,30 @@ class _Monitor:
         from rclpy.qos import QoSProfile
         from std_msgs.msg import Float64MultiArray
 
-        self.node = Node("loop_monitor", context=context)
+        self.node = Node('loop_monitor', context=context)
         self._Twist = Twist
-        self._pub = self.node.create_publisher(Twist, "cmd_vel", 10)
-        self.node.create_subscription(Float64MultiArray, "commands", self._on_cmd,
-                                      QoSProfile(depth=1000))
+        self._pub = self.node.create_publisher(Twist, 'cmd_vel', 10)
+        self.node.create_subscription(
+            Float64MultiArray, 'commands', self._on_cmd, QoSProfile(depth=1000)
+        )
         # Its own twists back: one DDS hop between two Python endpoints, the transport floor.
-        self.node.create_subscription(Twist, "cmd_vel", self._on_echo, QoSProfile(depth=100))
+        self.node.create_subscription(Twist, 'cmd_vel', self._on_echo, QoSProfile(depth=100))
         from diagnostic_msgs.msg import DiagnosticArray
-        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 10)
+
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 10)
         self.diags: list[tuple[float, int, int]] = []  # (arrival, cycles, late_cycles)
         self.echo: list[float] = []
         self.commands: list[tuple[float, np.ndarray]] = []
         self._rng = np.random.default_rng(0)
         self._arm()
         self.twists: list[tuple[float, float]] = []
-        self.mode = "idle"  # idle: no twist; hold: +v; flip: alternate
+        self.mode = 'idle'  # idle: no twist; hold: +v; flip: alternate
 
     def _on_diag(self, msg) -> None:
         for status in msg.status:
             kv = {v.key: v.value for v in status.values}
-            if "cycles" in kv and "late_cycles" in kv:
-                self.diags.append((time.monotonic(), int(kv["cycles"]), int(kv["late_cycles"])))
+            if 'cycles' in kv and 'late_cycles' in kv:
+                self.diags.append((time.monotonic(), int(kv['cycles']), int(kv['late_cycles'])))
 
     def _on_echo(self, msg) -> None:
         self.echo.append(time.monotonic())
@@ -151,10 +158,12 @@ class _Monitor:
         self.commands.append((time.monotonic(), np.array(msg.data)))
 
     def _arm(self) -> None:
-        """One-shot timer for the next twist: 50 Hz slots, each delayed by a random 0-5 ms
+        """
+        One-shot timer for the next twist: 50 Hz slots, each delayed by a random 0-5 ms
         so that publications do not phase-lock to the filter's timer (a fixed-period
         publisher would see one fixed latency per rate, not its distribution). Waiting
-        stays inside rcl, so the monitor does not busy-poll a core."""
+        stays inside rcl, so the monitor does not busy-poll a core.
+        """
         now = time.monotonic()
         due = (math.floor(now * TWIST_HZ) + 1) / TWIST_HZ + self._rng.uniform(0.0, 0.005)
         self._timer = self.node.create_timer(max(due - now, 1e-4), self._fire)
@@ -162,10 +171,10 @@ class _Monitor:
     def _fire(self) -> None:
         self.node.destroy_timer(self._timer)
         self._arm()
-        if self.mode == "idle":
+        if self.mode == 'idle':
             return
         sign = 1.0
-        if self.mode == "flip":
+        if self.mode == 'flip':
             sign = -self.twists[-1][1] if self.twists else 1.0
         msg = self._Twist()
         msg.linear.x = sign * SPEED
@@ -182,9 +191,11 @@ def _spin_until(executor, deadline: float, predicate=lambda: False) -> bool:
     return False
 
 
-def measure_rate(rate_hz: float, window: float, logdir: Path,
-                 executor: str = "single_threaded") -> LoopRow:
-    """Start filter + simulator at `rate_hz`, run the protocol, stop them, return figures.
+def measure_rate(
+    rate_hz: float, window: float, logdir: Path, executor: str = 'single_threaded'
+) -> LoopRow:
+    """
+    Start filter + simulator at `rate_hz`, run the protocol, stop them, return figures.
 
     `executor` is the filter node's ``executor`` parameter (single_threaded or events).
     """
@@ -192,15 +203,24 @@ def measure_rate(rate_hz: float, window: float, logdir: Path,
     from rclpy.executors import SingleThreadedExecutor
 
     logdir.mkdir(parents=True, exist_ok=True)
-    sim = _start("singular_filter.ros.simulator_node",
-                 {"robot_model": "puma560", "rate_hz": SIM_HZ}, logdir / f"sim_{rate_hz:g}.log")
+    sim = _start(
+        'singular_filter.ros.simulator_node',
+        {'robot_model': 'puma560', 'rate_hz': SIM_HZ},
+        logdir / f'sim_{rate_hz:g}.log',
+    )
     # joint_names given explicitly, so both nodes agree on the order whatever the defaults
     # (an early filter_node failed to start with the empty default).
-    filt = _start("singular_filter.ros.filter_node",
-                  {"robot_model": "puma560", "rate_hz": float(rate_hz),
-                   "joint_names": "[" + ",".join(PUMA_JOINTS) + "]", "executor": executor},
-                  logdir / f"filter_{rate_hz:g}_{executor}.log")
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    filt = _start(
+        'singular_filter.ros.filter_node',
+        {
+            'robot_model': 'puma560',
+            'rate_hz': float(rate_hz),
+            'joint_names': '[' + ','.join(PUMA_JOINTS) + ']',
+            'executor': executor,
+        },
+        logdir / f'filter_{rate_hz:g}_{executor}.log',
+    )
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=DOMAIN_ID)
     try:
@@ -208,23 +228,24 @@ def measure_rate(rate_hz: float, window: float, logdir: Path,
         ex = SingleThreadedExecutor(context=context)
         ex.add_node(mon.node)
         if not _spin_until(ex, time.monotonic() + 30.0, lambda: len(mon.commands) > 50):
-            raise RuntimeError(f"no commands from the filter node at {rate_hz} Hz within 30 s;"
-                               f" see {logdir}")
-        mon.mode = "hold"
+            raise RuntimeError(
+                f'no commands from the filter node at {rate_hz} Hz within 30 s; see {logdir}'
+            )
+        mon.mode = 'hold'
         _spin_until(ex, time.monotonic() + 1.0)
         tail = [c for _, c in mon.commands[-20:]]
         d = np.mean(tail, axis=0)
         if not np.linalg.norm(d) > 0.0:
-            raise RuntimeError("the filter node commands zero joint speed for a held twist")
+            raise RuntimeError('the filter node commands zero joint speed for a held twist')
         d = d / np.linalg.norm(d)
         n_cmd0, n_tw0, n_echo0 = len(mon.commands), len(mon.twists), len(mon.echo)
-        mon.mode = "flip"
+        mon.mode = 'flip'
         t0, cpu0 = time.monotonic(), _cpu_seconds(filt.pid)
         sim0, mon0 = _cpu_seconds(sim.pid), time.process_time()
         _spin_until(ex, t0 + window)
         t1, cpu1 = time.monotonic(), _cpu_seconds(filt.pid)
         sim1, mon1 = _cpu_seconds(sim.pid), time.process_time()
-        mon.mode = "idle"
+        mon.mode = 'idle'
         _spin_until(ex, time.monotonic() + 0.1)  # collect replies to the last twists
         ex.shutdown()
         mon.node.destroy_node()
@@ -249,64 +270,84 @@ def measure_rate(rate_hz: float, window: float, logdir: Path,
             missed += 1
     lat = np.array(latencies) * 1e3 if latencies else np.array([math.nan])
     echo = np.array(mon.echo[n_echo0:])
-    hops = [echo[np.searchsorted(echo, tk)] - tk for tk, _ in twists
-            if np.searchsorted(echo, tk) < len(echo)]
+    hops = [
+        echo[np.searchsorted(echo, tk)] - tk
+        for tk, _ in twists
+        if np.searchsorted(echo, tk) < len(echo)
+    ]
     diags = [d for d in mon.diags if t0 <= d[0] <= t1]
     node_hz = node_late = math.nan
     if len(diags) >= 2:
         (ta, ca, la), (tb, cb, lb) = diags[0], diags[-1]
         node_hz = (cb - ca) / (tb - ta)
         node_late = (lb - la) / max(cb - ca, 1)
-    return LoopRow(rate_hz=float(rate_hz), executor=executor,
-                   achieved_hz=float(in_win.sum() / (t1 - t0)),
-                   node_hz=float(node_hz), node_late_share=float(node_late),
-                   late_share=float(np.mean(gaps > 2 * period)),
-                   jitter_p99_us=float(np.percentile(np.abs(gaps - period), 99) * 1e6),
-                   cpu_pct=100.0 * (cpu1 - cpu0) / (t1 - t0),
-                   sim_cpu_pct=100.0 * (sim1 - sim0) / (t1 - t0),
-                   monitor_cpu_pct=100.0 * (mon1 - mon0) / (t1 - t0),
-                   latency_median_ms=float(np.median(lat)),
-                   latency_p99_ms=float(np.percentile(lat, 99)),
-                   hop_median_ms=float(np.median(hops) * 1e3) if hops else math.nan,
-                   twists=len(twists), missed=missed)
+    return LoopRow(
+        rate_hz=float(rate_hz),
+        executor=executor,
+        achieved_hz=float(in_win.sum() / (t1 - t0)),
+        node_hz=float(node_hz),
+        node_late_share=float(node_late),
+        late_share=float(np.mean(gaps > 2 * period)),
+        jitter_p99_us=float(np.percentile(np.abs(gaps - period), 99) * 1e6),
+        cpu_pct=100.0 * (cpu1 - cpu0) / (t1 - t0),
+        sim_cpu_pct=100.0 * (sim1 - sim0) / (t1 - t0),
+        monitor_cpu_pct=100.0 * (mon1 - mon0) / (t1 - t0),
+        latency_median_ms=float(np.median(lat)),
+        latency_p99_ms=float(np.percentile(lat, 99)),
+        hop_median_ms=float(np.median(hops) * 1e3) if hops else math.nan,
+        twists=len(twists),
+        missed=missed,
+    )
 
 
-EXECUTORS = ("single_threaded", "events")
+EXECUTORS = ('single_threaded', 'events')
 
 
-def run_all(rates=(250.0, 500.0, 1000.0), window: float = 15.0, repeats: int = 2,
-            logdir: Path = Path("results/bench/node_logs"),
-            executors=EXECUTORS) -> list[LoopRow]:
+def run_all(
+    rates=(250.0, 500.0, 1000.0),
+    window: float = 15.0,
+    repeats: int = 2,
+    logdir: Path = Path('results/bench/node_logs'),
+    executors=EXECUTORS,
+) -> list[LoopRow]:
     """Every rate and executor `repeats` times, interleaved (the machine's load drifts)."""
-    return [measure_rate(r, window, logdir, ex)
-            for _ in range(repeats) for r in rates for ex in executors]
+    return [
+        measure_rate(r, window, logdir, ex)
+        for _ in range(repeats)
+        for r in rates
+        for ex in executors
+    ]
 
 
 def table(rows: list[LoopRow]) -> str:
-    out = ["| rate_hz | executor | achieved Hz (commands received) | node's own Hz | node late % | late (> 2T) % | p99 jitter µs | filter CPU % of a core | "
-           "simulator / monitor CPU % | latency median ms | latency p99 ms | one hop median ms "
-           "| twists | missed |",
-           "|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    out = [
+        "| rate_hz | executor | achieved Hz (commands received) | node's own Hz | node late % | late (> 2T) % | p99 jitter µs | filter CPU % of a core | "
+        'simulator / monitor CPU % | latency median ms | latency p99 ms | one hop median ms '
+        '| twists | missed |',
+        '|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|',
+    ]
     for r in rows:
-        out.append(f"| {r.rate_hz:g} | {r.executor} | {r.achieved_hz:.1f} | {r.node_hz:.1f} | "
-                   f"{100 * r.node_late_share:.2f} | {100 * r.late_share:.2f} | "
-                   f"{r.jitter_p99_us:.0f} | {r.cpu_pct:.0f} | "
-                   f"{r.sim_cpu_pct:.0f} / {r.monitor_cpu_pct:.0f} | {r.latency_median_ms:.2f} | "
-                   f"{r.latency_p99_ms:.2f} | {r.hop_median_ms:.2f} | {r.twists} | {r.missed} |")
-    return "\n".join(out)
+        out.append(
+            f'| {r.rate_hz:g} | {r.executor} | {r.achieved_hz:.1f} | {r.node_hz:.1f} | '
+            f'{100 * r.node_late_share:.2f} | {100 * r.late_share:.2f} | '
+            f'{r.jitter_p99_us:.0f} | {r.cpu_pct:.0f} | '
+            f'{r.sim_cpu_pct:.0f} / {r.monitor_cpu_pct:.0f} | {r.latency_median_ms:.2f} | '
+            f'{r.latency_p99_ms:.2f} | {r.hop_median_ms:.2f} | {r.twists} | {r.missed} |'
+        )
+    return '\n'.join(out)
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--window", type=float, default=15.0)
-    ap.add_argument("--repeats", type=int, default=2)
-    ap.add_argument("--rates", type=float, nargs="+", default=[250.0, 500.0, 1000.0])
-    ap.add_argument("--logs", type=Path, default=Path("results/bench/node_logs"))
-    ap.add_argument("--executors", nargs="+", default=list(EXECUTORS))
+    ap.add_argument('--window', type=float, default=15.0)
+    ap.add_argument('--repeats', type=int, default=2)
+    ap.add_argument('--rates', type=float, nargs='+', default=[250.0, 500.0, 1000.0])
+    ap.add_argument('--logs', type=Path, default=Path('results/bench/node_logs'))
+    ap.add_argument('--executors', nargs='+', default=list(EXECUTORS))
     args = ap.parse_args(argv)
     print(table(run_all(args.rates, args.window, args.repeats, args.logs, args.executors)))
     return 0
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     sys.exit(main())

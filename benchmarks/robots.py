@@ -1,4 +1,5 @@
-"""The arms the benchmarks run on: the built-in PUMA 560 and example-robot-data's UR5 and Panda.
+"""
+The arms the benchmarks run on: the built-in PUMA 560 and example-robot-data's UR5 and Panda.
 
 example-robot-data's Python module is not importable here; its URDFs are package data under
 ``<site-packages>/cmeel.prefix/share/example-robot-data/robots/``. The Panda's tip is
@@ -10,17 +11,16 @@ Home poses [rad] are away from every singularity and inside the joint limits.
 
 from __future__ import annotations
 
-import math
-import sysconfig
 from functools import lru_cache
+import math
 from pathlib import Path
+import sysconfig
 from typing import NamedTuple
 
 import numpy as np
-
-from singular_filter.tools.demo_scenario import HOME_POSES
 from singular_filter.core.errors import ModelError
 from singular_filter.core.kinematics import ArmKinematics
+from singular_filter.tools.demo_scenario import HOME_POSES
 
 
 class RobotSpec(NamedTuple):
@@ -35,22 +35,39 @@ class RobotSpec(NamedTuple):
 
 
 ROBOTS: dict[str, RobotSpec] = {
-    "puma560": RobotSpec("puma560", "puma560", None, None, None, HOME_POSES["puma560"]),
-    "ur5": RobotSpec("ur5", None, "ur_description/urdf/ur5_robot.urdf", "base_link", "tool0",
-                     (0.3, -1.2, 1.5, -1.8, -1.5, 0.4)),
-    "panda": RobotSpec("panda", None, "panda_description/urdf/panda.urdf", "panda_link0",
-                       "panda_link8", (0.0, -math.pi / 4, 0.0, -3 * math.pi / 4, 0.0,
-                                       math.pi / 2, math.pi / 4)),
+    'puma560': RobotSpec('puma560', 'puma560', None, None, None, HOME_POSES['puma560']),
+    'ur5': RobotSpec(
+        'ur5',
+        None,
+        'ur_description/urdf/ur5_robot.urdf',
+        'base_link',
+        'tool0',
+        (0.3, -1.2, 1.5, -1.8, -1.5, 0.4),
+    ),
+    'panda': RobotSpec(
+        'panda',
+        None,
+        'panda_description/urdf/panda.urdf',
+        'panda_link0',
+        'panda_link8',
+        (0.0, -math.pi / 4, 0.0, -3 * math.pi / 4, 0.0, math.pi / 2, math.pi / 4),
+    ),
 }
 
 
 def example_robot_data_root() -> Path:
     """Folder of example-robot-data's robots in this interpreter's site-packages."""
-    root = (Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix" / "share"
-            / "example-robot-data" / "robots")
+    root = (
+        Path(sysconfig.get_paths()['purelib'])
+        / 'cmeel.prefix'
+        / 'share'
+        / 'example-robot-data'
+        / 'robots'
+    )
     if not root.is_dir():
-        raise ModelError(f"example-robot-data URDFs not found under {root}: "
-                         "pip install example-robot-data")
+        raise ModelError(
+            f'example-robot-data URDFs not found under {root}: pip install example-robot-data'
+        )
     return root
 
 
@@ -60,8 +77,9 @@ def load(name: str) -> ArmKinematics:
     spec = ROBOTS[name]
     if spec.builtin is not None:
         return ArmKinematics.from_builtin(spec.builtin)
-    return ArmKinematics.from_urdf_file(example_robot_data_root() / spec.urdf,
-                                        base_frame=spec.base, tip_frame=spec.tip)
+    return ArmKinematics.from_urdf_file(
+        example_robot_data_root() / spec.urdf, base_frame=spec.base, tip_frame=spec.tip
+    )
 
 
 def home(name: str) -> np.ndarray:

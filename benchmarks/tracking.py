@@ -1,4 +1,5 @@
-"""Tracking through singularities: six methods, one joint-speed bound, eight paths.
+"""
+Tracking through singularities: six methods, one joint-speed bound, eight paths.
 
 Paths: the paper's 2-link square and PUMA A/B/C (``singular_filter.tools.reproduction``), and four
 of ours on example-robot-data arms, built with the same `Trajectory` record:
@@ -44,24 +45,35 @@ Figures, per method and path:
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 from typing import Callable
-
-import numpy as np
 
 from benchmarks import robots
 from benchmarks.baselines import KdlWdls, MoveItServoStyle, WdlsConfig
+import numpy as np
 from singular_filter.core.kinematics import ArmKinematics, pose_error, solve_pose
-from singular_filter.tools.reproduction import cases as paper
-from singular_filter.tools.reproduction.simulate import SimResult, run, task_jacobian
-from singular_filter.tools.reproduction.trajectories import (Trajectory, planar_square, puma_a,
-                                                       puma_b, puma_c)
 from singular_filter.core.solver import Solver, SolverConfig
 from singular_filter.core.task_space import TaskSpace
+from singular_filter.tools.reproduction import cases as paper
+from singular_filter.tools.reproduction.simulate import run, SimResult, task_jacobian
+from singular_filter.tools.reproduction.trajectories import (
+    planar_square,
+    puma_a,
+    puma_b,
+    puma_c,
+    Trajectory,
+)
 
-METHODS = ("pseudoinverse", "constant", "moveit_style", "kdl_wdls", "variable", "filtered",
-           "filtered_node")
+METHODS = (
+    'pseudoinverse',
+    'constant',
+    'moveit_style',
+    'kdl_wdls',
+    'variable',
+    'filtered',
+    'filtered_node',
+)
 POS_TOL_M = 0.005
 NEIGHBOURHOOD = 0.25  # σ_min < NEIGHBOURHOOD·λ_max marks the singular neighbourhood
 ROT_TOL = 0.05
@@ -69,12 +81,15 @@ ROT_TOL = 0.05
 
 # -- our cases ------------------------------------------------------------------------------
 
+
 def _minimise_sigma(kin, q, joint, lo, hi) -> np.ndarray:
-    """q with joint `joint` moved to the σ_min minimum on [lo, hi] (grid, then golden section)."""
+    """Q with joint `joint` moved to the σ_min minimum on [lo, hi] (grid, then golden section)."""
+
     def sig(v):
         qq = q.copy()
         qq[joint] = v
         return np.linalg.svd(kin.jacobian(qq), compute_uv=False)[-1]
+
     grid = np.linspace(lo, hi, 201)
     k = int(np.argmin([sig(v) for v in grid]))
     a, b = grid[max(k - 1, 0)], grid[min(k + 1, len(grid) - 1)]
@@ -97,18 +112,27 @@ def _lost_translation(kin, q_sing) -> np.ndarray:
 
 
 def _sweep_case(name, model, kin, q_sing, joint, span, intervals, description) -> Trajectory:
-    """Tool poses of a joint sweep q_sing + s·e_joint, s ∈ [−span, span]: the desired path
-    passes exactly through the singular pose, and the arm starts on the sweep."""
+    """
+    Tool poses of a joint sweep q_sing + s·e_joint, s ∈ [−span, span]: the desired path
+    passes exactly through the singular pose, and the arm starts on the sweep.
+    """
     v = np.zeros(kin.n)
     v[joint] = 1.0
     s = np.linspace(-span, span, intervals + 1)
     poses = [kin.forward(q_sing + x * v) for x in s]
     mid = intervals // 2
-    return Trajectory(name=name, model=model, task=TaskSpace.parse("vx,vy,vz,wx,wy,wz"),
-                      q0=q_sing - span * v, positions=np.array([p for _, p in poses]),
-                      rotations=np.array([R for R, _ in poses]), unit_scale=1.0,
-                      singular_window=(mid - 20, mid + 20), midpoint=mid,
-                      description=description)
+    return Trajectory(
+        name=name,
+        model=model,
+        task=TaskSpace.parse('vx,vy,vz,wx,wy,wz'),
+        q0=q_sing - span * v,
+        positions=np.array([p for _, p in poses]),
+        rotations=np.array([R for R, _ in poses]),
+        unit_scale=1.0,
+        singular_window=(mid - 20, mid + 20),
+        midpoint=mid,
+        description=description,
+    )
 
 
 def _vee_case(name, model, kin, q_sing, half, step, description) -> Trajectory:
@@ -126,44 +150,82 @@ def _vee_case(name, model, kin, q_sing, half, step, description) -> Trajectory:
     rot = np.repeat(R_s[None], len(k), axis=0)
     # Seed from a folded-back elbow so the start is on the branch that reaches the vertex.
     q0 = solve_pose(kin, R_s, positions[0], q_sing)
-    return Trajectory(name=name, model=model, task=TaskSpace.parse("vx,vy,vz,wx,wy,wz"), q0=q0,
-                      positions=positions, rotations=rot, unit_scale=1.0,
-                      singular_window=(half - 20, half + 20), midpoint=half,
-                      description=description)
+    return Trajectory(
+        name=name,
+        model=model,
+        task=TaskSpace.parse('vx,vy,vz,wx,wy,wz'),
+        q0=q0,
+        positions=positions,
+        rotations=rot,
+        unit_scale=1.0,
+        singular_window=(half - 20, half + 20),
+        midpoint=half,
+        description=description,
+    )
 
 
 def ur5_wrist(kin) -> Trajectory:
-    q = robots.home("ur5")
+    q = robots.home('ur5')
     q[4] = 0.0
-    return _sweep_case("ur5_wrist", "ur5", kin, q, 4, 0.3, 200,
-                       "UR5: tool poses of θ5 swept −0.3 → 0.3 rad (3 mrad/interval) through "
-                       "the wrist singularity θ5 = 0")
+    return _sweep_case(
+        'ur5_wrist',
+        'ur5',
+        kin,
+        q,
+        4,
+        0.3,
+        200,
+        'UR5: tool poses of θ5 swept −0.3 → 0.3 rad (3 mrad/interval) through '
+        'the wrist singularity θ5 = 0',
+    )
 
 
 def ur5_elbow(kin) -> Trajectory:
-    q = robots.home("ur5")
+    q = robots.home('ur5')
     q[2] = 0.0
-    return _vee_case("ur5_elbow", "ur5", kin, q, 100, 1e-3,
-                     "UR5: two √2 mm/interval segments meeting at the stretched elbow θ3 = 0")
+    return _vee_case(
+        'ur5_elbow',
+        'ur5',
+        kin,
+        q,
+        100,
+        1e-3,
+        'UR5: two √2 mm/interval segments meeting at the stretched elbow θ3 = 0',
+    )
 
 
 def panda_wrist(kin) -> Trajectory:
-    q = robots.home("panda")
+    q = robots.home('panda')
     q[4] = -math.pi / 2
     q = _minimise_sigma(kin, q, 5, 2.9, 3.7)
-    return _sweep_case("panda_wrist", "panda", kin, q, 5, 0.3, 200,
-                       f"Panda: tool poses of θ6 swept ±0.3 rad (3 mrad/interval) through the "
-                       f"wrist singularity θ5 = −π/2, θ6 = {q[5]:.3f}")
+    return _sweep_case(
+        'panda_wrist',
+        'panda',
+        kin,
+        q,
+        5,
+        0.3,
+        200,
+        f'Panda: tool poses of θ6 swept ±0.3 rad (3 mrad/interval) through the '
+        f'wrist singularity θ5 = −π/2, θ6 = {q[5]:.3f}',
+    )
 
 
 def panda_elbow(kin) -> Trajectory:
-    q = _minimise_sigma(kin, robots.home("panda"), 3, -1.2, -0.1)
-    return _vee_case("panda_elbow", "panda", kin, q, 100, 1e-3,
-                     f"Panda: two √2 mm/interval segments meeting at the stretched elbow "
-                     f"θ4 = {q[3]:.3f}")
+    q = _minimise_sigma(kin, robots.home('panda'), 3, -1.2, -0.1)
+    return _vee_case(
+        'panda_elbow',
+        'panda',
+        kin,
+        q,
+        100,
+        1e-3,
+        f'Panda: two √2 mm/interval segments meeting at the stretched elbow θ4 = {q[3]:.3f}',
+    )
 
 
 # -- methods -------------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class Setting:
@@ -176,10 +238,16 @@ class Setting:
     alpha_max: float | None
 
 
-PLANAR = Setting(paper.PLANAR_KP, paper.PLANAR_QDOT_MAX, 1 / (2 * paper.PLANAR_QDOT_MAX),
-                 "joint_speed", None)
-SPATIAL = Setting(paper.PUMA_KP, 1 / (2 * paper.PUMA_LAMBDA_MAX), paper.PUMA_LAMBDA_MAX,
-                  "constant", paper.PUMA_ALPHA)
+PLANAR = Setting(
+    paper.PLANAR_KP, paper.PLANAR_QDOT_MAX, 1 / (2 * paper.PLANAR_QDOT_MAX), 'joint_speed', None
+)
+SPATIAL = Setting(
+    paper.PUMA_KP,
+    1 / (2 * paper.PUMA_LAMBDA_MAX),
+    paper.PUMA_LAMBDA_MAX,
+    'constant',
+    paper.PUMA_ALPHA,
+)
 
 
 class _ObservingKinematics:
@@ -188,7 +256,7 @@ class _ObservingKinematics:
     def __init__(self, kin: ArmKinematics, observer: MoveItServoStyle) -> None:
         self._kin, self._observer = kin, observer
 
-    def forward_and_jacobian(self, q, expressed_in: str = "base"):
+    def forward_and_jacobian(self, q, expressed_in: str = 'base'):
         self._observer.observe(q)
         return self._kin.forward_and_jacobian(q, expressed_in)
 
@@ -198,24 +266,30 @@ class _ObservingKinematics:
 
 def make_method(label: str, kin, traj: Trajectory, st: Setting):
     """(kinematics to simulate with, stepper) for method `label` on `traj`."""
-    if label == "moveit_style":
-        servo = MoveItServoStyle(lambda q: task_jacobian(kin, traj, q)[2],
-                                 speed_bound=st.qdot_max)
+    if label == 'moveit_style':
+        servo = MoveItServoStyle(lambda q: task_jacobian(kin, traj, q)[2], speed_bound=st.qdot_max)
         return _ObservingKinematics(kin, servo), servo
-    if label == "kdl_wdls":
+    if label == 'kdl_wdls':
         return kin, KdlWdls(WdlsConfig(eps=1.0 / st.qdot_max, lam=st.lambda_max))
-    if label == "filtered_node":
+    if label == 'filtered_node':
         # the filter node's defaults: α per command and the same-cycle correction
-        return kin, Solver(SolverConfig(formulation="filtered", qdot_max=st.qdot_max,
-                                        lambda_max=st.lambda_max, alpha_law="command",
-                                        same_cycle_correction=True))
-    cfg = dict(formulation=label, qdot_max=st.qdot_max, lambda_max=st.lambda_max)
-    if label == "filtered":
+        return kin, Solver(
+            SolverConfig(
+                formulation='filtered',
+                qdot_max=st.qdot_max,
+                lambda_max=st.lambda_max,
+                alpha_law='command',
+                same_cycle_correction=True,
+            )
+        )
+    cfg = {'formulation': label, 'qdot_max': st.qdot_max, 'lambda_max': st.lambda_max}
+    if label == 'filtered':
         cfg.update(alpha_law=st.alpha_law, alpha_max=st.alpha_max)
     return kin, Solver(SolverConfig(**cfg))
 
 
 # -- metrics -------------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class TrackingRow:
@@ -237,16 +311,21 @@ class TrackingRow:
 
 
 def reference_sigma_min(kin, traj: Trajectory, iterations: int = 60) -> np.ndarray:
-    """(N,) exact σ_min at the reference configuration of waypoints 0..N−1 (see docstring).
+    """
+    (N,) exact σ_min at the reference configuration of waypoints 0..N−1 (see docstring).
 
     Levenberg-Marquardt on the task error, warm-started from the previous waypoint's
     solution: a step is kept only if it lowers the error (then μ shrinks), else μ grows; so
     an unreachable waypoint converges to the nearest reachable pose instead of cycling.
     """
+
     def error(q, k):
         R, p, J = task_jacobian(kin, traj, q)
-        w = np.zeros(3) if traj.rotations is None else pose_error(
-            traj.rotations[k], traj.positions[k], R, p)[3:]
+        w = (
+            np.zeros(3)
+            if traj.rotations is None
+            else pose_error(traj.rotations[k], traj.positions[k], R, p)[3:]
+        )
         return traj.task.twist_to_task(traj.positions[k] - p, w), J
 
     q = np.array(traj.q0, float)
@@ -282,7 +361,7 @@ def path_share(sim: SimResult, kin, tol_pos: float, tol_rot: float) -> float:
     if traj.rotations is not None:
         Ra = _rotations(kin, sim.q)
         # angle of R_d R_aᵀ from its trace, for every (waypoint, interval) pair
-        tr = np.einsum("jab,kab->jk", traj.rotations, Ra)
+        tr = np.einsum('jab,kab->jk', traj.rotations, Ra)
         ang = np.arccos(np.clip((tr - 1.0) / 2.0, -1.0, 1.0))
         close &= ang <= tol_rot
     return float(np.mean(close.any(axis=1)))
@@ -299,23 +378,29 @@ def summarise(sim: SimResult, kin, st: Setting, ref_sigma: np.ndarray) -> Tracki
         return float(f(err[mask])) if mask.any() else math.nan
 
     return TrackingRow(
-        case=traj.name, method=sim.method, n_inside=int(inside.sum()),
-        mean_err_out=stat(np.mean, ~inside), peak_err_out=stat(np.max, ~inside),
-        mean_err_in=stat(np.mean, inside), peak_err_in=stat(np.max, inside),
+        case=traj.name,
+        method=sim.method,
+        n_inside=int(inside.sum()),
+        mean_err_out=stat(np.mean, ~inside),
+        peak_err_out=stat(np.max, ~inside),
+        mean_err_in=stat(np.mean, inside),
+        peak_err_in=stat(np.max, inside),
         path_share=path_share(sim, kin, POS_TOL_M * traj.unit_scale, ROT_TOL),
-        final_pos_err_m=float(np.linalg.norm(sim.tip[-1] - traj.positions[-1])
-                              / traj.unit_scale),
-        max_ratio=float(np.max(ratio)), bound=st.qdot_max,
+        final_pos_err_m=float(np.linalg.norm(sim.tip[-1] - traj.positions[-1]) / traj.unit_scale),
+        max_ratio=float(np.max(ratio)),
+        bound=st.qdot_max,
         n_over_bound=int(np.sum(ratio > st.qdot_max * (1 + 1e-9))),
-        halted=int(np.sum((sim.qdot_norm == 0.0) & (xc > 0.0))))
+        halted=int(np.sum((sim.qdot_norm == 0.0) & (xc > 0.0))),
+    )
 
 
 # -- driver --------------------------------------------------------------------------------
 
+
 def all_cases() -> list[tuple[Trajectory, ArmKinematics, Setting]]:
     """(trajectory, kinematics, settings) of every benchmark path."""
-    planar = ArmKinematics.from_builtin("planar_2link")
-    puma, ur5, panda = robots.load("puma560"), robots.load("ur5"), robots.load("panda")
+    planar = ArmKinematics.from_builtin('planar_2link')
+    puma, ur5, panda = robots.load('puma560'), robots.load('ur5'), robots.load('panda')
     out = [(planar_square(), planar, PLANAR)]
     out += [(mk(puma), puma, SPATIAL) for mk in (puma_a, puma_b, puma_c)]
     out += [(mk(ur5), ur5, SPATIAL) for mk in (ur5_wrist, ur5_elbow)]
@@ -341,25 +426,28 @@ def run_all(methods=METHODS, progress: Callable[[str], None] = lambda s: None):
 
 def table(rows: list[TrackingRow]) -> str:
     """Markdown table of every path and method (errors in % of ‖ẋ_c‖, eq. 37)."""
-    out = ["| path | method | n in | mean err out % | peak err out % | mean err in % | "
-           "peak err in % | path achieved % | final pos err mm | max ‖θ̇‖/‖ẋc‖ / B | "
-           "n > B | halted |",
-           "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    out = [
+        '| path | method | n in | mean err out % | peak err out % | mean err in % | '
+        'peak err in % | path achieved % | final pos err mm | max ‖θ̇‖/‖ẋc‖ / B | '
+        'n > B | halted |',
+        '|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|',
+    ]
     for r in rows:
         out.append(
-            f"| {r.case} | {r.method} | {r.n_inside} | {100 * r.mean_err_out:.2f} | "
-            f"{100 * r.peak_err_out:.1f} | {100 * r.mean_err_in:.1f} | "
-            f"{100 * r.peak_err_in:.1f} | {100 * r.path_share:.0f} | "
-            f"{1e3 * r.final_pos_err_m:.1f} | {r.max_ratio / r.bound:.3g} | "
-            f"{r.n_over_bound} | {r.halted} |")
-    return "\n".join(out)
+            f'| {r.case} | {r.method} | {r.n_inside} | {100 * r.mean_err_out:.2f} | '
+            f'{100 * r.peak_err_out:.1f} | {100 * r.mean_err_in:.1f} | '
+            f'{100 * r.peak_err_in:.1f} | {100 * r.path_share:.0f} | '
+            f'{1e3 * r.final_pos_err_m:.1f} | {r.max_ratio / r.bound:.3g} | '
+            f'{r.n_over_bound} | {r.halted} |'
+        )
+    return '\n'.join(out)
 
 
 def main(argv=None) -> int:
-    rows, _ = run_all(progress=lambda s: print("done", s, flush=True))
+    rows, _ = run_all(progress=lambda s: print('done', s, flush=True))
     print(table(rows))
     return 0
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     raise SystemExit(main())

@@ -1,4 +1,5 @@
-"""Test-session setup shared by every test file.
+"""
+Test-session setup shared by every test file.
 
 ROS 2 discovery is isolated before any test imports rclpy: each pytest run picks its own
 ROS_DOMAIN_ID (unless the caller fixed one) and localhost-only discovery, so that parallel
@@ -6,20 +7,20 @@ runs on one machine, or a real robot on the same network, never hear these tests
 """
 
 import os
+from pathlib import Path
 import random
 import sys
-from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(1, 101)))
-os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+os.environ.setdefault('ROS_DOMAIN_ID', str(random.SystemRandom().randint(1, 101)))
+os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
 # CI runs hypothesis derandomized: the same examples on every run, so a submission cannot
 # fail on a rare random draw that no one can reproduce. Local runs keep exploring new
 # examples (and hypothesis prints a reproduction blob for anything they find).
 from hypothesis import settings  # noqa: E402
 
-settings.register_profile("ci", derandomize=True, print_blob=True)
-if os.environ.get("CI"):
-    settings.load_profile("ci")
+settings.register_profile('ci', derandomize=True, print_blob=True)
+if os.environ.get('CI'):
+    settings.load_profile('ci')

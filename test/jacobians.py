@@ -1,7 +1,7 @@
 """Hypothesis strategies for Jacobians built as U diag(σ) Vᵀ with known singular structure."""
 
-import numpy as np
 from hypothesis import strategies as st
+import numpy as np
 
 
 def orthogonal(rng: np.random.Generator, k: int) -> np.ndarray:
@@ -31,7 +31,8 @@ class Built:
 
 @st.composite
 def jacobians(draw, min_m=1, max_m=6, max_extra=2, allow_singular=True, max_zeros=2):
-    """Draw m, n = m + extra, singular values spread over six decades, some exactly zero.
+    """
+    Draw m, n = m + extra, singular values spread over six decades, some exactly zero.
 
     Non-zero singular values are kept 5 % apart, so the minimum singular vector is unique
     and a test can compare against U[:, -1]; `max_zeros` zeros make J exactly singular.

@@ -1,11 +1,12 @@
-"""In-process ROS 2 test harness: a private Context, an executor, and spin-until helpers.
+"""
+In-process ROS 2 test harness: a private Context, an executor, and spin-until helpers.
 
 No launch_testing: every node of a test lives in this process, on its own Context, so a
 test can start, stop and inspect nodes directly, and teardown never leaks into other tests.
 """
 
-import time
 from contextlib import contextmanager
+import time
 from typing import Callable, Iterator
 
 import rclpy
@@ -52,7 +53,7 @@ class RosHarness:
     def spin_future(self, future, timeout: float = 5.0):
         """Spin until an rclpy Future is done; return its result (raises on timeout)."""
         if not self.spin_until(future.done, timeout):
-            raise TimeoutError(f"future not done within {timeout} s")
+            raise TimeoutError(f'future not done within {timeout} s')
         return future.result()
 
     def close(self) -> None:

@@ -2,13 +2,18 @@
 
 import math
 
-import numpy as np
-import pytest
+from benchmarks.baselines import (
+    KdlWdls,
+    MoveItServoStyle,
+    servo_singularity_scale,
+    ServoThresholds,
+    wdls_gains,
+    WdlsConfig,
+)
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
-from benchmarks.baselines import (KdlWdls, MoveItServoStyle, ServoThresholds, WdlsConfig,
-                                  servo_singularity_scale, wdls_gains)
+import numpy as np
+import pytest
 from singular_filter.core.errors import ConfigError
 from singular_filter.core.status import Status
 
@@ -72,8 +77,10 @@ def test_scale_is_continuous_at_lower_threshold():
         assert servo_singularity_scale(17.0 + 1e-9, approaching, T)[0] == pytest.approx(1.0)
 
 
-@pytest.mark.parametrize("bad", [ServoThresholds(30.0, 17.0), ServoThresholds(0.0, 30.0),
-                                 ServoThresholds(17.0, 30.0, 0.0)])
+@pytest.mark.parametrize(
+    'bad',
+    [ServoThresholds(30.0, 17.0), ServoThresholds(0.0, 30.0), ServoThresholds(17.0, 30.0, 0.0)],
+)
 def test_invalid_thresholds_are_rejected(bad):
     """Thresholds out of order or a non-positive multiplier raise ConfigError."""
     with pytest.raises(ConfigError):
@@ -158,7 +165,7 @@ def test_wdls_equals_damped_normal_equations(rng):
     U, s, _ = np.linalg.svd(J)
     sigma_min = s[-1]
     lam_s = cfg.lam * math.sqrt(1 - (sigma_min / cfg.eps) ** 2) if sigma_min < cfg.eps else 0.0
-    D = np.where(s < cfg.eps, lam_s ** 2, 0.0)
+    D = np.where(s < cfg.eps, lam_s**2, 0.0)
     ref = J.T @ np.linalg.solve(J @ J.T + U @ np.diag(D) @ U.T, xdot)
     np.testing.assert_allclose(res.qdot, ref, rtol=1e-8, atol=1e-10)
     assert res.lam == pytest.approx(lam_s)
@@ -184,7 +191,7 @@ def test_wdls_gain_matches_its_defining_formula(sigma_min, eps):
     assert lam_s == pytest.approx(expect_lam)
     for g, sig in zip(gains, s):
         if sig < eps:
-            want = sig / (sig ** 2 + lam_s ** 2) if sig ** 2 + lam_s ** 2 > 0 else 0.0
+            want = sig / (sig**2 + lam_s**2) if sig**2 + lam_s**2 > 0 else 0.0
         else:
             want = 1.0 / sig
         assert g == pytest.approx(want)

@@ -1,25 +1,24 @@
 """Tests of singular_filter.core.controller (the composed cycle) and singular_filter.core.status."""
 
-import math
 from dataclasses import replace
+import math
 
-import numpy as np
-import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
-
+import numpy as np
+import pytest
 from singular_filter.core.controller import ControllerConfig, TeleopController
 from singular_filter.core.errors import ConfigError, InputError, ShapeError
 from singular_filter.core.kinematics import ArmKinematics
 from singular_filter.core.solver import SolverConfig, StepResult
-from singular_filter.core.status import Status, classify, describe
+from singular_filter.core.status import classify, describe, Status
 from singular_filter.core.task_space import TaskSpace
 
-PUMA = ArmKinematics.from_builtin("puma560")
-PLANAR = ArmKinematics.from_builtin("planar_2link")
+PUMA = ArmKinematics.from_builtin('puma560')
+PLANAR = ArmKinematics.from_builtin('planar_2link')
 Q_GENERIC = np.array([0.3, -0.8, 2.2, 0.4, 0.9, -0.2])  # well away from singularities/limits
-PINV = SolverConfig(formulation="pseudoinverse")
+PINV = SolverConfig(formulation='pseudoinverse')
 
 
 def fresh(config=None, kin=PUMA):
@@ -31,7 +30,8 @@ def rot(R, twist):
 
 
 puma_q = arrays(float, 6, elements=st.floats(-1.5, 1.5)).map(
-    lambda q: np.clip(q, PUMA.lower + 0.1, PUMA.upper - 0.1))
+    lambda q: np.clip(q, PUMA.lower + 0.1, PUMA.upper - 0.1)
+)
 twists = arrays(float, 6, elements=st.floats(-0.5, 0.5))
 
 
@@ -43,14 +43,14 @@ twists = arrays(float, 6, elements=st.floats(-0.5, 0.5))
 def test_tip_frame_twist_equals_the_twist_rotated_to_base(q, twist):
     """A twist in tip axes gives the same joint speeds as R times it in base axes."""
     R, _ = PUMA.forward(q)
-    tip = fresh().update(q, twist, "tip")
-    base = fresh().update(q, rot(R, twist), "base")
+    tip = fresh().update(q, twist, 'tip')
+    base = fresh().update(q, rot(R, twist), 'base')
     np.testing.assert_allclose(tip.qdot, base.qdot, rtol=1e-9, atol=1e-12)
 
 
 def test_tip_frame_command_moves_the_tip_along_its_own_axis():
     """A pure tip-z translation (undamped, generic pose) moves the tip origin along R[:, 2]."""
-    out = fresh(ControllerConfig(solver=PINV)).update(Q_GENERIC, [0, 0, 0.05, 0, 0, 0], "tip")
+    out = fresh(ControllerConfig(solver=PINV)).update(Q_GENERIC, [0, 0, 0.05, 0, 0, 0], 'tip')
     R, _ = PUMA.forward(Q_GENERIC)
     achieved = PUMA.jacobian(Q_GENERIC) @ out.qdot
     np.testing.assert_allclose(achieved[:3], 0.05 * R[:, 2], atol=1e-9)
@@ -61,19 +61,25 @@ def test_tip_frame_command_moves_the_tip_along_its_own_axis():
 
 
 @settings(max_examples=40, deadline=None)
-@given(puma_q, arrays(float, 6, elements=st.floats(-5.0, 5.0)),
-       st.sampled_from(["pseudoinverse", "constant", "variable", "filtered"]))
+@given(
+    puma_q,
+    arrays(float, 6, elements=st.floats(-5.0, 5.0)),
+    st.sampled_from(['pseudoinverse', 'constant', 'variable', 'filtered']),
+)
 def test_outputs_never_exceed_the_velocity_limits(q, twist, formulation):
     """Whatever the pose, command and formulation, |qdot_i| <= the limit in force."""
     twist = twist * np.array([1, 1, 1, 2, 2, 2]) / max(1.0, np.linalg.norm(twist[:3]))
-    cfg = ControllerConfig(solver=SolverConfig(formulation=formulation),
-                           velocity_limits=(0.3, 0.3, 0.3, 0.5, 0.5, 0.5),
-                           velocity_limit_scale=0.8)
+    cfg = ControllerConfig(
+        solver=SolverConfig(formulation=formulation),
+        velocity_limits=(0.3, 0.3, 0.3, 0.5, 0.5, 0.5),
+        velocity_limit_scale=0.8,
+    )
     ctl = fresh(cfg)
     out = ctl.update(q, np.clip(twist, -3.0, 3.0))
     assert np.all(np.abs(out.qdot) <= ctl.velocity_limits)
-    np.testing.assert_allclose(ctl.velocity_limits, 0.8 * np.minimum(PUMA.velocity_limits,
-                                                                     [.3, .3, .3, .5, .5, .5]))
+    np.testing.assert_allclose(
+        ctl.velocity_limits, 0.8 * np.minimum(PUMA.velocity_limits, [0.3, 0.3, 0.3, 0.5, 0.5, 0.5])
+    )
 
 
 def test_velocity_scaling_keeps_the_solver_direction():
@@ -84,7 +90,9 @@ def test_velocity_scaling_keeps_the_solver_direction():
     assert tight.velocity_scale < 1.0
     np.testing.assert_allclose(tight.qdot, tight.velocity_scale * loose.qdot, rtol=1e-12)
     assert tight.status == Status.VELOCITY_LIMITED or tight.status in (
-        Status.DECELERATE_FOR_APPROACHING_SINGULARITY, Status.DECELERATE_FOR_LEAVING_SINGULARITY)
+        Status.DECELERATE_FOR_APPROACHING_SINGULARITY,
+        Status.DECELERATE_FOR_LEAVING_SINGULARITY,
+    )
     # the slowdown shows in the final tracking error: 1 - s along the solver's direction
     assert tight.tracking_error >= loose.tracking_error
 
@@ -113,7 +121,7 @@ def _twist_that_drives(joint, q, sign=+1.0):
     return 0.1 * PUMA.jacobian(q) @ e + 0.05 * PUMA.jacobian(q) @ np.array([1, 0, 0, 1, 0, 1.0])
 
 
-@pytest.mark.parametrize("formulation", ["pseudoinverse", "filtered"])
+@pytest.mark.parametrize('formulation', ['pseudoinverse', 'filtered'])
 def test_blocked_joint_stays_put_and_the_others_still_track(formulation):
     """Joint2 in its band is held (qdot 0) and the other joints still cut the task error."""
     q = _near_upper_limit_of_joint2()
@@ -125,7 +133,7 @@ def test_blocked_joint_stays_put_and_the_others_still_track(formulation):
     assert out.blocked[1] and out.status == Status.JOINT_BOUND
     assert out.qdot[1] == 0.0
     assert out.tracking_error < 0.9  # the remaining five joints still do most of the work
-    assert "joint2" in out.message
+    assert 'joint2' in out.message
 
 
 def test_resolving_beats_zeroing_after_the_solve():
@@ -167,16 +175,19 @@ def test_simulated_push_into_a_limit_never_crosses_it():
 # ---------------------------------------------------------------- reconfigure
 
 
-@pytest.mark.parametrize("bad", [
-    ControllerConfig(velocity_limit_scale=2.0),
-    ControllerConfig(velocity_limits=(1.0, 1.0)),
-    ControllerConfig(velocity_limits=(1.0, 1.0, 1.0, 1.0, 1.0, 0.0)),
-    ControllerConfig(position_margin=-0.1),
-    ControllerConfig(max_linear_speed=0.0),
-    ControllerConfig(twist_scale_angular=math.nan),
-    ControllerConfig(solver=SolverConfig(qdot_max=-1.0)),
-    ControllerConfig(solver=SolverConfig(formulation="magic")),
-])
+@pytest.mark.parametrize(
+    'bad',
+    [
+        ControllerConfig(velocity_limit_scale=2.0),
+        ControllerConfig(velocity_limits=(1.0, 1.0)),
+        ControllerConfig(velocity_limits=(1.0, 1.0, 1.0, 1.0, 1.0, 0.0)),
+        ControllerConfig(position_margin=-0.1),
+        ControllerConfig(max_linear_speed=0.0),
+        ControllerConfig(twist_scale_angular=math.nan),
+        ControllerConfig(solver=SolverConfig(qdot_max=-1.0)),
+        ControllerConfig(solver=SolverConfig(formulation='magic')),
+    ],
+)
 def test_bad_reconfigure_leaves_the_old_config_in_force(bad):
     """A rejected config raises ConfigError and the controller behaves exactly as before."""
     good = ControllerConfig(velocity_limits=(0.2,) * 6)
@@ -209,16 +220,19 @@ def test_constructor_rejects_a_task_larger_than_the_arm():
 # ---------------------------------------------------------------- bad inputs and failures
 
 
-@pytest.mark.parametrize("q, twist, frame, error", [
-    (Q_GENERIC, [math.nan, 0, 0, 0, 0, 0], "base", InputError),
-    (Q_GENERIC, [0, 0, 0, 0, 0, math.inf], "base", InputError),
-    (Q_GENERIC, [100.0, 0, 0, 0, 0, 0], "base", InputError),  # absurd: > 5 m/s
-    (Q_GENERIC, [0, 0, 0], "base", ShapeError),
-    (Q_GENERIC, ["a"] * 6, "base", InputError),
-    (Q_GENERIC, [0] * 6, "world", InputError),
-    (np.full(6, math.nan), [0] * 6, "base", InputError),
-    (np.zeros(5), [0] * 6, "base", ShapeError),
-])
+@pytest.mark.parametrize(
+    'q, twist, frame, error',
+    [
+        (Q_GENERIC, [math.nan, 0, 0, 0, 0, 0], 'base', InputError),
+        (Q_GENERIC, [0, 0, 0, 0, 0, math.inf], 'base', InputError),
+        (Q_GENERIC, [100.0, 0, 0, 0, 0, 0], 'base', InputError),  # absurd: > 5 m/s
+        (Q_GENERIC, [0, 0, 0], 'base', ShapeError),
+        (Q_GENERIC, ['a'] * 6, 'base', InputError),
+        (Q_GENERIC, [0] * 6, 'world', InputError),
+        (np.full(6, math.nan), [0] * 6, 'base', InputError),
+        (np.zeros(5), [0] * 6, 'base', ShapeError),
+    ],
+)
 def test_bad_inputs_raise_the_documented_error(q, twist, frame, error):
     """Unusable q, twist or frame raise InputError / ShapeError (the node then sends zeros)."""
     with pytest.raises(error):
@@ -234,7 +248,7 @@ class _BrokenKinematics:
     def __getattr__(self, name):
         return getattr(self._kin, name)
 
-    def forward_and_jacobian(self, q, expressed_in="base"):
+    def forward_and_jacobian(self, q, expressed_in='base'):
         R, p, J = self._kin.forward_and_jacobian(q, expressed_in)
         return R, p, np.full_like(J, math.nan)
 
@@ -242,9 +256,10 @@ class _BrokenKinematics:
 def test_numerical_failure_gives_zeros_and_says_so():
     """A non-finite intermediate yields all-zero speeds and status NON_FINITE_OUTPUT."""
     out = TeleopController(_BrokenKinematics(PUMA), ControllerConfig()).update(
-        Q_GENERIC, [0.1, 0, 0, 0, 0, 0])
+        Q_GENERIC, [0.1, 0, 0, 0, 0, 0]
+    )
     np.testing.assert_array_equal(out.qdot, np.zeros(6))
-    assert out.status == Status.NON_FINITE_OUTPUT and "numerical failure" in out.message
+    assert out.status == Status.NON_FINITE_OUTPUT and 'numerical failure' in out.message
 
 
 def test_zero_command_gives_zero_speeds():
@@ -256,18 +271,19 @@ def test_zero_command_gives_zero_speeds():
 
 def test_zero_output_is_zero_with_the_given_status():
     """zero_output() returns zeros, no solver step and the status asked for."""
-    out = fresh().zero_output(Status.JOINT_STATE_STALE, "no joint_states for 0.5 s")
+    out = fresh().zero_output(Status.JOINT_STATE_STALE, 'no joint_states for 0.5 s')
     np.testing.assert_array_equal(out.qdot, np.zeros(6))
     assert out.step is None and out.status == Status.JOINT_STATE_STALE
-    assert "0.5 s" in out.message
+    assert '0.5 s' in out.message
 
 
 def test_planar_arm_with_a_two_axis_task():
     """The 2-link arm with task (vx, vy) tracks a generic command exactly (undamped)."""
-    cfg = ControllerConfig(solver=PINV, task=TaskSpace(("vx", "vy")))
+    cfg = ControllerConfig(solver=PINV, task=TaskSpace(('vx', 'vy')))
     out = TeleopController(PLANAR, cfg).update([0.4, 1.1], [0.1, -0.05, 0, 0, 0, 0])
-    np.testing.assert_allclose(PLANAR.jacobian([0.4, 1.1])[:2] @ out.qdot, [0.1, -0.05],
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        PLANAR.jacobian([0.4, 1.1])[:2] @ out.qdot, [0.1, -0.05], atol=1e-12
+    )
     assert out.tracking_error < 1e-12
 
 
@@ -275,26 +291,48 @@ def test_planar_arm_with_a_two_axis_task():
 
 
 def _step(sigma, lam=0.0, alpha=0.0, error=0.1):
-    return StepResult(qdot=np.zeros(2), sigma_min=sigma, lam=lam, alpha=alpha,
-                      sigma_eff=sigma, tracking_error=error, qdot_norm=0.0)
+    return StepResult(
+        qdot=np.zeros(2),
+        sigma_min=sigma,
+        lam=lam,
+        alpha=alpha,
+        sigma_eff=sigma,
+        tracking_error=error,
+        qdot_norm=0.0,
+    )
 
 
 def test_damping_that_costs_no_tracking_is_not_reported_as_a_singularity():
     """Active α with the command tracked exactly (or no command) is NO_WARNING, not 'decelerate'."""
     assert classify(_step(0.01, alpha=0.08, error=0.0), 0.02) is Status.NO_WARNING
     assert classify(_step(0.01, alpha=0.08, error=0.005), 0.02) is Status.NO_WARNING
-    assert classify(_step(0.01, alpha=0.08, error=0.05), 0.02) is \
-        Status.DECELERATE_FOR_APPROACHING_SINGULARITY
+    assert (
+        classify(_step(0.01, alpha=0.08, error=0.05), 0.02)
+        is Status.DECELERATE_FOR_APPROACHING_SINGULARITY
+    )
 
 
 def test_status_values_agree_with_moveit_servo():
     """Codes shared with MoveIt Servo keep Servo's numbers; own codes start at 10."""
-    assert (Status.NO_WARNING, Status.DECELERATE_FOR_APPROACHING_SINGULARITY,
-            Status.HALT_FOR_SINGULARITY, Status.DECELERATE_FOR_LEAVING_SINGULARITY,
-            Status.JOINT_BOUND) == (0, 1, 2, 3, 6)
-    assert all(s >= 10 for s in Status if s.name not in (
-        "NO_WARNING", "DECELERATE_FOR_APPROACHING_SINGULARITY", "HALT_FOR_SINGULARITY",
-        "DECELERATE_FOR_LEAVING_SINGULARITY", "JOINT_BOUND"))
+    assert (
+        Status.NO_WARNING,
+        Status.DECELERATE_FOR_APPROACHING_SINGULARITY,
+        Status.HALT_FOR_SINGULARITY,
+        Status.DECELERATE_FOR_LEAVING_SINGULARITY,
+        Status.JOINT_BOUND,
+    ) == (0, 1, 2, 3, 6)
+    assert all(
+        s >= 10
+        for s in Status
+        if s.name
+        not in (
+            'NO_WARNING',
+            'DECELERATE_FOR_APPROACHING_SINGULARITY',
+            'HALT_FOR_SINGULARITY',
+            'DECELERATE_FOR_LEAVING_SINGULARITY',
+            'JOINT_BOUND',
+        )
+    )
 
 
 def test_classify_direction_follows_sigma_while_damping():
@@ -323,8 +361,8 @@ def test_classify_priorities():
 def test_describe_is_readable():
     """describe() names the situation and prints sigma_min and the active damping."""
     text = describe(Status.DECELERATE_FOR_APPROACHING_SINGULARITY, _step(0.012, lam=0.06))
-    assert text == "near singularity (approaching), σ̂_min 0.012, damping λ 0.06"
-    assert "speed scale 0.5" in describe(Status.VELOCITY_LIMITED, _step(0.3), velocity_scale=0.5)
+    assert text == 'near singularity (approaching), σ̂_min 0.012, damping λ 0.06'
+    assert 'speed scale 0.5' in describe(Status.VELOCITY_LIMITED, _step(0.3), velocity_scale=0.5)
 
 
 def test_controller_reports_approaching_then_leaving_the_wrist_singularity():
@@ -340,12 +378,15 @@ def test_controller_reports_approaching_then_leaving_the_wrist_singularity():
     assert set(seen[17:]) == {Status.DECELERATE_FOR_LEAVING_SINGULARITY}
 
 
-@pytest.mark.parametrize("rate_hz, delay_cycles", [(250, 0), (250, 2), (250, 5), (100, 2),
-                                                   (50, 0)])
+@pytest.mark.parametrize(
+    'rate_hz, delay_cycles', [(250, 0), (250, 2), (250, 5), (100, 2), (50, 0)]
+)
 def test_stale_joint_state_and_slow_loops_never_cross_a_limit(rate_hz, delay_cycles):
-    """Joint 5 pushed at 5 rad/s stays inside its hard limit even when the loop is slow or the
-    controller sees q several cycles late (the commands in flight are accounted for)."""
-    kin = ArmKinematics.from_builtin("puma560")
+    """
+    Joint 5 pushed at 5 rad/s stays inside its hard limit even when the loop is slow or the
+    controller sees q several cycles late (the commands in flight are accounted for).
+    """
+    kin = ArmKinematics.from_builtin('puma560')
     c = TeleopController(kin, ControllerConfig(position_margin=0.02))
     dt = 1.0 / rate_hz
     q = np.array([0.0, -0.8, 2.2, 0.0, kin.upper[4] - 0.1, 0.0])
@@ -353,22 +394,25 @@ def test_stale_joint_state_and_slow_loops_never_cross_a_limit(rate_hz, delay_cyc
     worst = -math.inf
     for _ in range(300):
         seen = history[-(delay_cycles + 1)]
-        out = c.update(seen, [0.0, 0.0, 0.0, 0.0, 5.0, 0.0], "tip", period=dt,
-                       age=dt * delay_cycles)
+        out = c.update(
+            seen, [0.0, 0.0, 0.0, 0.0, 5.0, 0.0], 'tip', period=dt, age=dt * delay_cycles
+        )
         q = q + out.qdot * dt
         history.append(q.copy())
         worst = max(worst, q[4] - kin.upper[4])
-    assert worst <= 0.0, f"joint5 crossed its limit by {worst:.4f} rad"
+    assert worst <= 0.0, f'joint5 crossed its limit by {worst:.4f} rad'
 
 
 def test_joint_without_velocity_limit_is_refused():
     """A URDF velocity="0" (or no <limit>) must not mean 'unlimited': ConfigError names it."""
     from singular_filter.core.models import builtin_urdf_path
-    xml = builtin_urdf_path("planar_2link").read_text()
+
+    xml = builtin_urdf_path('planar_2link').read_text()
     import re
+
     xml = re.sub(r'velocity="[^"]*"', 'velocity="0"', xml)
     kin = ArmKinematics.from_urdf_string(xml)
-    cfg = ControllerConfig(task=TaskSpace.parse("vx,vy"))
-    with pytest.raises(ConfigError, match="velocity_limits"):
+    cfg = ControllerConfig(task=TaskSpace.parse('vx,vy'))
+    with pytest.raises(ConfigError, match='velocity_limits'):
         TeleopController(kin, cfg)
     TeleopController(kin, replace(cfg, velocity_limits=(1.0, 1.0)))  # explicit limits fix it

@@ -2,10 +2,10 @@
 
 import math
 
+from hypothesis import given, settings
+from hypothesis import strategies as st
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
-
 from singular_filter.core.damping import (
     check_law_settings,
     condition_lambda,
@@ -38,8 +38,9 @@ def test_joint_speed_law_keeps_every_component_within_bound(qdot_max, sigma):
 @given(qdot_maxes, st.floats(1.0, 1e3))
 def test_joint_speed_law_is_zero_above_inverse_bound(qdot_max, factor):
     """λ = 0 whenever σ ≥ 1/θ̇_max: the undamped solution already meets the bound."""
-    assert joint_speed_lambda(factor / qdot_max, qdot_max,
-                              lambda_max_from_qdot_max(qdot_max)) == 0.0
+    assert (
+        joint_speed_lambda(factor / qdot_max, qdot_max, lambda_max_from_qdot_max(qdot_max)) == 0.0
+    )
 
 
 @settings(max_examples=100, derandomize=True)
@@ -86,18 +87,26 @@ def test_condition_law_bounds_condition_number(sigma_min, ratio, kappa_max):
         assert kappa == pytest.approx(kappa_max, rel=1e-9)
 
 
-@pytest.mark.parametrize("kwargs, name", [
-    (dict(law="bogus"), "damping_law"),
-    (dict(qdot_max=0.0), "qdot_max"),
-    (dict(qdot_max=math.nan), "qdot_max"),
-    (dict(lambda_max=-1.0), "lambda_max"),
-    (dict(residual_max=1.0), "residual_max"),
-    (dict(kappa_max=1.0), "kappa_max"),
-])
+@pytest.mark.parametrize(
+    'kwargs, name',
+    [
+        ({'law': 'bogus'}, 'damping_law'),
+        ({'qdot_max': 0.0}, 'qdot_max'),
+        ({'qdot_max': math.nan}, 'qdot_max'),
+        ({'lambda_max': -1.0}, 'lambda_max'),
+        ({'residual_max': 1.0}, 'residual_max'),
+        ({'kappa_max': 1.0}, 'kappa_max'),
+    ],
+)
 def test_bad_law_settings_are_refused_by_name(kwargs, name):
     """Each out-of-domain setting raises ConfigError naming that setting."""
-    args = dict(law="joint_speed", qdot_max=1.0, lambda_max=0.5, residual_max=0.1,
-                kappa_max=100.0)
+    args = {
+        'law': 'joint_speed',
+        'qdot_max': 1.0,
+        'lambda_max': 0.5,
+        'residual_max': 0.1,
+        'kappa_max': 100.0,
+    }
     args.update(kwargs)
     with pytest.raises(ConfigError, match=name):
         check_law_settings(**args)

@@ -4,14 +4,20 @@ import math
 
 import numpy as np
 import pytest
-
-from singular_filter.tools.demo_report import (STATE_FIELDS, Recorder, format_summary,
-                                         plot_recording, sign_changes, status_line, summarize)
 from singular_filter.core.status import Status
+from singular_filter.tools.demo_report import (
+    format_summary,
+    plot_recording,
+    Recorder,
+    sign_changes,
+    STATE_FIELDS,
+    status_line,
+    summarize,
+)
 
-NAMES = ("a", "b")
+NAMES = ('a', 'b')
 LIMITS = (2.0, 4.0)
-LABEL = ",".join(STATE_FIELDS)
+LABEL = ','.join(STATE_FIELDS)
 
 
 def _state(sigma=0.1, err=0.0, status=Status.NO_WARNING):
@@ -25,7 +31,7 @@ def _recording():
         t = 0.1 * k
         rec.add_twist(t, (0.1 if 2 <= k <= 8 else 0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
         rec.add_state(t + 0.01, LABEL, _state(sigma=0.1 - 0.005 * k, err=0.01 * k))
-        rec.add_joint_state(t + 0.02, ["extra", "b", "a"], [9.0, ang, 1.0], [0.0, 0.1, 0.2])
+        rec.add_joint_state(t + 0.02, ['extra', 'b', 'a'], [9.0, ang, 1.0], [0.0, 0.1, 0.2])
         rec.add_command(t + 0.03, [0.5 * k / 10, -1.0 * k / 10])
     return rec
 
@@ -42,15 +48,15 @@ def test_joint_states_are_mapped_by_name():
 def test_state_labels_reorder_the_fields():
     """filter_state fields are read by their label, not their position."""
     rec = Recorder(NAMES, LIMITS)
-    rec.add_state(0.0, "status,sigma_min", [3.0, 0.25])
-    assert rec.field("sigma_min")[0] == 0.25 and rec.field("status")[0] == 3.0
-    assert math.isnan(rec.field("lambda")[0])
+    rec.add_state(0.0, 'status,sigma_min', [3.0, 0.25])
+    assert rec.field('sigma_min')[0] == 0.25 and rec.field('status')[0] == 3.0
+    assert math.isnan(rec.field('lambda')[0])
 
 
 def test_summary_numbers_follow_from_the_samples():
     """Max speed ratio, min sigma, crossings and mean error over moving cycles are as defined."""
     rec = _recording()
-    s = summarize(rec, script="x", formulation="filtered", duration_s=1.0, singular_joint="b")
+    s = summarize(rec, script='x', formulation='filtered', duration_s=1.0, singular_joint='b')
     # last command: [0.5, -1.0]; ratios 0.25 and 0.25 -> joint a first at the max
     assert s.max_speed_ratio == pytest.approx(0.25)
     assert s.max_joint_speed == pytest.approx(1.0)
@@ -60,7 +66,7 @@ def test_summary_numbers_follow_from_the_samples():
     moving = [0.01 * k for k in range(2, 9)]
     assert s.mean_tracking_error == pytest.approx(np.mean(moving))
     assert s.non_finite_commands == 0
-    assert s.statuses == {"NO_WARNING": 11}
+    assert s.statuses == {'NO_WARNING': 11}
     assert s.ok
 
 
@@ -69,11 +75,11 @@ def test_bad_commands_fail_the_checks():
     rec = _recording()
     rec.add_command(2.0, [math.nan, 0.0])
     rec.add_command(2.1, [0.0, 5.0])
-    s = summarize(rec, script="x", formulation="f", duration_s=1.0, singular_joint="b")
+    s = summarize(rec, script='x', formulation='f', duration_s=1.0, singular_joint='b')
     assert s.non_finite_commands == 1
     assert s.max_speed_ratio == pytest.approx(1.25)
-    assert not s.checks["all_commands_finite"]
-    assert not s.checks["joint_speeds_within_limits"]
+    assert not s.checks['all_commands_finite']
+    assert not s.checks['joint_speeds_within_limits']
     assert not s.ok
 
 
@@ -83,12 +89,13 @@ def test_no_crossing_fails_the_singularity_check():
     for k in range(5):
         rec.add_joint_state(k, NAMES, [0.0, 0.1 + k], [0.0, 0.0])
         rec.add_command(k, [0.0, 0.0])
-    s = summarize(rec, script="x", formulation="f", duration_s=1.0, singular_joint="b")
-    assert s.singular_joint_crossings == 0 and not s.checks["singularity_crossed"]
+    s = summarize(rec, script='x', formulation='f', duration_s=1.0, singular_joint='b')
+    assert s.singular_joint_crossings == 0 and not s.checks['singularity_crossed']
 
 
-@pytest.mark.parametrize("x, n", [([1, -1, 1], 2), ([1, 0, 1], 0), ([1, 0, -1], 1),
-                                  ([math.nan, -1, 2], 1), ([], 0)])
+@pytest.mark.parametrize(
+    'x, n', [([1, -1, 1], 2), ([1, 0, 1], 0), ([1, 0, -1], 1), ([math.nan, -1, 2], 1), ([], 0)]
+)
 def test_sign_changes_skip_zeros_and_nans(x, n):
     """sign_changes counts changes of sign between non-zero finite samples."""
     assert sign_changes(np.array(x, dtype=float)) == n
@@ -97,14 +104,15 @@ def test_sign_changes_skip_zeros_and_nans(x, n):
 def test_status_line_and_summary_text_carry_the_numbers():
     """The live line shows the latest sigma, error in % and the singular joint in degrees."""
     rec = _recording()
-    line = status_line(rec, 1.0, "b")
-    assert "σ̂min=0.0500" in line and "err= 10.0 %" in line and "b= -11.5°" in line
-    text = format_summary(summarize(rec, script="x", formulation="f", duration_s=1.0,
-                                    singular_joint="b"))
-    assert "b crossed 0: 1 time(s)" in text and "non-finite commands: 0" in text
+    line = status_line(rec, 1.0, 'b')
+    assert 'σ̂min=0.0500' in line and 'err= 10.0 %' in line and 'b= -11.5°' in line
+    text = format_summary(
+        summarize(rec, script='x', formulation='f', duration_s=1.0, singular_joint='b')
+    )
+    assert 'b crossed 0: 1 time(s)' in text and 'non-finite commands: 0' in text
 
 
 def test_plot_is_written_as_png(tmp_path):
     """plot_recording writes a PNG file (magic bytes) at the requested path."""
-    path = plot_recording(_recording(), tmp_path / "sub" / "demo.png", "t", "b")
-    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    path = plot_recording(_recording(), tmp_path / 'sub' / 'demo.png', 't', 'b')
+    assert path.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'

@@ -4,15 +4,14 @@ import math
 
 import numpy as np
 import pytest
-
-from singular_filter.tools.demo_scenario import HOME_POSES, SCRIPTS, TwistSegment, get_script
 from singular_filter.core.errors import ConfigError
 from singular_filter.core.kinematics import ArmKinematics
-from singular_filter.ros.params import SPEC_BY_NAME
 from singular_filter.core.solver import Solver, SolverConfig
+from singular_filter.ros.params import SPEC_BY_NAME
+from singular_filter.tools.demo_scenario import get_script, HOME_POSES, SCRIPTS, TwistSegment
 
 #: the filter node's default bound, so the check matches what the demo runs
-QDOT_MAX = SPEC_BY_NAME["qdot_max"].default
+QDOT_MAX = SPEC_BY_NAME['qdot_max'].default
 DT = 1.0 / 250.0
 
 
@@ -40,7 +39,7 @@ def _sign_changes(x):
     return int(np.count_nonzero(s[1:] != s[:-1]))
 
 
-@pytest.mark.parametrize("model", sorted(HOME_POSES))
+@pytest.mark.parametrize('model', sorted(HOME_POSES))
 def test_home_poses_are_inside_the_limits_and_away_from_singularities(model):
     """Each home pose lies within the URDF limits and its Jacobian is well conditioned."""
     kin = ArmKinematics.from_builtin(model)
@@ -53,7 +52,7 @@ def test_home_poses_are_inside_the_limits_and_away_from_singularities(model):
 
 def test_twist_at_is_piecewise_constant_and_ends():
     """twist_at returns each segment over its own interval, zero before 0 and None at the end."""
-    script = get_script("wrist_singularity")
+    script = get_script('wrist_singularity')
     start = 0.0
     for seg in script.segments:
         assert script.twist_at(start + 0.5 * seg.duration) == seg
@@ -65,16 +64,18 @@ def test_twist_at_is_piecewise_constant_and_ends():
 
 def test_unknown_script_names_the_available_ones():
     """get_script of an unknown name raises ConfigError listing the scripts."""
-    with pytest.raises(ConfigError, match="wrist_singularity"):
-        get_script("nope")
+    with pytest.raises(ConfigError, match='wrist_singularity'):
+        get_script('nope')
 
 
 def test_wrist_script_crosses_theta5_with_the_filter_but_blows_up_the_pseudoinverse():
-    """Filtered: theta_5 changes sign twice, joints stay within limits and the speed bound;
-    pseudoinverse on the same commands: joint speeds beyond the PUMA's velocity limits."""
-    script = get_script("wrist_singularity")
+    """
+    Filtered: theta_5 changes sign twice, joints stay within limits and the speed bound;
+    pseudoinverse on the same commands: joint speeds beyond the PUMA's velocity limits.
+    """
+    script = get_script('wrist_singularity')
     j5 = 4
-    kin, qs, speeds, cmd = _run(script, "filtered", slice(None))
+    kin, qs, speeds, cmd = _run(script, 'filtered', slice(None))
     assert _sign_changes(qs[:, j5]) == 2
     assert np.all(qs >= kin.lower) and np.all(qs <= kin.upper)
     norms = np.linalg.norm(speeds, axis=1)
@@ -83,15 +84,15 @@ def test_wrist_script_crosses_theta5_with_the_filter_but_blows_up_the_pseudoinve
     assert np.all(norms <= 1.05 * bound * cmd + 1e-12)
     assert np.all(np.abs(speeds) <= kin.velocity_limits)
 
-    _, qs_p, speeds_p, _ = _run(script, "pseudoinverse", slice(None))
+    _, qs_p, speeds_p, _ = _run(script, 'pseudoinverse', slice(None))
     assert np.max(np.abs(speeds_p) / kin.velocity_limits) > 2.0
     assert _sign_changes(qs_p[:, j5]) == 0  # it flips the wrist instead of crossing
 
 
 def test_reach_script_drives_the_two_link_arm_into_its_elbow_singularity():
     """reach_out takes the 2-link elbow to within a few degrees of theta_2 = 0 under the filter."""
-    script = get_script("reach_out")
-    kin, qs, speeds, cmd = _run(script, "filtered", [0, 1])
+    script = get_script('reach_out')
+    kin, qs, speeds, cmd = _run(script, 'filtered', [0, 1])
     assert np.min(np.abs(qs[:, 1])) < math.radians(5.0)
     assert np.all(np.isfinite(speeds))
     bound = SolverConfig(qdot_max=QDOT_MAX).joint_speed_bound

@@ -1,4 +1,5 @@
-"""Fault injection on the running filter node: dropouts, bursts, parameter storms, garbage.
+"""
+Fault injection on the running filter node: dropouts, bursts, parameter storms, garbage.
 
 Whatever arrives, every published command is finite and within the velocity limits, the
 fault is counted and reported, and the node keeps publishing. Run with ``-s`` to see the
@@ -13,13 +14,12 @@ import numpy as np
 import pytest
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
-
-from singular_filter.ros import params
 from singular_filter.core.status import Status
-from test_filter_node import Rig, replay_matches, ros  # noqa: F401 (ros is a fixture)
+from singular_filter.ros import params
+from test_filter_node import replay_matches, Rig, ros  # noqa: F401 (ros is a fixture)
 
 MOVE = ((0.05, -0.02, 0.03), (0.0, 0.1, 0.0))
-LATENCIES: dict[str, list[float]] = {"joint_state_timeout": [], "command_timeout": []}
+LATENCIES: dict[str, list[float]] = {'joint_state_timeout': [], 'command_timeout': []}
 
 
 def assert_safe(rig):
@@ -38,31 +38,35 @@ def first_zero_after(rig, t):
     return None
 
 
-@pytest.fixture(scope="module", autouse=True)
+@pytest.fixture(scope='module', autouse=True)
 def report_latency():
     yield
     for name, values in LATENCIES.items():
         if values:
-            print(f"\nstale -> first zero command, beyond {name}: worst "
-                  f"{1e3 * max(values):.1f} ms over {len(values)} dropouts "
-                  f"(loop period {1e3 / params.SPEC_BY_NAME['rate_hz'].default:.1f} ms)")
+            print(
+                f'\nstale -> first zero command, beyond {name}: worst '
+                f'{1e3 * max(values):.1f} ms over {len(values)} dropouts '
+                f'(loop period {1e3 / params.SPEC_BY_NAME["rate_hz"].default:.1f} ms)'
+            )
 
 
 def test_joint_state_dropout_zeros_then_resumes(ros):
-    """While joint states stop the output is zero; when they resume the command is the core's
-    output again; the stale->zero delay beyond the timeout is recorded."""
-    rig = Rig(ros, {"joint_state_timeout": 0.05})
+    """
+    While joint states stop the output is zero; when they resume the command is the core's
+    output again; the stale->zero delay beyond the timeout is recorded.
+    """
+    rig = Rig(ros, {'joint_state_timeout': 0.05})
     rig.twist = MOVE
     for _ in range(3):
         assert rig.moving()
         rig.js_on = False
         assert rig.stopped()
-        stale_at = rig.last_js_time + rig.node.values["joint_state_timeout"]
-        LATENCIES["joint_state_timeout"].append(first_zero_after(rig, stale_at) - stale_at)
+        stale_at = rig.last_js_time + rig.node.values['joint_state_timeout']
+        LATENCIES['joint_state_timeout'].append(first_zero_after(rig, stale_at) - stale_at)
         assert rig.states[-1].data[-1] == float(Status.JOINT_STATE_STALE)
         rig.js_on = True
     assert rig.moving()
-    assert rig.events.count("reset") == 3  # each recovery re-initialises the estimate
+    assert rig.events.count('reset') == 3  # each recovery re-initialises the estimate
     assert replay_matches(rig.events, rig.reference())
     assert rig.node.counters.stale_joint_state_cycles > 0
     assert_safe(rig)
@@ -70,24 +74,30 @@ def test_joint_state_dropout_zeros_then_resumes(ros):
 
 def test_command_dropout_zeros_with_measured_latency(ros):
     """When the operator goes silent the output is zero one timeout later; delay recorded."""
-    rig = Rig(ros, {"command_timeout": 0.05, "stamp_max_age": 0.05})
+    rig = Rig(ros, {'command_timeout': 0.05, 'stamp_max_age': 0.05})
     for _ in range(3):
         rig.twist = MOVE
         assert rig.moving()
         rig.twist = None
         assert rig.stopped()
-        stale_at = rig.last_twist_time + rig.node.values["command_timeout"]
-        LATENCIES["command_timeout"].append(first_zero_after(rig, stale_at) - stale_at)
+        stale_at = rig.last_twist_time + rig.node.values['command_timeout']
+        LATENCIES['command_timeout'].append(first_zero_after(rig, stale_at) - stale_at)
     assert_safe(rig)
 
 
 def test_command_burst_at_ten_times_loop_rate(ros):
-    """Ten twists per loop period: the core only ever sees twists that were sent, the latest
-    wins, the node keeps its cycle, and every output is safe."""
+    """
+    Ten twists per loop period: the core only ever sees twists that were sent, the latest
+    wins, the node keeps its cycle, and every output is safe.
+    """
     rig = Rig(ros)
-    assert ros.spin_until(lambda: rig.node.last_tick is not None
-                          and rig.node.last_tick.status == Status.COMMAND_STALE, 3.0)
-    period = 1.0 / rig.node.values["rate_hz"]
+    assert ros.spin_until(
+        lambda: (
+            rig.node.last_tick is not None and rig.node.last_tick.status == Status.COMMAND_STALE
+        ),
+        3.0,
+    )
+    period = 1.0 / rig.node.values['rate_hz']
     sent = []
     cycles_before = rig.node.counters.cycles
     deadline = time.monotonic() + 0.5
@@ -111,15 +121,35 @@ def test_command_burst_at_ten_times_loop_rate(ros):
 
 # (name, value) candidates for the storm: valid, out of range, wrong type, and values whose
 # validity depends on what was set before them (cross-field rules).
-STORM = [("qdot_max", 3), ("qdot_max", 8.0), ("qdot_max", 1e-5), ("lambda_max", 0.05),
-         ("lambda_max", 0.3), ("lambda_max", 0), ("formulation", "variable"),
-         ("formulation", "constant"), ("formulation", "bogus"), ("damping_law", "residual"),
-         ("damping_law", "joint_speed"), ("rate_hz", 100), ("rate_hz", 400.0),
-         ("rate_hz", 0.5), ("twist_scale_linear", 0.5), ("twist_scale_linear", 2),
-         ("command_timeout", 0.3), ("stamp_max_age", 0.2), ("stamp_max_age", 0.6),
-         ("task_axes", "vx,vy,vz"), ("task_axes", "vx,vy,vz,wx,wy,wz"), ("task_axes", "bad"),
-         ("alpha_max", 0.01), ("alpha_law", "constant"), ("qdot_max", "fast"),
-         ("robot_model", "planar_2link"), ("velocity_limit_scale", 0.5)]
+STORM = [
+    ('qdot_max', 3),
+    ('qdot_max', 8.0),
+    ('qdot_max', 1e-5),
+    ('lambda_max', 0.05),
+    ('lambda_max', 0.3),
+    ('lambda_max', 0),
+    ('formulation', 'variable'),
+    ('formulation', 'constant'),
+    ('formulation', 'bogus'),
+    ('damping_law', 'residual'),
+    ('damping_law', 'joint_speed'),
+    ('rate_hz', 100),
+    ('rate_hz', 400.0),
+    ('rate_hz', 0.5),
+    ('twist_scale_linear', 0.5),
+    ('twist_scale_linear', 2),
+    ('command_timeout', 0.3),
+    ('stamp_max_age', 0.2),
+    ('stamp_max_age', 0.6),
+    ('task_axes', 'vx,vy,vz'),
+    ('task_axes', 'vx,vy,vz,wx,wy,wz'),
+    ('task_axes', 'bad'),
+    ('alpha_max', 0.01),
+    ('alpha_law', 'constant'),
+    ('qdot_max', 'fast'),
+    ('robot_model', 'planar_2link'),
+    ('velocity_limit_scale', 0.5),
+]
 
 
 def _predict(values, name, value):
@@ -132,11 +162,13 @@ def _predict(values, name, value):
 
 
 def test_parameter_storm_while_moving(ros):
-    """Forty parameter sets fired without waiting while the arm moves: each is accepted or
+    """
+    Forty parameter sets fired without waiting while the arm moves: each is accepted or
     refused exactly as params.validate decides in arrival order, the final configuration is
-    the one those decisions imply, and every output stays safe."""
+    the one those decisions imply, and every output stays safe.
+    """
     rig = Rig(ros)
-    client = AsyncParameterClient(rig.peer, "singular_filter")
+    client = AsyncParameterClient(rig.peer, 'singular_filter')
     assert client.wait_for_services(5.0)
     rig.twist = MOVE
     assert rig.moving()
@@ -164,26 +196,27 @@ def _huge_twist(rig):
 
 
 def _future_stamp(rig):
-    rig.twist_frame, rig.stamp_offset = "base_link", 10.0
+    rig.twist_frame, rig.stamp_offset = 'base_link', 10.0
 
 
 def _unknown_frame(rig):
-    rig.twist_frame = "world"
+    rig.twist_frame = 'world'
 
 
 def _mutate(fn):
     def inject(rig):
         rig.js_mutator = fn
+
     return inject
 
 
 def _nan_position(msg):
-    msg.position[msg.name.index("joint3")] = math.nan
+    msg.position[msg.name.index('joint3')] = math.nan
     return msg
 
 
 def _missing_joint(msg):
-    i = msg.name.index("joint4")
+    i = msg.name.index('joint4')
     del msg.name[i]
     del msg.position[i]
     return msg
@@ -195,33 +228,43 @@ def _short_positions(msg):
 
 
 def _duplicate_name(msg):
-    msg.name = list(msg.name) + ["joint2"]
+    msg.name = list(msg.name) + ['joint2']
     msg.position = list(msg.position) + [0.7]
     return msg
 
 
 FAULTS = [  # (injector, counter that records it, status while it lasts)
-    (_nan_twist, "twist_rejected", Status.INPUT_REJECTED),
-    (_huge_twist, "twist_rejected", Status.INPUT_REJECTED),
-    (_future_stamp, "stamp_rejected", Status.INPUT_REJECTED),
-    (_unknown_frame, "unknown_frame", Status.INPUT_REJECTED),
-    (_mutate(_nan_position), "joint_state_rejected", Status.JOINT_STATE_STALE),
-    (_mutate(_missing_joint), "joint_state_rejected", Status.JOINT_STATE_STALE),
-    (_mutate(_short_positions), "joint_state_rejected", Status.JOINT_STATE_STALE),
-    (_mutate(_duplicate_name), "joint_state_rejected", Status.JOINT_STATE_STALE),
+    (_nan_twist, 'twist_rejected', Status.INPUT_REJECTED),
+    (_huge_twist, 'twist_rejected', Status.INPUT_REJECTED),
+    (_future_stamp, 'stamp_rejected', Status.INPUT_REJECTED),
+    (_unknown_frame, 'unknown_frame', Status.INPUT_REJECTED),
+    (_mutate(_nan_position), 'joint_state_rejected', Status.JOINT_STATE_STALE),
+    (_mutate(_missing_joint), 'joint_state_rejected', Status.JOINT_STATE_STALE),
+    (_mutate(_short_positions), 'joint_state_rejected', Status.JOINT_STATE_STALE),
+    (_mutate(_duplicate_name), 'joint_state_rejected', Status.JOINT_STATE_STALE),
 ]
 
 
-FAULT_IDS = ["nan_twist", "huge_twist", "future_stamp", "unknown_frame", "nan_position",
-             "missing_joint", "short_positions", "duplicate_name"]
+FAULT_IDS = [
+    'nan_twist',
+    'huge_twist',
+    'future_stamp',
+    'unknown_frame',
+    'nan_position',
+    'missing_joint',
+    'short_positions',
+    'duplicate_name',
+]
 
 
-@pytest.mark.parametrize("inject,counter,status", FAULTS, ids=FAULT_IDS)
+@pytest.mark.parametrize('inject,counter,status', FAULTS, ids=FAULT_IDS)
 def test_bad_input_never_reaches_the_output(ros, inject, counter, status):
-    """A bad twist stops the arm at once, a bad joint state is ignored until the state goes
+    """
+    A bad twist stops the arm at once, a bad joint state is ignored until the state goes
     stale; no non-finite value reaches the core or the output; the fault is counted on
-    /diagnostics; the node keeps publishing and recovers when good input returns."""
-    rig = Rig(ros, {"diagnostics_period": 0.1})
+    /diagnostics; the node keeps publishing and recovers when good input returns.
+    """
+    rig = Rig(ros, {'diagnostics_period': 0.1})
     rig.twist = MOVE
     assert rig.moving()
     inject(rig)

@@ -1,43 +1,51 @@
-"""In-process tests of the filter node: it is a translation of the core, so what it publishes
-must be what a TeleopController fed the same inputs computes."""
+"""
+In-process tests of the filter node: it is a translation of the core, so what it publishes
+must be what a TeleopController fed the same inputs computes.
+"""
 
 import os
+from pathlib import Path
 import random
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import Twist, TwistStamped
 import numpy as np
 import pytest
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from geometry_msgs.msg import Twist, TwistStamped
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
-
 from ros_helpers import ros_harness
-from singular_filter.ros import filter_node, params
+from sensor_msgs.msg import JointState
 from singular_filter.core.controller import TeleopController
-from singular_filter.ros.filter_node import FILTER_STATE_FIELDS, FilterNode
 from singular_filter.core.status import Status
+from singular_filter.ros import filter_node, params
+from singular_filter.ros.filter_node import FILTER_STATE_FIELDS, FilterNode
+from std_msgs.msg import Float64MultiArray
 
 ROOT = Path(__file__).resolve().parents[1]
 
 #: a PUMA pose away from every singularity, and one near the wrist singularity (q5 ~ 0)
-Q_FREE = {"joint1": 0.1, "joint2": -0.8, "joint3": 0.9, "joint4": 0.2, "joint5": 0.5,
-          "joint6": 0.3}
-Q_WRIST = {**Q_FREE, "joint5": 0.02}
-EXTRA = {"gripper_finger": 0.01, "camera_pan": -0.3}  # joints of other devices on /joint_states
+Q_FREE = {
+    'joint1': 0.1,
+    'joint2': -0.8,
+    'joint3': 0.9,
+    'joint4': 0.2,
+    'joint5': 0.5,
+    'joint6': 0.3,
+}
+Q_WRIST = {**Q_FREE, 'joint5': 0.02}
+EXTRA = {'gripper_finger': 0.01, 'camera_pan': -0.3}  # joints of other devices on /joint_states
 
 
 class Rig:
-    """The node under test plus a peer node that fakes the robot and the operator.
+    """
+    The node under test plus a peer node that fakes the robot and the operator.
 
     The peer publishes ``joint_states`` (all of ``positions``, shuffled, with extra joints)
     at 100 Hz while ``js_on`` and ``twist`` (linear, angular) at 50 Hz while it is not None.
@@ -46,18 +54,19 @@ class Rig:
 
     def __init__(self, ros, overrides=None, q=Q_FREE, cli_args=None):
         self.ros = ros
-        kwargs = {"context": ros.context,
-                  "parameter_overrides": [Parameter(k, value=v) for k, v in
-                                          (overrides or {}).items()]}
+        kwargs = {
+            'context': ros.context,
+            'parameter_overrides': [Parameter(k, value=v) for k, v in (overrides or {}).items()],
+        }
         if cli_args:
-            kwargs["cli_args"] = cli_args
+            kwargs['cli_args'] = cli_args
         self.node = ros.add(FilterNode(**kwargs))
-        self.calls = []   # (q, twist, frame, out, (period, age)) of every controller.update
+        self.calls = []  # (q, twist, frame, out, (period, age)) of every controller.update
         self.events = []  # the same entries plus "reset" for every controller.reset
         controller = self.node.controller
         real_update, real_reset = controller.update, controller.reset
 
-        def recording_update(q_, twist, frame="base", period=0.01, age=0.0):
+        def recording_update(q_, twist, frame='base', period=0.01, age=0.0):
             out = real_update(q_, twist, frame, period, age)
             self.calls.append((np.array(q_), np.array(twist), frame, out, (period, age)))
             self.events.append(self.calls[-1])
@@ -65,27 +74,27 @@ class Rig:
 
         def recording_reset():
             real_reset()
-            self.events.append("reset")
+            self.events.append('reset')
 
         controller.update, controller.reset = recording_update, recording_reset
-        self.peer = ros.add(Node("peer", context=ros.context))
+        self.peer = ros.add(Node('peer', context=ros.context))
         self.positions = {**q, **EXTRA}
         self.js_on = True
-        self.js_mutator = None      # callable(JointState) -> JointState, to inject faults
-        self.last_js_time = None    # time.monotonic() of the last joint state sent
+        self.js_mutator = None  # callable(JointState) -> JointState, to inject faults
+        self.last_js_time = None  # time.monotonic() of the last joint state sent
         self.twist = None
-        self.twist_frame = None     # None: publish Twist on cmd_vel; a string: TwistStamped
-        self.stamp_offset = 0.0     # [s] added to the TwistStamped header stamp
+        self.twist_frame = None  # None: publish Twist on cmd_vel; a string: TwistStamped
+        self.stamp_offset = 0.0  # [s] added to the TwistStamped header stamp
         self.last_twist_time = None
         self.commands, self.command_times, self.states, self.diagnostics = [], [], [], []
         deep = QoSProfile(depth=1000)
         sub = self.peer.create_subscription
-        sub(Float64MultiArray, "commands", self._on_command, deep)
-        sub(Float64MultiArray, "/singular_filter/filter_state", self.states.append, deep)
-        sub(DiagnosticArray, "/diagnostics", self.diagnostics.append, deep)
-        self.js_pub = self.peer.create_publisher(JointState, "joint_states", 10)
-        self.twist_pub = self.peer.create_publisher(Twist, "cmd_vel", 10)
-        self.stamped_pub = self.peer.create_publisher(TwistStamped, "cmd_vel_stamped", 10)
+        sub(Float64MultiArray, 'commands', self._on_command, deep)
+        sub(Float64MultiArray, '/singular_filter/filter_state', self.states.append, deep)
+        sub(DiagnosticArray, '/diagnostics', self.diagnostics.append, deep)
+        self.js_pub = self.peer.create_publisher(JointState, 'joint_states', 10)
+        self.twist_pub = self.peer.create_publisher(Twist, 'cmd_vel', 10)
+        self.stamped_pub = self.peer.create_publisher(TwistStamped, 'cmd_vel_stamped', 10)
         self.peer.create_timer(0.01, self.publish_joint_state)
         self.peer.create_timer(0.02, self.publish_twist)
         self.rng = random.Random(7)
@@ -135,6 +144,7 @@ class Rig:
         def done():
             new = self.commands[start:]
             return len(new) >= count and all(predicate(c) for c in new[-count:])
+
         return self.ros.spin_until(done, timeout)
 
     def moving(self):
@@ -150,16 +160,19 @@ class Rig:
 
 
 def replay_matches(events, controller):
-    """Feed the recorded inputs (and resets) to ``controller`` in order; True if every output
-    is equal."""
+    """
+    Feed the recorded inputs (and resets) to ``controller`` in order; True if every output
+    is equal.
+    """
     for event in events:
-        if event == "reset":
+        if event == 'reset':
             controller.reset()
             continue
         q, twist, frame, out, timing = event
         ref = controller.update(q, twist, frame, *timing)
-        if not (np.allclose(ref.qdot, out.qdot, rtol=1e-12, atol=1e-15)
-                and ref.status == out.status):
+        if not (
+            np.allclose(ref.qdot, out.qdot, rtol=1e-12, atol=1e-15) and ref.status == out.status
+        ):
             return False
     return True
 
@@ -177,8 +190,10 @@ def ros():
 
 
 def test_command_is_the_core_output_for_the_inputs_sent(ros):
-    """Commands equal the core's output; the core saw exactly the joint state (mapped by name
-    from a shuffled message with extra joints) and the twist that were sent."""
+    """
+    Commands equal the core's output; the core saw exactly the joint state (mapped by name
+    from a shuffled message with extra joints) and the twist that were sent.
+    """
     rig = Rig(ros)
     rig.twist = ((0.05, -0.02, 0.03), (0.0, 0.1, 0.0))
     assert rig.moving()
@@ -187,7 +202,7 @@ def test_command_is_the_core_output_for_the_inputs_sent(ros):
     assert len(moving_calls) > 10
     for q, twist, frame, *_ in moving_calls:
         assert np.array_equal(q, rig.q_expected())
-        assert np.array_equal(twist, [0.05, -0.02, 0.03, 0.0, 0.1, 0.0]) and frame == "base"
+        assert np.array_equal(twist, [0.05, -0.02, 0.03, 0.0, 0.1, 0.0]) and frame == 'base'
     assert replay_matches(rig.events, rig.reference())
     produced = [c[3].qdot for c in rig.calls]
     received = [c for c in rig.commands if np.any(c)]
@@ -196,8 +211,8 @@ def test_command_is_the_core_output_for_the_inputs_sent(ros):
 
 def test_commands_are_ordered_as_joint_names(ros):
     """With joint_names in a non-chain order, the output entries follow that order."""
-    order = ["joint3", "joint1", "joint2", "joint6", "joint5", "joint4"]
-    rig = Rig(ros, {"joint_names": order})
+    order = ['joint3', 'joint1', 'joint2', 'joint6', 'joint5', 'joint4']
+    rig = Rig(ros, {'joint_names': order})
     assert rig.node.joint_names == tuple(order)
     rig.twist = ((0.05, 0.0, 0.02), (0.0, 0.0, 0.0))
     assert rig.moving()
@@ -215,37 +230,51 @@ def test_commands_are_ordered_as_joint_names(ros):
 def test_tip_frame_twist_is_passed_as_tip(ros):
     """A TwistStamped in the tip frame reaches the core as a tip-frame twist, base_link as base."""
     rig = Rig(ros)
-    rig.twist, rig.twist_frame = ((0.0, 0.0, 0.05), (0.0, 0.0, 0.0)), "tool"
+    rig.twist, rig.twist_frame = ((0.0, 0.0, 0.05), (0.0, 0.0, 0.0)), 'tool'
     assert rig.moving()
-    assert rig.calls[-1][2] == "tip"
+    assert rig.calls[-1][2] == 'tip'
     assert np.array_equal(rig.calls[-1][1], [0, 0, 0.05, 0, 0, 0])
-    rig.twist_frame = "base_link"
-    assert ros.spin_until(lambda: rig.calls[-1][2] == "base", 3.0)
+    rig.twist_frame = 'base_link'
+    assert ros.spin_until(lambda: rig.calls[-1][2] == 'base', 3.0)
     assert replay_matches(rig.events, rig.reference())
 
 
 def test_filter_state_and_diagnostics_carry_the_core_values(ros):
-    """~/filter_state rows and /diagnostics values are the numbers of a core cycle; near the
-    wrist singularity the diagnostics say so at WARN level."""
-    rig = Rig(ros, {"diagnostics_period": 0.2}, q=Q_WRIST)
+    """
+    ~/filter_state rows and /diagnostics values are the numbers of a core cycle; near the
+    wrist singularity the diagnostics say so at WARN level.
+    """
+    rig = Rig(ros, {'diagnostics_period': 0.2}, q=Q_WRIST)
     rig.twist = ((0.0, 0.05, 0.0), (0.0, 0.0, 0.0))
     assert rig.moving()
     start = len(rig.diagnostics)
     assert ros.spin_until(lambda: len(rig.diagnostics) > start, 3.0)
-    rows = [(o.step.sigma_min, o.step.lam, o.step.alpha, o.step.sigma_eff, o.tracking_error,
-             float(np.linalg.norm(o.qdot)), o.velocity_scale, float(o.status))
-            for *_, o, _h in rig.calls]
-    assert rig.states[-1].layout.dim[0].label == ",".join(FILTER_STATE_FIELDS)
+    rows = [
+        (
+            o.step.sigma_min,
+            o.step.lam,
+            o.step.alpha,
+            o.step.sigma_eff,
+            o.tracking_error,
+            float(np.linalg.norm(o.qdot)),
+            o.velocity_scale,
+            float(o.status),
+        )
+        for *_, o, _h in rig.calls
+    ]
+    assert rig.states[-1].layout.dim[0].label == ','.join(FILTER_STATE_FIELDS)
     (status,) = rig.diagnostics[-1].status
     values = {kv.key: kv.value for kv in status.values}
     reported = tuple(float(values[name]) for name in FILTER_STATE_FIELDS[:-1])
-    reported += (float(Status[values["status"]]),)
+    reported += (float(Status[values['status']]),)
     assert reported in rows  # exactly (repr round-trips a double) one core cycle's numbers
-    assert Status[values["status"]] in (Status.DECELERATE_FOR_APPROACHING_SINGULARITY,
-                                        Status.DECELERATE_FOR_LEAVING_SINGULARITY)
+    assert Status[values['status']] in (
+        Status.DECELERATE_FOR_APPROACHING_SINGULARITY,
+        Status.DECELERATE_FOR_LEAVING_SINGULARITY,
+    )
     assert status.level == DiagnosticStatus.WARN
-    assert "near singularity" in status.message and "damping" in status.message
-    assert int(values["twist_rejected"]) == 0 and int(values["cycles"]) > 0
+    assert 'near singularity' in status.message and 'damping' in status.message
+    assert int(values['twist_rejected']) == 0 and int(values['cycles']) > 0
 
 
 def test_filter_state_rows_match_core_cycles(ros):
@@ -253,12 +282,28 @@ def test_filter_state_rows_match_core_cycles(ros):
     rig = Rig(ros)
     rig.twist = ((0.03, 0.03, 0.0), (0.0, 0.0, 0.2))
     assert rig.moving()
-    produced = [np.array([o.step.sigma_min, o.step.lam, o.step.alpha, o.step.sigma_eff,
-                          o.tracking_error, np.linalg.norm(o.qdot), o.velocity_scale,
-                          float(o.status)])
-                for *_, o, _h in rig.calls if o.step is not None]
-    rows = [np.array(s.data) for s in rig.states if s.data[-1] != float(Status.COMMAND_STALE)
-            and s.data[-1] != float(Status.WAITING_FOR_JOINT_STATE)]
+    produced = [
+        np.array(
+            [
+                o.step.sigma_min,
+                o.step.lam,
+                o.step.alpha,
+                o.step.sigma_eff,
+                o.tracking_error,
+                np.linalg.norm(o.qdot),
+                o.velocity_scale,
+                float(o.status),
+            ]
+        )
+        for *_, o, _h in rig.calls
+        if o.step is not None
+    ]
+    rows = [
+        np.array(s.data)
+        for s in rig.states
+        if s.data[-1] != float(Status.COMMAND_STALE)
+        and s.data[-1] != float(Status.WAITING_FOR_JOINT_STATE)
+    ]
     assert rows and is_subsequence(rows, produced)
 
 
@@ -268,17 +313,19 @@ def _set(ros, client, **values):
 
 
 def test_parameter_service_changes_take_effect(ros):
-    """A set through the parameter service (what `ros2 param set` calls), with an integer for
-    a double, is applied to the core within the next cycles; rate_hz retimes the loop."""
+    """
+    A set through the parameter service (what `ros2 param set` calls), with an integer for
+    a double, is applied to the core within the next cycles; rate_hz retimes the loop.
+    """
     rig = Rig(ros)
-    client = AsyncParameterClient(rig.peer, "singular_filter")
+    client = AsyncParameterClient(rig.peer, 'singular_filter')
     assert client.wait_for_services(5.0)
     rig.twist = ((0.05, 0.0, 0.0), (0.0, 0.0, 0.0))
     assert rig.moving()
     (result,) = _set(ros, client, qdot_max=3)  # an integer, as `ros2 param set ... 3` sends
     assert result.successful, result.reason
     assert rig.node.controller.config.solver.qdot_max == 3.0
-    got = ros.spin_future(client.get_parameters(["qdot_max"])).values[0]
+    got = ros.spin_future(client.get_parameters(['qdot_max'])).values[0]
     assert got.type == Parameter.Type.DOUBLE.value and got.double_value == 3.0
     (result,) = _set(ros, client, twist_scale_linear=0)
     assert result.successful, result.reason
@@ -288,20 +335,25 @@ def test_parameter_service_changes_take_effect(ros):
 
 
 def test_velocity_limits_set_as_integers_tighten_the_urdf(ros):
-    """An integer array for velocity_limits is accepted; the limits in force are the smaller
-    of it and the URDF's, and the commands respect them."""
+    """
+    An integer array for velocity_limits is accepted; the limits in force are the smaller
+    of it and the URDF's, and the commands respect them.
+    """
     rig = Rig(ros)
-    client = AsyncParameterClient(rig.peer, "singular_filter")
+    client = AsyncParameterClient(rig.peer, 'singular_filter')
     assert client.wait_for_services(5.0)
     urdf = rig.node.kinematics.velocity_limits
     (result,) = _set(ros, client, velocity_limits=[1, 1, 1, 9, 9, 9])
     assert result.successful, result.reason
-    np.testing.assert_array_equal(rig.node.controller.velocity_limits,
-                                  np.minimum(urdf, [1, 1, 1, 9, 9, 9]))
+    np.testing.assert_array_equal(
+        rig.node.controller.velocity_limits, np.minimum(urdf, [1, 1, 1, 9, 9, 9])
+    )
     rig.twist = ((0.5, 0.5, 0.0), (0.0, 0.0, 1.0))  # fast enough to hit the limits
     assert rig.moving()
-    assert all(np.all(np.abs(c) <= rig.node.controller.velocity_limits * (1 + 1e-12))
-               for c in rig.commands)
+    assert all(
+        np.all(np.abs(c) <= rig.node.controller.velocity_limits * (1 + 1e-12))
+        for c in rig.commands
+    )
 
 
 def test_descriptors_come_from_the_table(ros):
@@ -315,18 +367,21 @@ def test_descriptors_come_from_the_table(ros):
             assert (r.from_value, r.to_value) == (spec.range.min, spec.range.max)
 
 
-@pytest.mark.parametrize("values,needle", [
-    ({"lambda_max": 0.01}, "lambda_max"),          # cross-field rule (eq. 10)
-    ({"formulation": "magic"}, "formulation"),     # choices
-    ({"stamp_max_age": 5.0}, "stamp_max_age"),     # exceeds command_timeout
-    ({"qdot_max": "fast"}, "qdot_max"),            # not a number
-    ({"rate_hz": 5000.0}, "rate_hz"),              # outside the FloatingPointRange
-    ({"robot_model": "planar_2link"}, "read-only"),
-])
+@pytest.mark.parametrize(
+    'values,needle',
+    [
+        ({'lambda_max': 0.01}, 'lambda_max'),  # cross-field rule (eq. 10)
+        ({'formulation': 'magic'}, 'formulation'),  # choices
+        ({'stamp_max_age': 5.0}, 'stamp_max_age'),  # exceeds command_timeout
+        ({'qdot_max': 'fast'}, 'qdot_max'),  # not a number
+        ({'rate_hz': 5000.0}, 'rate_hz'),  # outside the FloatingPointRange
+        ({'robot_model': 'planar_2link'}, 'read-only'),
+    ],
+)
 def test_invalid_parameter_is_refused_with_reason(ros, values, needle):
     """An invalid set is refused with a reason naming it, and the old configuration stays."""
     rig = Rig(ros)
-    client = AsyncParameterClient(rig.peer, "singular_filter")
+    client = AsyncParameterClient(rig.peer, 'singular_filter')
     assert client.wait_for_services(5.0)
     before = rig.node.controller.config
     (result,) = _set(ros, client, **values)
@@ -337,7 +392,7 @@ def test_invalid_parameter_is_refused_with_reason(ros, values, needle):
 
 def test_zero_on_command_timeout(ros):
     """When the operator stops publishing, the output becomes exactly zero (COMMAND_STALE)."""
-    rig = Rig(ros, {"command_timeout": 0.2, "stamp_max_age": 0.2})
+    rig = Rig(ros, {'command_timeout': 0.2, 'stamp_max_age': 0.2})
     rig.twist = ((0.05, 0.0, 0.0), (0.0, 0.0, 0.0))
     assert rig.moving()
     rig.twist = None
@@ -347,7 +402,7 @@ def test_zero_on_command_timeout(ros):
 
 def test_zero_on_joint_state_timeout(ros):
     """When joint states stop, the output is zero and diagnostics report an ERROR."""
-    rig = Rig(ros, {"diagnostics_period": 0.1})
+    rig = Rig(ros, {'diagnostics_period': 0.1})
     rig.twist = ((0.05, 0.0, 0.0), (0.0, 0.0, 0.0))
     assert rig.moving()
     rig.js_on = False
@@ -370,29 +425,33 @@ def test_zeros_on_shutdown(ros):
 
 def test_params_file_with_wildcard_node_name(ros):
     """config/planar_2link.yaml (matched by /**/singular_filter) configures the 2-link arm."""
-    path = str(ROOT / "config" / "planar_2link.yaml")
-    rig = Rig(ros, cli_args=["--ros-args", "--params-file", path],
-              q={"joint1": 0.3, "joint2": 1.2})
-    assert rig.node.values["task_axes"] == "vx,vy" and rig.node.joint_names == ("joint1", "joint2")
+    path = str(ROOT / 'config' / 'planar_2link.yaml')
+    rig = Rig(
+        ros, cli_args=['--ros-args', '--params-file', path], q={'joint1': 0.3, 'joint2': 1.2}
+    )
+    assert rig.node.values['task_axes'] == 'vx,vy' and rig.node.joint_names == ('joint1', 'joint2')
     rig.twist = ((0.05, 0.05, 0.0), (0.0, 0.0, 0.0))
     assert rig.moving()
     assert replay_matches(rig.events, rig.reference())
 
 
-@pytest.mark.parametrize("args,needle", [
-    (["-p", "robot_model:=no_such_model"], "robot_model"),
-    (["-p", "robot_model:=planar_2link"], "task_axes"),        # 6 task axes, 2 joints
-    (["-p", "lambda_max:=0.01"], "lambda_max"),
-    (["-p", "tip_frame:=no_such_link"], "tip_frame"),
-    (["-p", "robot_description:=<robot name='x'><link"], "robot_description"),
-])
+@pytest.mark.parametrize(
+    'args,needle',
+    [
+        (['-p', 'robot_model:=no_such_model'], 'robot_model'),
+        (['-p', 'robot_model:=planar_2link'], 'task_axes'),  # 6 task axes, 2 joints
+        (['-p', 'lambda_max:=0.01'], 'lambda_max'),
+        (['-p', 'tip_frame:=no_such_link'], 'tip_frame'),
+        (['-p', "robot_description:=<robot name='x'><link"], 'robot_description'),
+    ],
+)
 def test_main_exits_2_on_bad_configuration(args, needle, capfd):
     """Start-up with a bad configuration logs one line naming the parameter and exits 2."""
     with pytest.raises(SystemExit) as exc:
-        filter_node.main(["--ros-args", *args])
+        filter_node.main(['--ros-args', *args])
     assert exc.value.code == 2
     err = capfd.readouterr().err
-    fatal = [line for line in err.splitlines() if "cannot start" in line]
+    fatal = [line for line in err.splitlines() if 'cannot start' in line]
     assert len(fatal) == 1 and needle in fatal[0]
     assert not rclpy.ok()
 
@@ -404,28 +463,40 @@ class _Peer:
         self.rig = Rig.__new__(Rig)
         rig = self.rig
         rig.ros, rig.node = ros, None
-        rig.peer = ros.add(Node("peer", context=ros.context))
-        rig.positions, rig.js_on, rig.js_mutator, rig.rng = {**Q_FREE, **EXTRA}, True, None, \
-            random.Random(1)
+        rig.peer = ros.add(Node('peer', context=ros.context))
+        rig.positions, rig.js_on, rig.js_mutator, rig.rng = (
+            {**Q_FREE, **EXTRA},
+            True,
+            None,
+            random.Random(1),
+        )
         rig.twist, rig.twist_frame, rig.stamp_offset = None, None, 0.0
         rig.commands, rig.command_times = [], []
-        rig.peer.create_subscription(Float64MultiArray, "commands", rig._on_command,
-                                     QoSProfile(depth=1000))
-        rig.js_pub = rig.peer.create_publisher(JointState, "joint_states", 10)
-        rig.twist_pub = rig.peer.create_publisher(Twist, "cmd_vel", 10)
+        rig.peer.create_subscription(
+            Float64MultiArray, 'commands', rig._on_command, QoSProfile(depth=1000)
+        )
+        rig.js_pub = rig.peer.create_publisher(JointState, 'joint_states', 10)
+        rig.twist_pub = rig.peer.create_publisher(Twist, 'cmd_vel', 10)
         rig.peer.create_timer(0.01, rig.publish_joint_state)
         rig.peer.create_timer(0.02, rig.publish_twist)
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
 def test_main_publishes_zeros_when_signalled(ros, sig):
-    """The console entry point, stopped by Ctrl-C (SIGINT) or kill/launch (SIGTERM) while the
-    arm moves, sends a final zero command and exits 0."""
+    """
+    The console entry point, stopped by Ctrl-C (SIGINT) or kill/launch (SIGTERM) while the
+    arm moves, sends a final zero command and exits 0.
+    """
     rig = _Peer(ros).rig
     proc = subprocess.Popen(
-        [sys.executable, "-m", "singular_filter.ros.filter_node"], cwd=ROOT, env=dict(os.environ),
-        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+        [sys.executable, '-m', 'singular_filter.ros.filter_node'],
+        cwd=ROOT,
+        env=dict(os.environ),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     try:
         rig.twist = ((0.05, 0.0, 0.0), (0.0, 0.0, 0.0))
         assert ros.spin_until(lambda: rig.commands and np.any(rig.commands[-1]), 20.0)
@@ -453,20 +524,32 @@ def test_events_executor_option_runs_the_loop(tmp_path):
 
     env = dict(os.environ)
     script = (
-        "import rclpy, time\n"
-        "from std_msgs.msg import Float64MultiArray\n"
+        'import rclpy, time\n'
+        'from std_msgs.msg import Float64MultiArray\n'
         "rclpy.init(); n = rclpy.create_node('probe'); got = []\n"
         "n.create_subscription(Float64MultiArray, 'commands', got.append, 10)\n"
-        "end = time.monotonic() + 8\n"
-        "while time.monotonic() < end and len(got) < 20: rclpy.spin_once(n, timeout_sec=0.05)\n"
-        "print(len(got))\n")
-    node = subprocess.Popen([sys.executable, "-m", "singular_filter.ros.filter_node", "--ros-args",
-                             "-p", "executor:=events"], env=env, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
+        'end = time.monotonic() + 8\n'
+        'while time.monotonic() < end and len(got) < 20: rclpy.spin_once(n, timeout_sec=0.05)\n'
+        'print(len(got))\n'
+    )
+    node = subprocess.Popen(
+        [
+            sys.executable,
+            '-m',
+            'singular_filter.ros.filter_node',
+            '--ros-args',
+            '-p',
+            'executor:=events',
+        ],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     try:
         _time.sleep(1.0)
-        out = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True,
-                             text=True, timeout=30)
+        out = subprocess.run(
+            [sys.executable, '-c', script], env=env, capture_output=True, text=True, timeout=30
+        )
     finally:
         node.send_signal(subprocess.signal.SIGINT)
         node.wait(10)

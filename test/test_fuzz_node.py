@@ -1,4 +1,5 @@
-"""Hypothesis fuzz of the filter node's message handlers: random and adversarial messages.
+"""
+Hypothesis fuzz of the filter node's message handlers: random and adversarial messages.
 
 The handlers are called directly (no DDS, so thousands of messages are cheap), each followed
 by one control cycle. Whatever arrives, the cycle's command is finite and within the velocity
@@ -8,19 +9,19 @@ number of messages tried and the number of bad outputs (must be 0).
 
 import math
 
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Twist, TwistStamped, Vector3
+from hypothesis import given, HealthCheck, settings
+from hypothesis import strategies as st
 import numpy as np
 import pytest
 import rclpy
-from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Twist, TwistStamped, Vector3
-from hypothesis import HealthCheck, given, settings, strategies as st
 from rclpy.context import Context
 from sensor_msgs.msg import JointState
-
 from singular_filter.ros.filter_node import FilterNode
 
-NAMES = ["joint1", "joint2", "joint3", "joint4", "joint5", "joint6"]
-TALLY = {"messages": 0, "bad_outputs": 0, "rejected": 0}
+NAMES = ['joint1', 'joint2', 'joint3', 'joint4', 'joint5', 'joint6']
+TALLY = {'messages': 0, 'bad_outputs': 0, 'rejected': 0}
 
 adversarial = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True),
@@ -29,7 +30,7 @@ adversarial = st.one_of(
 )
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope='module')
 def node():
     context = Context()
     rclpy.init(context=context)
@@ -39,27 +40,32 @@ def node():
     rclpy.shutdown(context=context)
 
 
-@pytest.fixture(scope="module", autouse=True)
+@pytest.fixture(scope='module', autouse=True)
 def report():
     yield
-    print(f"\nnode fuzz: {TALLY['messages']} messages tried, {TALLY['rejected']} rejected, "
-          f"{TALLY['bad_outputs']} non-finite or over-limit outputs")
+    print(
+        f'\nnode fuzz: {TALLY["messages"]} messages tried, {TALLY["rejected"]} rejected, '
+        f'{TALLY["bad_outputs"]} non-finite or over-limit outputs'
+    )
 
 
 def vec(values):
     return Vector3(x=values[0], y=values[1], z=values[2])
 
 
-twists = st.builds(lambda lin, ang: Twist(linear=vec(lin), angular=vec(ang)),
-                   st.lists(adversarial, min_size=3, max_size=3),
-                   st.lists(adversarial, min_size=3, max_size=3))
+twists = st.builds(
+    lambda lin, ang: Twist(linear=vec(lin), angular=vec(ang)),
+    st.lists(adversarial, min_size=3, max_size=3),
+    st.lists(adversarial, min_size=3, max_size=3),
+)
 
 
 @st.composite
 def stamped(draw, now_s):
     msg = TwistStamped(twist=draw(twists))
-    msg.header.frame_id = draw(st.sampled_from(["", "base_link", "tool", "/tool", "world",
-                                                "link3", "garbage\x00"]))
+    msg.header.frame_id = draw(
+        st.sampled_from(['', 'base_link', 'tool', '/tool', 'world', 'link3', 'garbage\x00'])
+    )
     offset = draw(st.sampled_from([0.0, -0.01, -5.0, 0.02, 3.0, None]))
     if offset is not None:
         t = max(0.0, now_s + offset)
@@ -69,13 +75,16 @@ def stamped(draw, now_s):
 
 @st.composite
 def joint_states(draw):
-    names = draw(st.one_of(
-        st.permutations(NAMES + ["gripper"]),
-        st.lists(st.sampled_from(NAMES + ["x"]), max_size=8),
-    ))
+    names = draw(
+        st.one_of(
+            st.permutations(NAMES + ['gripper']),
+            st.lists(st.sampled_from(NAMES + ['x']), max_size=8),
+        )
+    )
     n = len(names) + draw(st.sampled_from([0, 0, 0, -1, 1]))
-    positions = draw(st.lists(st.one_of(st.floats(-3, 3), adversarial), min_size=max(n, 0),
-                              max_size=max(n, 0)))
+    positions = draw(
+        st.lists(st.one_of(st.floats(-3, 3), adversarial), min_size=max(n, 0), max_size=max(n, 0))
+    )
     velocities = draw(st.sampled_from([[], None])) or []
     return JointState(name=list(names), position=positions, velocity=velocities)
 
@@ -83,31 +92,39 @@ def joint_states(draw):
 def check_cycle(node):
     tick = node.compute(node._now())
     limits = node.controller.velocity_limits
-    ok = (tick.qdot.shape == limits.shape and np.all(np.isfinite(tick.qdot))
-          and np.all(np.abs(tick.qdot) <= limits * (1 + 1e-12)))
-    TALLY["bad_outputs"] += int(not ok)
+    ok = (
+        tick.qdot.shape == limits.shape
+        and np.all(np.isfinite(tick.qdot))
+        and np.all(np.abs(tick.qdot) <= limits * (1 + 1e-12))
+    )
+    TALLY['bad_outputs'] += int(not ok)
     assert ok, tick
 
 
-@settings(max_examples=300, deadline=None, derandomize=True,
-          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=300,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
+)
 @given(data=st.data())
 def test_random_message_sequences_never_reach_the_output(node, data):
     """Interleaved random twists, stamped twists and joint states: every cycle is safe."""
     good = JointState(name=NAMES, position=[0.0, -0.78, 2.36, 0.0, 0.52, 0.0])
     node._on_joint_state(good)
     for _ in range(data.draw(st.integers(1, 6))):
-        kind = data.draw(st.sampled_from(["twist", "stamped", "joint"]))
-        before = (node.counters.twist_rejected + node.counters.joint_state_rejected)
-        if kind == "twist":
+        kind = data.draw(st.sampled_from(['twist', 'stamped', 'joint']))
+        before = node.counters.twist_rejected + node.counters.joint_state_rejected
+        if kind == 'twist':
             node._on_twist(data.draw(twists))
-        elif kind == "stamped":
+        elif kind == 'stamped':
             node._on_twist_stamped(data.draw(stamped(node._now())))
         else:
             node._on_joint_state(data.draw(joint_states()))
-        TALLY["messages"] += 1
-        TALLY["rejected"] += (node.counters.twist_rejected
-                              + node.counters.joint_state_rejected) - before
+        TALLY['messages'] += 1
+        TALLY['rejected'] += (
+            node.counters.twist_rejected + node.counters.joint_state_rejected
+        ) - before
         check_cycle(node)
 
 
@@ -125,6 +142,7 @@ def test_non_finite_twist_is_counted_and_stops(node):
 def test_clock_jumping_back_makes_inputs_stale_not_fresh(node):
     """A clock that steps back (sim time reset, NTP) must not turn old inputs into fresh ones."""
     from singular_filter.core.status import Status
+
     node._on_joint_state(JointState(name=NAMES, position=[0.0, -0.78, 2.36, 0.0, 0.52, 0.0]))
     node._on_twist(Twist(linear=vec([0.05, 0.0, 0.0])))
     tick = node.compute(node._now() - 100.0)

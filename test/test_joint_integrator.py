@@ -2,11 +2,10 @@
 
 import math
 
-import numpy as np
-import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
+import numpy as np
+import pytest
 from singular_filter.core.errors import ConfigError, InputError, ShapeError
 from singular_filter.core.joint_integrator import JointIntegrator
 
@@ -49,7 +48,7 @@ def test_motion_stops_exactly_one_timeout_after_the_last_command(v, timeout, dts
         t += dt
         integ.step(t)
     t_end = t + timeout + 0.01
-    integ.step(t_end)           # straddles the expiry: moves for part of the interval
+    integ.step(t_end)  # straddles the expiry: moves for part of the interval
     late = integ.step(t_end + 0.01)
     expected = np.clip(Q0 + np.array(v) * min(t_end, timeout), LOWER, UPPER)
     np.testing.assert_allclose(late.q, expected, rtol=0, atol=1e-12)
@@ -100,13 +99,16 @@ def test_motion_away_from_a_limit_is_allowed():
     assert out.q[0] == pytest.approx(0.9, abs=1e-15)
 
 
-@pytest.mark.parametrize("bad, error", [
-    ([math.nan, 0.0, 0.0], InputError),
-    ([0.0, math.inf, 0.0], InputError),
-    ([0.0, 0.0], ShapeError),
-    ([0.0, 0.0, 0.0, 0.0], ShapeError),
-    (["a", 0.0, 0.0], InputError),
-])
+@pytest.mark.parametrize(
+    'bad, error',
+    [
+        ([math.nan, 0.0, 0.0], InputError),
+        ([0.0, math.inf, 0.0], InputError),
+        ([0.0, 0.0], ShapeError),
+        ([0.0, 0.0, 0.0, 0.0], ShapeError),
+        (['a', 0.0, 0.0], InputError),
+    ],
+)
 def test_invalid_commands_raise_and_leave_the_previous_command_in_force(bad, error):
     """A rejected command changes nothing: the arm keeps following the last valid command."""
     integ = _integrator()
@@ -137,13 +139,16 @@ def test_clock_going_backwards_integrates_nothing():
     assert np.array_equal(before, after)
 
 
-@pytest.mark.parametrize("kwargs", [
-    dict(lower=[-1.0], upper=[1.0], q0=[2.0], command_timeout=0.1),
-    dict(lower=[-1.0], upper=[1.0], q0=[math.nan], command_timeout=0.1),
-    dict(lower=[1.0], upper=[-1.0], q0=[0.0], command_timeout=0.1),
-    dict(lower=[-1.0], upper=[1.0], q0=[0.0], command_timeout=0.0),
-    dict(lower=[-1.0], upper=[1.0], q0=[0.0], command_timeout=math.inf),
-])
+@pytest.mark.parametrize(
+    'kwargs',
+    [
+        {'lower': [-1.0], 'upper': [1.0], 'q0': [2.0], 'command_timeout': 0.1},
+        {'lower': [-1.0], 'upper': [1.0], 'q0': [math.nan], 'command_timeout': 0.1},
+        {'lower': [1.0], 'upper': [-1.0], 'q0': [0.0], 'command_timeout': 0.1},
+        {'lower': [-1.0], 'upper': [1.0], 'q0': [0.0], 'command_timeout': 0.0},
+        {'lower': [-1.0], 'upper': [1.0], 'q0': [0.0], 'command_timeout': math.inf},
+    ],
+)
 def test_invalid_configuration_raises_config_error(kwargs):
     """q0 outside the limits, crossed limits or a non-positive timeout are ConfigErrors."""
     with pytest.raises(ConfigError):
@@ -152,5 +157,5 @@ def test_invalid_configuration_raises_config_error(kwargs):
 
 def test_mismatched_lengths_raise_shape_error():
     """Limits and q0 of different lengths are a ShapeError naming both shapes."""
-    with pytest.raises(ShapeError, match=r"\(2,\)"):
+    with pytest.raises(ShapeError, match=r'\(2,\)'):
         JointIntegrator([-1.0, -1.0], [1.0, 1.0], [0.0], command_timeout=0.1)

@@ -2,12 +2,11 @@
 
 import math
 
-import numpy as np
-import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
-
+import numpy as np
+import pytest
 from singular_filter.core.errors import ConfigError, InputError, ShapeError
 from singular_filter.core.limits import guard_position_limits, scale_to_velocity_limits
 
@@ -63,14 +62,14 @@ def test_zero_speed_and_infinite_limits_give_scale_one():
     assert res.scale == 1.0
 
 
-@pytest.mark.parametrize("bad", [0.0, -1.0, math.nan])
+@pytest.mark.parametrize('bad', [0.0, -1.0, math.nan])
 def test_non_positive_limit_is_a_config_error(bad):
     """A zero, negative or NaN velocity limit raises ConfigError."""
     with pytest.raises(ConfigError):
         scale_to_velocity_limits(np.ones(2), np.array([1.0, bad]))
 
 
-@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+@pytest.mark.parametrize('bad', [math.nan, math.inf, -math.inf])
 def test_non_finite_speed_is_an_input_error(bad):
     """Scaling refuses non-finite speeds instead of turning them into plausible numbers."""
     with pytest.raises(InputError):
@@ -79,7 +78,7 @@ def test_non_finite_speed_is_an_input_error(bad):
 
 def test_length_mismatch_is_a_shape_error():
     """Limits of the wrong length raise ShapeError printing the shape."""
-    with pytest.raises(ShapeError, match=r"\(3,\)"):
+    with pytest.raises(ShapeError, match=r'\(3,\)'):
         scale_to_velocity_limits(np.ones(3), np.ones(2))
 
 
@@ -87,16 +86,19 @@ LOWER = np.array([-1.0, -1.0, -1.0])
 UPPER = np.array([1.0, 1.0, 1.0])
 
 
-@pytest.mark.parametrize("q, qdot, blocked", [
-    (0.95, +1.0, True),    # inside upper band, moving further in
-    (0.95, -1.0, False),   # inside upper band, moving out
-    (1.20, +1.0, True),    # beyond upper limit, moving further out
-    (1.20, -1.0, False),   # beyond upper limit, driven back: allowed
-    (-0.95, -1.0, True),   # inside lower band, moving in
-    (-0.95, +1.0, False),
-    (0.0, +5.0, False),    # middle of the range
-    (0.95, 0.0, False),    # at rest inside the band
-])
+@pytest.mark.parametrize(
+    'q, qdot, blocked',
+    [
+        (0.95, +1.0, True),  # inside upper band, moving further in
+        (0.95, -1.0, False),  # inside upper band, moving out
+        (1.20, +1.0, True),  # beyond upper limit, moving further out
+        (1.20, -1.0, False),  # beyond upper limit, driven back: allowed
+        (-0.95, -1.0, True),  # inside lower band, moving in
+        (-0.95, +1.0, False),
+        (0.0, +5.0, False),  # middle of the range
+        (0.95, 0.0, False),  # at rest inside the band
+    ],
+)
 def test_guard_blocks_only_motion_into_a_limit(q, qdot, blocked):
     """A joint in the margin band (or beyond) is blocked iff its speed points further in."""
     guard = guard_position_limits([q], [qdot], [-1.0], [1.0], margin=0.1)
@@ -104,9 +106,11 @@ def test_guard_blocks_only_motion_into_a_limit(q, qdot, blocked):
 
 
 @settings(max_examples=150, deadline=None)
-@given(arrays(float, 3, elements=st.floats(-2.0, 2.0)),
-       arrays(float, 3, elements=st.floats(-10.0, 10.0)),
-       st.floats(0.0, 0.5))
+@given(
+    arrays(float, 3, elements=st.floats(-2.0, 2.0)),
+    arrays(float, 3, elements=st.floats(-10.0, 10.0)),
+    st.floats(0.0, 0.5),
+)
 def test_guarded_motion_never_goes_further_into_a_limit(q, qdot, margin):
     """After zeroing blocked joints, no joint in a margin band moves towards its limit."""
     guard = guard_position_limits(q, qdot, LOWER, UPPER, margin)
@@ -130,18 +134,28 @@ def test_continuous_and_unbounded_joints_are_never_blocked():
     np.testing.assert_array_equal(guard.blocked, [False, False, True])
 
 
-@pytest.mark.parametrize("kwargs, error", [
-    (dict(margin=-0.1), ConfigError),
-    (dict(margin=math.nan), ConfigError),
-    (dict(lower=[2.0], upper=[1.0]), ConfigError),
-    (dict(q=[math.nan]), InputError),
-    (dict(qdot=[math.inf]), InputError),
-    (dict(qdot=[1.0, 2.0]), ShapeError),
-    (dict(continuous=[True, False]), ShapeError),
-])
+@pytest.mark.parametrize(
+    'kwargs, error',
+    [
+        ({'margin': -0.1}, ConfigError),
+        ({'margin': math.nan}, ConfigError),
+        ({'lower': [2.0], 'upper': [1.0]}, ConfigError),
+        ({'q': [math.nan]}, InputError),
+        ({'qdot': [math.inf]}, InputError),
+        ({'qdot': [1.0, 2.0]}, ShapeError),
+        ({'continuous': [True, False]}, ShapeError),
+    ],
+)
 def test_guard_rejects_bad_arguments(kwargs, error):
     """Bad margins, inverted limits, non-finite state and wrong lengths raise the right error."""
-    args = dict(q=[0.0], qdot=[0.0], lower=[-1.0], upper=[1.0], margin=0.1, continuous=None)
+    args = {
+        'q': [0.0],
+        'qdot': [0.0],
+        'lower': [-1.0],
+        'upper': [1.0],
+        'margin': 0.1,
+        'continuous': None,
+    }
     args.update(kwargs)
     with pytest.raises(error):
         guard_position_limits(**args)

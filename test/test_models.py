@@ -4,11 +4,10 @@ import math
 
 import numpy as np
 import pytest
-
+from singular_filter.core.errors import ModelError
 from singular_filter.core.kinematics import ArmKinematics
 from singular_filter.core.models import BUILTIN_MODELS, builtin_urdf_path
-from singular_filter.core.models.dh import PUMA_DH, PUMA_LIMITS, dh_forward, puma560_urdf
-from singular_filter.core.errors import ModelError
+from singular_filter.core.models.dh import dh_forward, puma560_urdf, PUMA_DH, PUMA_LIMITS
 from singular_filter.core.task_space import TaskSpace
 
 A2, D2 = PUMA_DH[1].a, PUMA_DH[1].d
@@ -18,14 +17,14 @@ A3, D4 = PUMA_DH[2].a, PUMA_DH[3].d
 THETA3_EXTENDED = math.atan2(D4, A3)
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope='module')
 def puma():
-    return ArmKinematics.from_builtin("puma560")
+    return ArmKinematics.from_builtin('puma560')
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope='module')
 def planar():
-    return ArmKinematics.from_builtin("planar_2link")
+    return ArmKinematics.from_builtin('planar_2link')
 
 
 def sigma_min(J):
@@ -38,7 +37,8 @@ def wrist_centre(q):
 
 
 def shoulder_theta2(theta3):
-    """theta2 that puts the wrist centre in the plane of axes 1 and 2, for a given theta3.
+    """
+    theta2 that puts the wrist centre in the plane of axes 1 and 2, for a given theta3.
 
     In frame 1 the wrist centre is (x1, y1, d2) with x1 = A cos(theta2) + B sin(theta2),
     A = a2 + a3 cos(theta3) + d4 sin(theta3), B = d4 cos(theta3) - a3 sin(theta3).
@@ -73,13 +73,13 @@ def test_builtin_names_resolve_to_existing_files():
     """Every BUILTIN_MODELS entry names a URDF file that exists beside the package."""
     for name in BUILTIN_MODELS:
         assert builtin_urdf_path(name).is_file()
-    with pytest.raises(ModelError, match="puma560"):
-        builtin_urdf_path("puma")
+    with pytest.raises(ModelError, match='puma560'):
+        builtin_urdf_path('puma')
 
 
 def test_stored_puma_urdf_equals_generated():
     """The shipped puma560.urdf is exactly dh_to_urdf(PUMA_DH, ...), not hand-edited."""
-    assert builtin_urdf_path("puma560").read_text(encoding="utf-8") == puma560_urdf()
+    assert builtin_urdf_path('puma560').read_text(encoding='utf-8') == puma560_urdf()
 
 
 def test_puma_forward_matches_dh_product(puma):
@@ -137,7 +137,8 @@ def test_puma_elbow_singularity_at_full_extension(puma):
 
 
 def test_puma_shoulder_singularity_wrist_centre_in_plane_of_axes_1_and_2(puma):
-    """Shoulder singularity of Table I (offset d2 = 0.149 m).
+    """
+    Shoulder singularity of Table I (offset d2 = 0.149 m).
 
     The wrist centre can never reach axis 1: its horizontal distance from that axis is at
     least |d2| (see shoulder_theta2). "Wrist centre on the axis of the shoulder" therefore
@@ -165,7 +166,7 @@ def test_planar_reach_and_zero_pose(planar):
     np.testing.assert_allclose(R, np.eye(3), atol=1e-12)
     pts = planar.frame_positions([0.0, math.pi / 2])
     np.testing.assert_allclose(pts, [[0, 0, 0], [1.10, 0, 0], [1.10, 1.00, 0]], atol=1e-12)
-    assert planar.joint_names == ("joint1", "joint2")
+    assert planar.joint_names == ('joint1', 'joint2')
     np.testing.assert_allclose(planar.lower, [-2 * math.pi] * 2)
     np.testing.assert_allclose(planar.upper, [2 * math.pi] * 2)
     np.testing.assert_allclose(planar.velocity_limits, [3.0, 3.0])
@@ -173,7 +174,7 @@ def test_planar_reach_and_zero_pose(planar):
 
 def test_planar_singular_at_elbow_straight_and_folded(planar):
     """The [vx, vy] Jacobian is singular at theta2 = 0, +-pi; |det| = l1 l2 |sin theta2|."""
-    task = TaskSpace.parse("vx,vy")
+    task = TaskSpace.parse('vx,vy')
     for theta1 in np.linspace(-3, 3, 7):
         for theta2 in (0.0, math.pi, -math.pi):
             assert sigma_min(task.select(planar.jacobian([theta1, theta2]))) < 1e-12

@@ -1,22 +1,31 @@
-"""Tests of the parameter table (no ROS): defaults, per-field and cross-field rules, config
-building, the shipped YAML files and the generated README table."""
+"""
+Tests of the parameter table (no ROS): defaults, per-field and cross-field rules, config
+building, the shipped YAML files and the generated README table.
+"""
 
 import math
-import sysconfig
 from pathlib import Path
+import sysconfig
 
 import pytest
-import yaml
-
-from singular_filter.ros import params
-from singular_filter.tools import param_docs
 from singular_filter.core.damping import lambda_max_from_qdot_max
 from singular_filter.core.errors import ConfigError, ModelError
+from singular_filter.ros import params
+from singular_filter.tools import param_docs
+import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
-CONFIG = ROOT / "config"
-UR5_URDF = (Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix" / "share"
-            / "example-robot-data" / "robots" / "ur_description" / "urdf" / "ur5_robot.urdf")
+CONFIG = ROOT / 'config'
+UR5_URDF = (
+    Path(sysconfig.get_paths()['purelib'])
+    / 'cmeel.prefix'
+    / 'share'
+    / 'example-robot-data'
+    / 'robots'
+    / 'ur_description'
+    / 'urdf'
+    / 'ur5_robot.urdf'
+)
 
 
 def _numeric(spec):
@@ -29,7 +38,7 @@ def test_names_are_unique():
     assert len(names) == len(set(names))
 
 
-@pytest.mark.parametrize("spec", params.SPECS, ids=lambda s: s.name)
+@pytest.mark.parametrize('spec', params.SPECS, ids=lambda s: s.name)
 def test_default_passes_its_own_checks(spec):
     """Every default lies in its range and choices, so the node starts with no overrides."""
     assert params.validate({spec.name: spec.default}) == []
@@ -44,23 +53,29 @@ def test_defaults_form_a_valid_set():
     assert params.validate(params.defaults()) == []
 
 
-@pytest.mark.parametrize("spec", [s for s in params.SPECS if s.type in
-                                  (params.DOUBLE, params.DOUBLE_ARRAY)], ids=lambda s: s.name)
+@pytest.mark.parametrize(
+    'spec',
+    [s for s in params.SPECS if s.type in (params.DOUBLE, params.DOUBLE_ARRAY)],
+    ids=lambda s: s.name,
+)
 def test_descriptions_state_units(spec):
     """Every numeric parameter's description gives its unit in brackets."""
-    assert "[" in spec.description and "]" in spec.description
+    assert '[' in spec.description and ']' in spec.description
 
 
-@pytest.mark.parametrize("spec", [s for s in params.SPECS if s.choices], ids=lambda s: s.name)
+@pytest.mark.parametrize('spec', [s for s in params.SPECS if s.choices], ids=lambda s: s.name)
 def test_descriptions_explain_every_choice(spec):
-    """Each allowed string is explained in the description (catches a choice added in the core
-    but not documented here)."""
+    """
+    Each allowed string is explained in the description (catches a choice added in the core
+    but not documented here).
+    """
     for choice in spec.choices:
-        assert choice.replace("_exact", "") in spec.description, choice
+        assert choice.replace('_exact', '') in spec.description, choice
 
 
-@pytest.mark.parametrize("spec", [s for s in params.SPECS if _numeric(s) and s.range],
-                         ids=lambda s: s.name)
+@pytest.mark.parametrize(
+    'spec', [s for s in params.SPECS if _numeric(s) and s.range], ids=lambda s: s.name
+)
 def test_out_of_range_is_rejected_by_name(spec):
     """A value just outside the range is refused with a reason naming the parameter."""
     span = spec.range.max - spec.range.min
@@ -69,24 +84,32 @@ def test_out_of_range_is_rejected_by_name(spec):
         assert reasons and all(spec.name in r for r in reasons)
 
 
-@pytest.mark.parametrize("spec", [s for s in params.SPECS if s.choices], ids=lambda s: s.name)
+@pytest.mark.parametrize('spec', [s for s in params.SPECS if s.choices], ids=lambda s: s.name)
 def test_unknown_choice_is_rejected_listing_choices(spec):
     """A string outside the choices is refused and the reason lists what is allowed."""
-    (reason,) = params.validate({spec.name: "no_such_choice"})
+    (reason,) = params.validate({spec.name: 'no_such_choice'})
     assert spec.name in reason and all(c in reason for c in spec.choices)
 
 
 def test_integer_is_accepted_for_double_and_coerced():
     """An integer (what `ros2 param set node p 1` sends) is a valid double and becomes a float."""
-    assert params.validate({"qdot_max": 3, "rate_hz": 100}) == []
-    value = params.coerce(params.SPEC_BY_NAME["qdot_max"], 3)
+    assert params.validate({'qdot_max': 3, 'rate_hz': 100}) == []
+    value = params.coerce(params.SPEC_BY_NAME['qdot_max'], 3)
     assert isinstance(value, float) and value == 3.0
 
 
-@pytest.mark.parametrize("name,value", [("qdot_max", True), ("qdot_max", "3"),
-                                        ("task_axes", 3), ("joint_names", ["a", 1]),
-                                        ("velocity_limits", ["1.0"]), ("qdot_max", math.nan),
-                                        ("qdot_max", math.inf)])
+@pytest.mark.parametrize(
+    'name,value',
+    [
+        ('qdot_max', True),
+        ('qdot_max', '3'),
+        ('task_axes', 3),
+        ('joint_names', ['a', 1]),
+        ('velocity_limits', ['1.0']),
+        ('qdot_max', math.nan),
+        ('qdot_max', math.inf),
+    ],
+)
 def test_wrong_type_or_non_finite_is_rejected_by_name(name, value):
     """Booleans, strings for numbers, mixed lists and non-finite numbers are refused by name."""
     reasons = params.validate({name: value})
@@ -95,29 +118,31 @@ def test_wrong_type_or_non_finite_is_rejected_by_name(name, value):
 
 def test_unknown_parameter_is_rejected():
     """A misspelt name is reported rather than silently ignored."""
-    assert any("qdotmax" in r for r in params.validate({"qdotmax": 1.0}))
+    assert any('qdotmax' in r for r in params.validate({'qdotmax': 1.0}))
 
 
 # Each cross-field rule: an update that breaks it, and the names its reason must mention.
 CROSS_FIELD = [
-    ({"robot_description": "", "robot_model": ""}, ["robot_description", "robot_model"]),
-    ({"base_frame": "link3", "tip_frame": "link3"}, ["tip_frame", "base_frame"]),
-    ({"joint_names": ["joint1", "joint1"]}, ["joint_names"]),
-    ({"joint_names": ["joint1", " "]}, ["joint_names"]),
-    ({"task_axes": "vx,vq"}, ["task_axes"]),
-    ({"task_axes": "vx,vx"}, ["task_axes"]),
-    ({"task_axes": ""}, ["task_axes"]),
-    ({"velocity_limits": [1.0, 0.0, 2.0]}, ["velocity_limits"]),
-    ({"velocity_limits": [1.0, -2.0]}, ["velocity_limits"]),
-    ({"qdot_max": 5.0, "lambda_max": 0.05}, ["lambda_max", "qdot_max"]),
-    ({"rate_hz": 5.0, "joint_state_timeout": 0.1}, ["joint_state_timeout", "rate_hz"]),
-    ({"rate_hz": 2.0, "command_timeout": 0.4, "stamp_max_age": 0.3, "joint_state_timeout": 1.0},
-     ["command_timeout", "rate_hz"]),
-    ({"command_timeout": 0.2, "stamp_max_age": 0.3}, ["stamp_max_age", "command_timeout"]),
+    ({'robot_description': '', 'robot_model': ''}, ['robot_description', 'robot_model']),
+    ({'base_frame': 'link3', 'tip_frame': 'link3'}, ['tip_frame', 'base_frame']),
+    ({'joint_names': ['joint1', 'joint1']}, ['joint_names']),
+    ({'joint_names': ['joint1', ' ']}, ['joint_names']),
+    ({'task_axes': 'vx,vq'}, ['task_axes']),
+    ({'task_axes': 'vx,vx'}, ['task_axes']),
+    ({'task_axes': ''}, ['task_axes']),
+    ({'velocity_limits': [1.0, 0.0, 2.0]}, ['velocity_limits']),
+    ({'velocity_limits': [1.0, -2.0]}, ['velocity_limits']),
+    ({'qdot_max': 5.0, 'lambda_max': 0.05}, ['lambda_max', 'qdot_max']),
+    ({'rate_hz': 5.0, 'joint_state_timeout': 0.1}, ['joint_state_timeout', 'rate_hz']),
+    (
+        {'rate_hz': 2.0, 'command_timeout': 0.4, 'stamp_max_age': 0.3, 'joint_state_timeout': 1.0},
+        ['command_timeout', 'rate_hz'],
+    ),
+    ({'command_timeout': 0.2, 'stamp_max_age': 0.3}, ['stamp_max_age', 'command_timeout']),
 ]
 
 
-@pytest.mark.parametrize("update,names", CROSS_FIELD, ids=[str(c[0]) for c in CROSS_FIELD])
+@pytest.mark.parametrize('update,names', CROSS_FIELD, ids=[str(c[0]) for c in CROSS_FIELD])
 def test_cross_field_rule_rejects_naming_the_parameters(update, names):
     """Each cross-field rule refuses its violation with one reason naming the parameters."""
     reasons = params.validate(update)
@@ -125,13 +150,16 @@ def test_cross_field_rule_rejects_naming_the_parameters(update, names):
     assert all(name in reasons[0] for name in names)
 
 
-@pytest.mark.parametrize("update", [
-    {"qdot_max": 5.0, "lambda_max": 0.1},                          # eq. 10 exactly
-    {"qdot_max": 5.0, "lambda_max": 0.05, "damping_law": "residual"},
-    {"qdot_max": 5.0, "lambda_max": 0.05, "formulation": "constant"},
-    {"rate_hz": 20.0, "joint_state_timeout": 0.06},
-    {"command_timeout": 0.3, "stamp_max_age": 0.3},
-])
+@pytest.mark.parametrize(
+    'update',
+    [
+        {'qdot_max': 5.0, 'lambda_max': 0.1},  # eq. 10 exactly
+        {'qdot_max': 5.0, 'lambda_max': 0.05, 'damping_law': 'residual'},
+        {'qdot_max': 5.0, 'lambda_max': 0.05, 'formulation': 'constant'},
+        {'rate_hz': 20.0, 'joint_state_timeout': 0.06},
+        {'command_timeout': 0.3, 'stamp_max_age': 0.3},
+    ],
+)
 def test_cross_field_rules_admit_their_boundary(update):
     """The rules reject only what they must: boundary and out-of-scope cases pass."""
     assert params.validate(update) == []
@@ -141,42 +169,57 @@ def test_lambda_rule_is_eq10():
     """The lambda_max rule's threshold is eq. 10's 1/(2 qdot_max): at it passes, below fails."""
     for qdot_max in (0.5, 2.0, 6.25, 40.0):
         lam = lambda_max_from_qdot_max(qdot_max)
-        assert params.validate({"qdot_max": qdot_max, "lambda_max": lam * (1 + 1e-9)}) == []
-        assert params.validate({"qdot_max": qdot_max, "lambda_max": lam * (1 - 1e-6)})
+        assert params.validate({'qdot_max': qdot_max, 'lambda_max': lam * (1 + 1e-9)}) == []
+        assert params.validate({'qdot_max': qdot_max, 'lambda_max': lam * (1 - 1e-6)})
 
 
 def test_solver_config_derives_caps_from_zero():
     """lambda_max = alpha_max = 0 mean "derive": the cap in force is eq. 10's 1/(2 qdot_max)."""
-    cfg = params.solver_config({"qdot_max": 4.0})
+    cfg = params.solver_config({'qdot_max': 4.0})
     assert cfg.lambda_max is None and cfg.alpha_max is None
     assert cfg.lambda_cap == pytest.approx(1.0 / 8.0) and cfg.alpha_cap == cfg.lambda_cap
-    cfg = params.solver_config({"qdot_max": 4.0, "lambda_max": 0.2, "alpha_max": 0.01})
+    cfg = params.solver_config({'qdot_max': 4.0, 'lambda_max': 0.2, 'alpha_max': 0.01})
     assert (cfg.lambda_cap, cfg.alpha_cap) == (0.2, 0.01)
 
 
 def test_build_config_carries_every_value():
     """build_config hands each parameter to the matching ControllerConfig field."""
-    values = {"task_axes": "vx,vy,wz", "characteristic_length": 0.3, "twist_scale_linear": 0.5,
-              "twist_scale_angular": 2, "velocity_limits": [1, 2, 3, 4, 5, 6],
-              "velocity_limit_scale": 0.7, "position_margin": 0.05, "max_linear_speed": 2.0,
-              "max_angular_speed": 3.0, "formulation": "variable", "damping_law": "residual",
-              "residual_max": 0.1}
+    values = {
+        'task_axes': 'vx,vy,wz',
+        'characteristic_length': 0.3,
+        'twist_scale_linear': 0.5,
+        'twist_scale_angular': 2,
+        'velocity_limits': [1, 2, 3, 4, 5, 6],
+        'velocity_limit_scale': 0.7,
+        'position_margin': 0.05,
+        'max_linear_speed': 2.0,
+        'max_angular_speed': 3.0,
+        'formulation': 'variable',
+        'damping_law': 'residual',
+        'residual_max': 0.1,
+    }
     cfg = params.build_config(values, 6)
-    assert cfg.task.axes == ("vx", "vy", "wz") and cfg.task.characteristic_length == 0.3
+    assert cfg.task.axes == ('vx', 'vy', 'wz') and cfg.task.characteristic_length == 0.3
     assert (cfg.twist_scale_linear, cfg.twist_scale_angular) == (0.5, 2.0)
     assert cfg.velocity_limits == (1.0, 2.0, 3.0, 4.0, 5.0, 6.0)
     assert (cfg.velocity_limit_scale, cfg.position_margin) == (0.7, 0.05)
     assert (cfg.max_linear_speed, cfg.max_angular_speed) == (2.0, 3.0)
-    assert (cfg.solver.formulation, cfg.solver.damping_law, cfg.solver.residual_max) == \
-        ("variable", "residual", 0.1)
+    assert (cfg.solver.formulation, cfg.solver.damping_law, cfg.solver.residual_max) == (
+        'variable',
+        'residual',
+        0.1,
+    )
     assert params.build_config({}, 6).velocity_limits is None  # empty list: URDF limits
 
 
-@pytest.mark.parametrize("update,n,name", [
-    ({}, 2, "task_axes"),                                    # 6 axes, 2 joints
-    ({"velocity_limits": [1.0, 1.0]}, 6, "velocity_limits"),
-    ({"qdot_max": 5.0, "lambda_max": 0.05}, 6, "lambda_max"),
-])
+@pytest.mark.parametrize(
+    'update,n,name',
+    [
+        ({}, 2, 'task_axes'),  # 6 axes, 2 joints
+        ({'velocity_limits': [1.0, 1.0]}, 6, 'velocity_limits'),
+        ({'qdot_max': 5.0, 'lambda_max': 0.05}, 6, 'lambda_max'),
+    ],
+)
 def test_build_config_rejects_naming_the_parameter(update, n, name):
     """Rules that need the joint count (and every validate rule) raise ConfigError by name."""
     with pytest.raises(ConfigError, match=name):
@@ -185,34 +228,35 @@ def test_build_config_rejects_naming_the_parameter(update, n, name):
 
 def test_model_source_prefers_robot_description():
     """robot_description (the URDF text) wins over robot_model when it is not empty."""
-    assert params.model_source({}) == "puma560"
-    assert params.model_source({"robot_description": "<robot/>"}) == "<robot/>"
+    assert params.model_source({}) == 'puma560'
+    assert params.model_source({'robot_description': '<robot/>'}) == '<robot/>'
 
 
 def test_default_model_loads_with_default_config():
     """The defaults describe a usable arm: the PUMA 560 with six joints and a full 6-D task."""
     kin = params.load_kinematics({})
-    assert kin.n == 6 and (kin.base_frame, kin.tip_frame) == ("base_link", "tool")
+    assert kin.n == 6 and (kin.base_frame, kin.tip_frame) == ('base_link', 'tool')
     params.build_config({}, kin.n)
 
 
 def test_bad_model_names_the_parameter():
     """An unknown frame or model raises ModelError whose text says which parameter to fix."""
-    with pytest.raises(ModelError, match="tip_frame"):
-        params.load_kinematics({"tip_frame": "no_such_link"})
-    with pytest.raises(ModelError, match="robot_model"):
-        params.load_kinematics({"robot_model": "/no/such/file.urdf"})
+    with pytest.raises(ModelError, match='tip_frame'):
+        params.load_kinematics({'tip_frame': 'no_such_link'})
+    with pytest.raises(ModelError, match='robot_model'):
+        params.load_kinematics({'robot_model': '/no/such/file.urdf'})
 
 
 # ------------------------------------------------------------------ shipped YAML files
 
+
 def _yaml_params(name):
     data = yaml.safe_load((CONFIG / name).read_text())
     (node,) = data.values()
-    return node["ros__parameters"]
+    return node['ros__parameters']
 
 
-@pytest.mark.parametrize("name", ["puma560.yaml", "planar_2link.yaml"])
+@pytest.mark.parametrize('name', ['puma560.yaml', 'planar_2link.yaml'])
 def test_builtin_config_files_are_valid(name):
     """The built-in robots' YAML files hold only known parameters and build a config."""
     values = _yaml_params(name)
@@ -224,40 +268,44 @@ def test_builtin_config_files_are_valid(name):
 
 def test_ur5_config_needs_a_urdf_and_works_with_one():
     """ur5.yaml alone names the missing URDF; with the UR5 URDF it matches the UR joints."""
-    values = _yaml_params("ur5.yaml")
+    values = _yaml_params('ur5.yaml')
     assert set(values) <= set(params.SPEC_BY_NAME)
     (reason,) = params.validate(values)
-    assert "robot_description" in reason and "robot_model" in reason
+    assert 'robot_description' in reason and 'robot_model' in reason
     if not UR5_URDF.is_file():
-        pytest.skip(f"example-robot-data UR5 URDF not found at {UR5_URDF}")
-    values["robot_model"] = str(UR5_URDF)
+        pytest.skip(f'example-robot-data UR5 URDF not found at {UR5_URDF}')
+    values['robot_model'] = str(UR5_URDF)
     assert params.validate(values) == []
     kin = params.load_kinematics(values)
-    assert list(kin.joint_names) == values["joint_names"]
+    assert list(kin.joint_names) == values['joint_names']
     params.build_config(values, kin.n)
 
 
 # ------------------------------------------------------------------ README table
 
+
 def test_docs_table_has_one_row_per_parameter():
     """The generated table lists every parameter once, with its default."""
-    rows = [r for r in param_docs.table().splitlines() if r.startswith("| `")]
-    assert [r.split("`")[1] for r in rows] == [s.name for s in params.SPECS]
+    rows = [r for r in param_docs.table().splitlines() if r.startswith('| `')]
+    assert [r.split('`')[1] for r in rows] == [s.name for s in params.SPECS]
 
 
 def test_readme_table_extraction_round_trips():
     """What the markers enclose is read back exactly, whatever surrounds it."""
-    text = f"intro\n{param_docs.BEGIN}\n\n{param_docs.table()}\n{param_docs.END}\noutro\n"
+    text = f'intro\n{param_docs.BEGIN}\n\n{param_docs.table()}\n{param_docs.END}\noutro\n'
     assert param_docs.readme_table(text) == param_docs.table()
-    assert param_docs.readme_table("no markers here") is None
+    assert param_docs.readme_table('no markers here') is None
 
 
 def test_readme_table_is_up_to_date():
     """README.md's parameter table is the one param_docs generates from the specs."""
-    readme = ROOT / "README.md"
+    readme = ROOT / 'README.md'
     current = param_docs.readme_table(readme.read_text()) if readme.is_file() else None
     if current is None:
-        pytest.skip("README.md has no <!-- params:begin --> ... <!-- params:end --> section "
-                    "yet; paste the output of `python -m singular_filter.tools.param_docs` there")
-    assert current == param_docs.table(), \
-        "README parameter table is stale: regenerate with python -m singular_filter.tools.param_docs"
+        pytest.skip(
+            'README.md has no <!-- params:begin --> ... <!-- params:end --> section '
+            'yet; paste the output of `python -m singular_filter.tools.param_docs` there'
+        )
+    assert current == param_docs.table(), (
+        'README parameter table is stale: regenerate with python -m singular_filter.tools.param_docs'
+    )

@@ -5,64 +5,81 @@ import math
 
 import numpy as np
 import pytest
-
 from singular_filter.core.kinematics import ArmKinematics
 from singular_filter.tools.reproduction import cli
 from singular_filter.tools.reproduction.trajectories import (
-    L1_CM, L2_CM, planar_square, puma_a, puma_b, puma_c, puma_c_modified)
+    L1_CM,
+    L2_CM,
+    planar_square,
+    puma_a,
+    puma_b,
+    puma_c,
+    puma_c_modified,
+)
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope='module')
 def summary(tmp_path_factory):
-    out = tmp_path_factory.mktemp("paper")
+    out = tmp_path_factory.mktemp('paper')
     return cli.run_all(out, make_figures=True), out
 
 
 def test_every_case_and_method_reports_finite_figures(summary):
     """Each case has each method with finite peak error, integral and joint-speed figures."""
     result, _ = summary
-    assert set(result["cases"]) == {"2link_square", "puma_A", "puma_B", "puma_C",
-                                    "puma_C_modified"}
-    for entry in result["cases"].values():
-        assert len(entry["methods"]) >= 4
-        for m in entry["methods"].values():
-            for key in ("peak_error_pct", "error_integral", "max_qdot_norm", "max_qdot_bound"):
+    assert set(result['cases']) == {
+        '2link_square',
+        'puma_A',
+        'puma_B',
+        'puma_C',
+        'puma_C_modified',
+    }
+    for entry in result['cases'].values():
+        assert len(entry['methods']) >= 4
+        for m in entry['methods'].values():
+            for key in ('peak_error_pct', 'error_integral', 'max_qdot_norm', 'max_qdot_bound'):
                 assert math.isfinite(m[key])
 
 
 def test_constant_and_variable_damping_respect_the_joint_speed_bound(summary):
     """Eq. 10 and 14 bound ‖θ̇‖/‖ẋ_c‖ by θ̇_max on every interval of every case."""
     result, _ = summary
-    for entry in result["cases"].values():
-        for label in ("constant", "variable"):
-            m = entry["methods"][label]
-            assert m["max_qdot_per_command"] <= m["qdot_max"] * (1 + 1e-6)
+    for entry in result['cases'].values():
+        for label in ('constant', 'variable'):
+            m = entry['methods'][label]
+            assert m['max_qdot_per_command'] <= m['qdot_max'] * (1 + 1e-6)
 
 
 def test_corrected_filter_respects_the_bound_where_the_paper_scheme_does_not(summary):
     """With the same-cycle correction the filtered solver keeps the bound in every case."""
     result, _ = summary
-    label = "filtered, α per command + same-cycle correction"
-    for entry in result["cases"].values():
-        m = entry["methods"][label]
-        assert m["bound_exceeded_intervals"] == 0
+    label = 'filtered, α per command + same-cycle correction'
+    for entry in result['cases'].values():
+        m = entry['methods'][label]
+        assert m['bound_exceeded_intervals'] == 0
 
 
 def test_figures_are_written(summary):
     """Figures 3, 6-10 exist as non-empty PNG files."""
     _, out = summary
-    for name in ("fig3_2link.png", "fig6_puma_A.png", "fig7_puma_B.png", "fig8_puma_C.png",
-                 "fig9_sv_C.png", "fig10_estimate_C_mod.png"):
+    for name in (
+        'fig3_2link.png',
+        'fig6_puma_A.png',
+        'fig7_puma_B.png',
+        'fig8_puma_C.png',
+        'fig9_sv_C.png',
+        'fig10_estimate_C_mod.png',
+    ):
         data = (out / name).read_bytes()
-        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 5000
+        assert data[:8] == b'\x89PNG\r\n\x1a\n' and len(data) > 5000
 
 
 def test_json_output_is_one_object(capsys):
     """--json prints a single JSON object with the per-method figures and the bound."""
-    assert cli.main(["--json", "--no-figures"]) == 0
+    assert cli.main(['--json', '--no-figures']) == 0
     obj = json.loads(capsys.readouterr().out)
-    m = obj["cases"]["2link_square"]["methods"]["filtered"]
-    assert {"peak_error_pct", "error_integral", "max_qdot_norm", "max_qdot_bound"} <= set(m)
+    m = obj['cases']['2link_square']['methods']['filtered']
+    assert {'peak_error_pct', 'error_integral', 'max_qdot_norm', 'max_qdot_bound'} <= set(m)
 
 
 def test_square_geometry_matches_figure_2():
@@ -78,9 +95,12 @@ def test_square_geometry_matches_figure_2():
 
 def test_puma_paths_have_the_paper_speeds_and_singular_midpoints():
     """A and B peak at 1.571 mm/interval, C at √2 mm; the midpoints are the singular poses."""
-    kin = ArmKinematics.from_builtin("puma560")
-    for make, speed in ((puma_a, 2 * math.pi * 0.05 / 200), (puma_b, math.pi * 0.1 / 200),
-                        (puma_c, math.sqrt(2) * 1e-3)):
+    kin = ArmKinematics.from_builtin('puma560')
+    for make, speed in (
+        (puma_a, 2 * math.pi * 0.05 / 200),
+        (puma_b, math.pi * 0.1 / 200),
+        (puma_c, math.sqrt(2) * 1e-3),
+    ):
         traj = make(kin)
         steps = np.linalg.norm(np.diff(traj.positions, axis=0), axis=1)
         assert steps.max() == pytest.approx(speed, rel=1e-3)

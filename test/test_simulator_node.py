@@ -5,29 +5,28 @@ import math
 import numpy as np
 import pytest
 
-rclpy = pytest.importorskip("rclpy")
+rclpy = pytest.importorskip('rclpy')
 
 from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
+from ros_helpers import ros_harness  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
+from singular_filter.core.kinematics import ArmKinematics  # noqa: E402
+from singular_filter.core.models import HOME_POSES  # noqa: E402
+from singular_filter.ros.simulator_node import JointSimulator  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
-from ros_helpers import ros_harness  # noqa: E402
-from singular_filter.core.models import HOME_POSES  # noqa: E402
-from singular_filter.core.kinematics import ArmKinematics  # noqa: E402
-from singular_filter.ros.simulator_node import JointSimulator  # noqa: E402
-
-PUMA = ArmKinematics.from_builtin("puma560")
+PUMA = ArmKinematics.from_builtin('puma560')
 
 
 class Probe(Node):
     """Publishes commands and keeps the latest joint state."""
 
     def __init__(self, context):
-        super().__init__("sim_probe", context=context)
-        self.pub = self.create_publisher(Float64MultiArray, "commands", 10)
+        super().__init__('sim_probe', context=context)
+        self.pub = self.create_publisher(Float64MultiArray, 'commands', 10)
         self.states = []
-        self.create_subscription(JointState, "joint_states", self.states.append, 50)
+        self.create_subscription(JointState, 'joint_states', self.states.append, 50)
 
     def send(self, values):
         self.pub.publish(Float64MultiArray(data=[float(v) for v in values]))
@@ -43,7 +42,7 @@ def _sim(ros, **params):
     ros.add(node)
     probe = ros.add(Probe(ros.context))
     if not ros.spin_until(lambda: probe.states and probe.pub.get_subscription_count() > 0, 10.0):
-        raise TimeoutError("simulator and probe did not discover each other")
+        raise TimeoutError('simulator and probe did not discover each other')
     return node, probe
 
 
@@ -60,13 +59,13 @@ def test_publishes_the_chain_joints_at_the_home_pose():
         _, probe = _sim(ros)
         msg = probe.last
         assert list(msg.name) == list(PUMA.joint_names)
-        np.testing.assert_allclose(msg.position, HOME_POSES["puma560"], atol=1e-12)
+        np.testing.assert_allclose(msg.position, HOME_POSES['puma560'], atol=1e-12)
         assert list(msg.velocity) == [0.0] * 6
         assert msg.header.stamp.sec > 0
 
 
 def test_displacement_is_along_the_commanded_speed_vector_and_reported_speed_matches():
-    """q - q0 = v T for one common T > 0 (exact integration), and JointState.velocity = v."""
+    """Q - q0 = v T for one common T > 0 (exact integration), and JointState.velocity = v."""
     v = np.array([0.2, -0.1, 0.05, 0.3, -0.2, 0.1])
     with ros_harness() as ros:
         _, probe = _sim(ros)
@@ -92,12 +91,15 @@ def test_joints_stop_when_commands_stop():
         assert list(probe.last.velocity) == [0.0] * 6
 
 
-@pytest.mark.parametrize("bad", [
-    [math.nan, 0.0, 0.0, 0.0, 0.0, 0.0],
-    [0.0, 0.0, math.inf, 0.0, 0.0, 0.0],
-    [0.1, 0.1],
-    [0.1] * 7,
-])
+@pytest.mark.parametrize(
+    'bad',
+    [
+        [math.nan, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, math.inf, 0.0, 0.0, 0.0],
+        [0.1, 0.1],
+        [0.1] * 7,
+    ],
+)
 def test_invalid_commands_are_rejected_and_never_integrated(bad):
     """Non-finite or wrong-length commands leave the arm at rest and count as rejected."""
     with ros_harness() as ros:
@@ -111,7 +113,7 @@ def test_invalid_commands_are_rejected_and_never_integrated(bad):
 
 def test_position_limits_clamp_and_report_zero_speed():
     """A joint driven into its URDF limit stops exactly on it, reports speed 0, and is counted."""
-    q0 = list(HOME_POSES["puma560"])
+    q0 = list(HOME_POSES['puma560'])
     q0[0] = PUMA.upper[0] - 0.01
     with ros_harness() as ros:
         node, probe = _sim(ros, initial_positions=q0)
@@ -139,7 +141,7 @@ def test_urdf_text_in_robot_description_is_used():
     """robot_description (URDF XML) overrides robot_model; without a home pose q0 is 0 clipped."""
     urdf = PUMA.urdf
     with ros_harness() as ros:
-        _, probe = _sim(ros, robot_description=urdf, robot_model="planar_2link")
+        _, probe = _sim(ros, robot_description=urdf, robot_model='planar_2link')
         assert list(probe.last.name) == list(PUMA.joint_names)
         expected = np.clip(np.zeros(6), PUMA.lower, PUMA.upper)
         np.testing.assert_allclose(probe.last.position, expected, atol=1e-12)

@@ -2,16 +2,20 @@
 
 import math
 
+from hypothesis import given, HealthCheck, settings
+from hypothesis import strategies as st
+from jacobians import Built, jacobians, orthogonal, unit_vectors
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings, strategies as st
-
-from jacobians import Built, jacobians, orthogonal, unit_vectors
 from singular_filter.core.errors import ConfigError, InputError, ShapeError
 from singular_filter.core.solver import FORMULATIONS, Solver, SolverConfig
 
-SETTINGS = dict(max_examples=150, derandomize=True, deadline=None,
-                suppress_health_check=[HealthCheck.too_slow])
+SETTINGS = {
+    'max_examples': 150,
+    'derandomize': True,
+    'deadline': None,
+    'suppress_health_check': [HealthCheck.too_slow],
+}
 qdot_maxes = st.floats(0.05, 20.0)
 
 
@@ -21,12 +25,13 @@ def dls_reference(b: Built, x, lam, alpha=0.0):
     damp = np.full(b.m, lam * lam)
     damp[-1] += alpha * alpha
     gains = np.divide(b.s, b.s**2 + damp, out=np.zeros(b.m), where=(b.s**2 + damp) > 0)
-    return b.V[:, :b.m] @ (gains * xi)
+    return b.V[:, : b.m] @ (gains * xi)
 
 
 @settings(**SETTINGS)
-@given(jacobians(), st.data(), qdot_maxes, st.sampled_from(["constant", "variable",
-                                                             "variable_exact"]))
+@given(
+    jacobians(), st.data(), qdot_maxes, st.sampled_from(['constant', 'variable', 'variable_exact'])
+)
 def test_dls_solution_satisfies_normal_equations(b, data, qdot_max, formulation):
     """(JᵀJ + λ²I) θ̇ = Jᵀẋ holds for the λ the solver reports (eq. 4)."""
     x = data.draw(unit_vectors(b.m))
@@ -42,7 +47,7 @@ def test_undamped_full_rank_equals_least_squares(b, data):
     """With λ = 0 (σ_min ≥ 1/θ̇_max) and full rank, θ̇ is the minimum-norm least-squares solution."""
     x = data.draw(unit_vectors(b.m))
     qdot_max = 2.0 / b.s[-1]
-    for formulation in ("variable", "filtered", "variable_exact", "filtered_exact"):
+    for formulation in ('variable', 'filtered', 'variable_exact', 'filtered_exact'):
         r = Solver(SolverConfig(formulation=formulation, qdot_max=qdot_max)).step(b.J, x)
         assert r.lam == 0.0
         ref = np.linalg.lstsq(b.J, x, rcond=None)[0]
@@ -52,8 +57,12 @@ def test_undamped_full_rank_equals_least_squares(b, data):
 
 
 @settings(**SETTINGS)
-@given(jacobians(), st.data(), qdot_maxes,
-       st.sampled_from(["constant", "variable_exact", "filtered_exact"]))
+@given(
+    jacobians(),
+    st.data(),
+    qdot_maxes,
+    st.sampled_from(['constant', 'variable_exact', 'filtered_exact']),
+)
 def test_joint_speed_bound_holds_for_unit_commands(b, data, qdot_max, formulation):
     """‖θ̇‖ ≤ θ̇_max for every unit command with λ from eq. 10 (constant) or eq. 14 (exact σ)."""
     x = data.draw(unit_vectors(b.m))
@@ -66,7 +75,7 @@ def test_joint_speed_bound_holds_for_unit_commands(b, data, qdot_max, formulatio
 def test_constant_damping_matches_svd_reference(b, data, qdot_max):
     """Cholesky eq. 19-21 gives the same θ̇ as the SVD form of eq. 8."""
     x = data.draw(unit_vectors(b.m))
-    r = Solver(SolverConfig(formulation="constant", qdot_max=qdot_max)).step(b.J, x)
+    r = Solver(SolverConfig(formulation='constant', qdot_max=qdot_max)).step(b.J, x)
     assert np.allclose(r.qdot, dls_reference(b, x, r.lam), atol=1e-9 * max(1, r.qdot_norm))
 
 
@@ -75,7 +84,7 @@ def test_constant_damping_matches_svd_reference(b, data, qdot_max):
 def test_exact_filtering_matches_eq28_and_damps_only_singular_direction(b, data, qdot_max):
     """With û exact, filtering = eq. 28: the α term changes θ̇ only along v_m, the rest is DLS(λ)."""
     x = data.draw(unit_vectors(b.m))
-    r = Solver(SolverConfig(formulation="filtered_exact", qdot_max=qdot_max)).step(b.J, x)
+    r = Solver(SolverConfig(formulation='filtered_exact', qdot_max=qdot_max)).step(b.J, x)
     ref = dls_reference(b, x, r.lam, r.alpha)
     assert np.allclose(r.qdot, ref, atol=1e-8 * max(1, r.qdot_norm))
     plain = dls_reference(b, x, r.lam)
@@ -94,7 +103,7 @@ def test_filtering_tracks_commands_orthogonal_to_u_exactly(b, data, qdot_max):
     x = b.U[:, :-1] @ coeffs
     x /= np.linalg.norm(x)
     qdot_max = max(qdot_max, 2.0 / b.s[-2])  # the non-singular directions need no damping
-    r = Solver(SolverConfig(formulation="filtered_exact", qdot_max=qdot_max)).step(b.J, x)
+    r = Solver(SolverConfig(formulation='filtered_exact', qdot_max=qdot_max)).step(b.J, x)
     assert r.lam == 0.0
     assert r.tracking_error <= 1e-14 * (b.s[0] / b.s[-2]) ** 2 + 1e-12  # κ² ε of J Jᵀ
 
@@ -104,20 +113,21 @@ def rotating_jacobian(t, rate, s, U0, V0):
     m = len(s)
     c, sn = math.cos(rate * t), math.sin(rate * t)
     R = np.eye(m)
-    R[m - 2:, m - 2:] = [[c, -sn], [sn, c]]  # mixes u_{m-1} and u_m: the hardest rotation
+    R[m - 2 :, m - 2 :] = [[c, -sn], [sn, c]]  # mixes u_{m-1} and u_m: the hardest rotation
     return Built(R @ U0, s, V0, len(V0))
 
 
-@pytest.mark.parametrize("formulation", ["variable", "filtered"])
-@pytest.mark.parametrize("rate", [1e-3, 1e-2])
+@pytest.mark.parametrize('formulation', ['variable', 'filtered'])
+@pytest.mark.parametrize('rate', [1e-3, 1e-2])
 def test_estimate_tracks_slowly_rotating_minimum_singular_vector(formulation, rate):
     """σ̂ and û follow σ_min and u_m of a Jacobian whose singular vectors rotate slowly."""
     rng = np.random.default_rng(7)
     m = 6
     U0, V0 = orthogonal(rng, m), orthogonal(rng, m)
     qdot_max = 5.0
-    solver = Solver(SolverConfig(formulation=formulation, qdot_max=qdot_max,
-                                 compute_reference=True))
+    solver = Solver(
+        SolverConfig(formulation=formulation, qdot_max=qdot_max, compute_reference=True)
+    )
     worst_align, worst_rel = 1.0, 0.0
     for t in range(400):
         sigma_min = 0.02 + 0.015 * math.sin(0.03 * t)  # σ_min itself moves too
@@ -135,20 +145,30 @@ def test_estimate_starts_from_exact_svd():
     """The first step initialises û from the exact SVD, so the first alignment is 1."""
     rng = np.random.default_rng(3)
     b = Built(orthogonal(rng, 4), np.array([2.0, 1.0, 0.5, 0.1]), orthogonal(rng, 5), 5)
-    solver = Solver(SolverConfig(formulation="filtered", qdot_max=2.0, compute_reference=True))
+    solver = Solver(SolverConfig(formulation='filtered', qdot_max=2.0, compute_reference=True))
     r = solver.step(b.J, rng.normal(size=4))
     assert r.alignment == pytest.approx(1.0, abs=1e-12)
     assert r.sigma_min == pytest.approx(0.1, rel=1e-9)
 
 
 @settings(**SETTINGS)
-@given(jacobians(max_m=6), st.data(), qdot_maxes, st.sampled_from(FORMULATIONS),
-       st.booleans(), st.floats(1e-6, 1e3))
-def test_no_finite_input_gives_non_finite_output(b, data, qdot_max, formulation, zero_cmd,
-                                                 scale):
+@given(
+    jacobians(max_m=6),
+    st.data(),
+    qdot_maxes,
+    st.sampled_from(FORMULATIONS),
+    st.booleans(),
+    st.floats(1e-6, 1e3),
+)
+def test_no_finite_input_gives_non_finite_output(b, data, qdot_max, formulation, zero_cmd, scale):
     """Exactly singular J, zero commands and wide scales never give NaN or Inf, over many steps."""
-    solver = Solver(SolverConfig(formulation=formulation, qdot_max=qdot_max,
-                                 same_cycle_correction=data.draw(st.booleans())))
+    solver = Solver(
+        SolverConfig(
+            formulation=formulation,
+            qdot_max=qdot_max,
+            same_cycle_correction=data.draw(st.booleans()),
+        )
+    )
     J = b.J * scale
     for k in range(4):
         x = np.zeros(b.m) if (zero_cmd and k % 2 == 0) else data.draw(unit_vectors(b.m)) * scale
@@ -160,7 +180,7 @@ def test_no_finite_input_gives_non_finite_output(b, data, qdot_max, formulation,
 def test_exact_singularity_with_no_damping_falls_back():
     """λ = α = 0 at an exactly singular J makes Cholesky fail; the step is re-solved with λ_max."""
     J = np.diag([1.0, 0.0])
-    solver = Solver(SolverConfig(formulation="variable", qdot_max=0.5, lambda_max=0.0))
+    solver = Solver(SolverConfig(formulation='variable', qdot_max=0.5, lambda_max=0.0))
     r = solver.step(J, np.array([1.0, 1.0]))
     assert r.fallback and np.all(np.isfinite(r.qdot)) and r.lam > 0.0
 
@@ -181,46 +201,57 @@ def test_same_cycle_correction_restores_bound_after_sudden_drop():
     x = U[:, -1]
     speeds = {}
     for correct in (False, True):
-        solver = Solver(SolverConfig(formulation="variable", qdot_max=1.0,
-                                     same_cycle_correction=correct))
+        solver = Solver(
+            SolverConfig(formulation='variable', qdot_max=1.0, same_cycle_correction=correct)
+        )
         solver.step(before.J, x)
         speeds[correct] = solver.step(after.J, x).qdot_norm
-    assert speeds[False] > 1.0          # one cycle of lag: the paper's scheme overshoots
-    assert speeds[True] <= 1.0 + 1e-9   # the correction keeps the bound
+    assert speeds[False] > 1.0  # one cycle of lag: the paper's scheme overshoots
+    assert speeds[True] <= 1.0 + 1e-9  # the correction keeps the bound
 
 
 def test_redundant_arm_uses_m_by_m_form():
-    """m < n works and satisfies the defining equation θ̇ = Jᵀ(JJᵀ+λ²I)⁻¹ẋ (eq. 19)."""
+    """M < n works and satisfies the defining equation θ̇ = Jᵀ(JJᵀ+λ²I)⁻¹ẋ (eq. 19)."""
     rng = np.random.default_rng(11)
     J = rng.normal(size=(3, 7))
     x = rng.normal(size=3)
-    r = Solver(SolverConfig(formulation="constant", qdot_max=1.0)).step(J, x)
+    r = Solver(SolverConfig(formulation='constant', qdot_max=1.0)).step(J, x)
     ref = J.T @ np.linalg.solve(J @ J.T + r.lam**2 * np.eye(3), x)
     assert np.allclose(r.qdot, ref)
 
 
 def test_over_determined_task_is_refused_with_the_fix():
-    """m > n raises ConfigError telling the user to select task axes."""
-    with pytest.raises(ConfigError, match="select at most 2 task axes"):
+    """M > n raises ConfigError telling the user to select task axes."""
+    with pytest.raises(ConfigError, match='select at most 2 task axes'):
         Solver().step(np.ones((3, 2)), np.ones(3))
 
 
-@pytest.mark.parametrize("J, x, err", [
-    (np.ones(3), np.ones(3), ShapeError),
-    (np.ones((2, 3)), np.ones(3), ShapeError),
-    (np.full((2, 3), np.nan), np.ones(2), InputError),
-    (np.ones((2, 3)), np.array([np.inf, 0.0]), InputError),
-])
+@pytest.mark.parametrize(
+    'J, x, err',
+    [
+        (np.ones(3), np.ones(3), ShapeError),
+        (np.ones((2, 3)), np.ones(3), ShapeError),
+        (np.full((2, 3), np.nan), np.ones(2), InputError),
+        (np.ones((2, 3)), np.array([np.inf, 0.0]), InputError),
+    ],
+)
 def test_bad_inputs_raise_specific_errors(J, x, err):
     """Wrong shapes raise ShapeError and non-finite entries InputError, never a NaN output."""
     with pytest.raises(err):
         Solver().step(J, x)
 
 
-@pytest.mark.parametrize("field, value", [
-    ("formulation", "svd"), ("alpha_law", "x"), ("estimator", "x"), ("qdot_max", -1.0),
-    ("alpha_max", -1.0), ("pinv_rcond", 0.0),
-])
+@pytest.mark.parametrize(
+    'field, value',
+    [
+        ('formulation', 'svd'),
+        ('alpha_law', 'x'),
+        ('estimator', 'x'),
+        ('qdot_max', -1.0),
+        ('alpha_max', -1.0),
+        ('pinv_rcond', 0.0),
+    ],
+)
 def test_invalid_config_is_refused_by_name(field, value):
     """SolverConfig.validate names the offending field."""
     with pytest.raises(ConfigError, match=field):
@@ -231,42 +262,49 @@ def test_rayleigh_estimate_is_never_above_norm_estimate():
     """The Rayleigh-quotient estimate of σ_min is ≤ the eq. 25 estimate (Cauchy-Schwarz)."""
     rng = np.random.default_rng(2)
     for _ in range(50):
-        b = Built(orthogonal(rng, 4), np.sort(rng.uniform(0.01, 2, 4))[::-1],
-                  orthogonal(rng, 4), 4)
+        b = Built(
+            orthogonal(rng, 4), np.sort(rng.uniform(0.01, 2, 4))[::-1], orthogonal(rng, 4), 4
+        )
         u0 = rng.normal(size=4)
         est = {}
-        for estimator in ("norm", "rayleigh"):
-            solver = Solver(SolverConfig(formulation="variable", qdot_max=1.0,
-                                         estimator=estimator))
+        for estimator in ('norm', 'rayleigh'):
+            solver = Solver(
+                SolverConfig(formulation='variable', qdot_max=1.0, estimator=estimator)
+            )
             solver.step(b.J, np.ones(4))
             solver._u = u0 / np.linalg.norm(u0)  # same imperfect û for both
             est[estimator] = solver.step(b.J, np.ones(4)).sigma_min
-        assert est["rayleigh"] <= est["norm"] + 1e-12
+        assert est['rayleigh'] <= est['norm'] + 1e-12
 
 
-@pytest.mark.parametrize("scale", [1e-170, 1e-160, 1e-300, 1e150])
-@pytest.mark.parametrize("alpha_law", ["joint_speed", "constant", "command"])
+@pytest.mark.parametrize('scale', [1e-170, 1e-160, 1e-300, 1e150])
+@pytest.mark.parametrize('alpha_law', ['joint_speed', 'constant', 'command'])
 def test_tiny_and_huge_commands_stay_finite(scale, alpha_law):
     """Commands whose squared norm under- or overflows never raise or give NaN (found by fuzzing)."""
     rng = np.random.default_rng(4)
     b = Built(orthogonal(rng, 6), np.array([2.0, 1.5, 1.0, 0.5, 0.1, 0.01]), orthogonal(rng, 6), 6)
-    solver = Solver(SolverConfig(formulation="filtered", qdot_max=6.25, alpha_law=alpha_law,
-                                 same_cycle_correction=True))
+    solver = Solver(
+        SolverConfig(
+            formulation='filtered', qdot_max=6.25, alpha_law=alpha_law, same_cycle_correction=True
+        )
+    )
     for _ in range(3):
         r = solver.step(b.J, rng.normal(size=6) * scale)
         assert np.all(np.isfinite(r.qdot)) and math.isfinite(r.lam) and math.isfinite(r.alpha)
 
 
 def test_switching_formulation_reinitialises_the_estimate():
-    """After running as pseudoinverse on another Jacobian, a switch back to filtering starts
-    from an exact SVD (not a stale û), so the first filtered step keeps the bound."""
+    """
+    After running as pseudoinverse on another Jacobian, a switch back to filtering starts
+    from an exact SVD (not a stale û), so the first filtered step keeps the bound.
+    """
     rng = np.random.default_rng(8)
     a = Built(orthogonal(rng, 6), np.array([2.0, 1.5, 1.0, 0.8, 0.5, 0.4]), orthogonal(rng, 6), 6)
     b = Built(orthogonal(rng, 6), np.array([2.0, 1.5, 1.0, 0.8, 0.5, 1e-4]), orthogonal(rng, 6), 6)
-    filtered = SolverConfig(formulation="filtered", qdot_max=1.0)
+    filtered = SolverConfig(formulation='filtered', qdot_max=1.0)
     solver = Solver(filtered)
     solver.step(a.J, rng.normal(size=6))
-    solver.reconfigure(SolverConfig(formulation="pseudoinverse", qdot_max=1.0))
+    solver.reconfigure(SolverConfig(formulation='pseudoinverse', qdot_max=1.0))
     solver.step(b.J, rng.normal(size=6))
     solver.reconfigure(filtered)
     x = b.U[:, -1]

@@ -2,11 +2,10 @@
 
 import math
 
-import numpy as np
-import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
+import numpy as np
+import pytest
 from singular_filter.core.errors import ConfigError, ShapeError
 from singular_filter.core.kinematics import ArmKinematics
 from singular_filter.core.task_space import AXES, TaskSpace
@@ -17,11 +16,11 @@ lengths = st.floats(0.01, 10.0)
 
 def test_parse_string_and_list_give_canonical_order():
     """Axes are stored in [vx vy vz wx wy wz] order whatever order they were given in."""
-    a = TaskSpace.parse("wz, vy,vx")
-    b = TaskSpace.parse(["vx", "wz", "vy"])
-    assert a.axes == b.axes == ("vx", "vy", "wz")
+    a = TaskSpace.parse('wz, vy,vx')
+    b = TaskSpace.parse(['vx', 'wz', 'vy'])
+    assert a.axes == b.axes == ('vx', 'vy', 'wz')
     assert a == b and a.m == 3
-    assert TaskSpace.parse("vx vy").axes == ("vx", "vy")
+    assert TaskSpace.parse('vx vy').axes == ('vx', 'vy')
     assert TaskSpace().axes == AXES
 
 
@@ -53,17 +52,17 @@ def test_angular_rows_scaled_by_length():
     """Angular rows are multiplied by L [m], linear rows untouched; L = 1 is the plain Jacobian."""
     J6 = np.arange(1.0, 13.0).reshape(6, 2)
     np.testing.assert_array_equal(TaskSpace(AXES, 1.0).select(J6), J6)
-    S = TaskSpace(("vz", "wx"), 0.25).select(J6)
+    S = TaskSpace(('vz', 'wx'), 0.25).select(J6)
     np.testing.assert_array_equal(S, [J6[2], 0.25 * J6[3]])
 
 
 def test_length_scales_wrist_singular_values_only():
     """On the PUMA, scaling by L scales the singular values of the pure-rotation (wrist) part."""
-    kin = ArmKinematics.from_builtin("puma560")
+    kin = ArmKinematics.from_builtin('puma560')
     J6 = kin.jacobian(np.array([0.3, -0.8, 0.4, 0.5, 0.9, -0.2]))
     # Angular rows, wrist columns: the block that maps wrist rates to angular velocity.
     for L in (0.1, 1.0, 3.0):
-        Jw = TaskSpace(("wx", "wy", "wz"), L).select(J6)[:, 3:]
+        Jw = TaskSpace(('wx', 'wy', 'wz'), L).select(J6)[:, 3:]
         np.testing.assert_allclose(
             np.linalg.svd(Jw, compute_uv=False),
             L * np.linalg.svd(J6[3:, 3:], compute_uv=False),
@@ -72,17 +71,17 @@ def test_length_scales_wrist_singular_values_only():
 
 
 def test_validate_for_rejects_more_axes_than_joints():
-    """m > n raises ConfigError telling the user to pick task axes; m <= n passes."""
-    task = TaskSpace.parse("vx,vy,wz")
+    """M > n raises ConfigError telling the user to pick task axes; m <= n passes."""
+    task = TaskSpace.parse('vx,vy,wz')
     task.validate_for(3)
-    with pytest.raises(ConfigError, match="task has 3 axes but the arm has 2 joints.*task_axes"):
+    with pytest.raises(ConfigError, match='task has 3 axes but the arm has 2 joints.*task_axes'):
         task.validate_for(2)
 
 
 @pytest.mark.parametrize(
-    "axes",
-    [("vx", "vq"), (), ("vx", "vx"), "vx"],
-    ids=["unknown", "empty", "duplicate", "bare-str"],
+    'axes',
+    [('vx', 'vq'), (), ('vx', 'vx'), 'vx'],
+    ids=['unknown', 'empty', 'duplicate', 'bare-str'],
 )
 def test_bad_axes_rejected(axes):
     """Unknown, empty, duplicate axes (and a bare string) raise ConfigError."""
@@ -92,21 +91,21 @@ def test_bad_axes_rejected(axes):
 
 def test_parse_rejects_empty_and_duplicates():
     """parse("") and parse("vx,vx") raise ConfigError."""
-    for spec in ("", " , ", "vx,vx"):
+    for spec in ('', ' , ', 'vx,vx'):
         with pytest.raises(ConfigError):
             TaskSpace.parse(spec)
 
 
-@pytest.mark.parametrize("L", [0.0, -1.0, math.nan, math.inf, "abc"])
+@pytest.mark.parametrize('L', [0.0, -1.0, math.nan, math.inf, 'abc'])
 def test_bad_length_rejected(L):
     """The characteristic length must be a finite positive number of metres."""
-    with pytest.raises(ConfigError, match="characteristic_length"):
+    with pytest.raises(ConfigError, match='characteristic_length'):
         TaskSpace(AXES, L)
 
 
 def test_shapes_checked():
     """select, twist_to_task and task_to_twist raise ShapeError on wrong shapes."""
-    task = TaskSpace.parse("vx,vy")
+    task = TaskSpace.parse('vx,vy')
     with pytest.raises(ShapeError):
         task.select(np.zeros((5, 2)))
     with pytest.raises(ShapeError):
@@ -117,6 +116,6 @@ def test_shapes_checked():
 
 def test_frozen():
     """A TaskSpace cannot be mutated after construction."""
-    task = TaskSpace.parse("vx")
+    task = TaskSpace.parse('vx')
     with pytest.raises(AttributeError):
         task.characteristic_length = 2.0

@@ -1,4 +1,5 @@
-"""The ROS-free teleoperation cycle: twist in, safe joint speeds out.
+"""
+The ROS-free teleoperation cycle: twist in, safe joint speeds out.
 
 :class:`TeleopController` composes the core once per control tick:
 
@@ -27,26 +28,29 @@ i.e. the configuration of the arm.
 
 from __future__ import annotations
 
-import math
 from collections import deque
 from dataclasses import dataclass, field
+import math
 
 import numpy as np
-
 from singular_filter.core.errors import ConfigError, InputError, ShapeError
-from singular_filter.core.limits import (guard_position_limits, scale_to_velocity_limits,
-                                    travel_speed_caps)
+from singular_filter.core.limits import (
+    guard_position_limits,
+    scale_to_velocity_limits,
+    travel_speed_caps,
+)
 from singular_filter.core.solver import Solver, SolverConfig, StepResult
-from singular_filter.core.status import Status, classify, describe
+from singular_filter.core.status import classify, describe, Status
 from singular_filter.core.task_space import TaskSpace
 from singular_filter.core.validation import check_twist
 
-FRAMES = ("base", "tip")
+FRAMES = ('base', 'tip')
 
 
 @dataclass(frozen=True)
 class ControllerConfig:
-    """Everything the cycle needs besides the arm model.
+    """
+    Everything the cycle needs besides the arm model.
 
     solver: settings of the filter (task units: m/s, see task_space).
     task: selected twist axes and characteristic length L [m].
@@ -72,43 +76,47 @@ class ControllerConfig:
     max_linear_speed: float = 5.0
     max_angular_speed: float = 10.0
 
-    def validate(self, n: int) -> "ControllerConfig":
+    def validate(self, n: int) -> 'ControllerConfig':
         """Raise ConfigError naming the field and value unless the config suits an n-joint arm."""
         if not isinstance(self.solver, SolverConfig):
-            raise ConfigError(f"solver must be a SolverConfig, got {type(self.solver).__name__}")
+            raise ConfigError(f'solver must be a SolverConfig, got {type(self.solver).__name__}')
         if not isinstance(self.task, TaskSpace):
-            raise ConfigError(f"task must be a TaskSpace, got {type(self.task).__name__}")
+            raise ConfigError(f'task must be a TaskSpace, got {type(self.task).__name__}')
         self.solver.validate()
         self.task.validate_for(n)
-        for name in ("twist_scale_linear", "twist_scale_angular"):
+        for name in ('twist_scale_linear', 'twist_scale_angular'):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
-                raise ConfigError(f"{name}={value!r} must be a finite factor >= 0")
+                raise ConfigError(f'{name}={value!r} must be a finite factor >= 0')
         if not 0.0 < self.velocity_limit_scale <= 1.0:
             raise ConfigError(
-                f"velocity_limit_scale={self.velocity_limit_scale!r} must lie in (0, 1]")
+                f'velocity_limit_scale={self.velocity_limit_scale!r} must lie in (0, 1]'
+            )
         if not (math.isfinite(self.position_margin) and self.position_margin >= 0.0):
             raise ConfigError(
-                f"position_margin={self.position_margin!r} must be finite and >= 0 (rad or m)")
-        for name in ("max_linear_speed", "max_angular_speed"):
+                f'position_margin={self.position_margin!r} must be finite and >= 0 (rad or m)'
+            )
+        for name in ('max_linear_speed', 'max_angular_speed'):
             value = getattr(self, name)
             if not value > 0.0:
-                raise ConfigError(f"{name}={value!r} must be > 0")
+                raise ConfigError(f'{name}={value!r} must be > 0')
         if self.velocity_limits is not None:
             limits = tuple(self.velocity_limits)
             if len(limits) != n:
                 raise ConfigError(
-                    f"velocity_limits has {len(limits)} entries but the arm has {n} joints: "
-                    "give one limit per joint, or None for the URDF's")
+                    f'velocity_limits has {len(limits)} entries but the arm has {n} joints: '
+                    "give one limit per joint, or None for the URDF's"
+                )
             bad = [x for x in limits if not x > 0.0]
             if bad:
-                raise ConfigError(f"velocity_limits must all be > 0 (inf allowed), got {limits}")
+                raise ConfigError(f'velocity_limits must all be > 0 (inf allowed), got {limits}')
         return self
 
 
 @dataclass(frozen=True)
 class ControlOutput:
-    """Result of one cycle.
+    """
+    Result of one cycle.
 
     qdot: joint speeds to send (n,) [rad/s or m/s], always finite and within the limits.
     step: the solver result whose speeds were used (the re-solve when joints were blocked);
@@ -165,17 +173,20 @@ class TeleopController:
         limits = np.asarray(self._kin.velocity_limits, dtype=float).copy()
         if config.velocity_limits is not None:
             limits = np.minimum(limits, np.asarray(config.velocity_limits, dtype=float))
-        unlimited = [name for name, lim in zip(self._kin.joint_names, limits)
-                     if not np.isfinite(lim)]
+        unlimited = [
+            name for name, lim in zip(self._kin.joint_names, limits) if not np.isfinite(lim)
+        ]
         if unlimited:
             # A URDF velocity="0" or a missing <limit> would otherwise mean "no limit at all".
             raise ConfigError(
-                f"joints {unlimited} have no velocity limit (URDF <limit velocity> missing or "
-                f"0): set the velocity_limits parameter [rad/s or m/s] for every joint")
+                f'joints {unlimited} have no velocity limit (URDF <limit velocity> missing or '
+                f'0): set the velocity_limits parameter [rad/s or m/s] for every joint'
+            )
         return limits * config.velocity_limit_scale
 
     def reconfigure(self, config: ControllerConfig) -> None:
-        """Switch to ``config`` from the next cycle on; ConfigError leaves the old one in force.
+        """
+        Switch to ``config`` from the next cycle on; ConfigError leaves the old one in force.
 
         The singular-vector estimate survives a solver change; a change of task space (other
         axes or characteristic length) changes the Jacobian and resets it.
@@ -203,17 +214,27 @@ class TeleopController:
         self._prev_status = None
 
     # ------------------------------------------------------------------ the cycle
-    def zero_output(self, status: Status = Status.COMMAND_STALE, detail: str = "") -> ControlOutput:
+    def zero_output(
+        self, status: Status = Status.COMMAND_STALE, detail: str = ''
+    ) -> ControlOutput:
         """All-zero joint speeds with the given status (nothing to execute or unsafe to)."""
         n = self._kin.n
-        return ControlOutput(qdot=np.zeros(n), step=None, velocity_scale=1.0,
-                             blocked=np.zeros(n, dtype=bool), status=Status(status),
-                             message=describe(status, detail=detail), tracking_error=0.0,
-                             task_command=np.zeros(self._config.task.m))
+        return ControlOutput(
+            qdot=np.zeros(n),
+            step=None,
+            velocity_scale=1.0,
+            blocked=np.zeros(n, dtype=bool),
+            status=Status(status),
+            message=describe(status, detail=detail),
+            tracking_error=0.0,
+            task_command=np.zeros(self._config.task.m),
+        )
 
-    def update(self, q, twist6, frame: str = "base", period: float = 0.01,
-               age: float = 0.0) -> ControlOutput:
-        """Joint speeds for the commanded tip twist ``twist6 = [v; w]`` (m/s, rad/s).
+    def update(
+        self, q, twist6, frame: str = 'base', period: float = 0.01, age: float = 0.0
+    ) -> ControlOutput:
+        """
+        Joint speeds for the commanded tip twist ``twist6 = [v; w]`` (m/s, rad/s).
 
         ``period`` [s]: how long these speeds act before the next command replaces them.
         ``age`` [s]: how old the joint state ``q`` is. For the position limits the joints are
@@ -231,27 +252,27 @@ class TeleopController:
         try:
             twist = np.asarray(twist6, dtype=float)
         except (TypeError, ValueError) as exc:
-            raise InputError(f"twist must be numeric, got {twist6!r}") from exc
+            raise InputError(f'twist must be numeric, got {twist6!r}') from exc
         if twist.shape != (6,):
-            raise ShapeError(f"twist must have shape (6,) [vx vy vz wx wy wz], got {twist.shape}")
+            raise ShapeError(f'twist must have shape (6,) [vx vy vz wx wy wz], got {twist.shape}')
         if frame not in FRAMES:
-            raise InputError(f"frame={frame!r}: the twist must be given in one of {FRAMES}")
+            raise InputError(f'frame={frame!r}: the twist must be given in one of {FRAMES}')
         twist = check_twist(twist[:3], twist[3:], cfg.max_linear_speed, cfg.max_angular_speed)
         q = np.asarray(q, dtype=float)
-        R, _p, J6 = self._kin.forward_and_jacobian(q, "base")  # checks q: ShapeError/InputError
+        R, _p, J6 = self._kin.forward_and_jacobian(q, 'base')  # checks q: ShapeError/InputError
         v = cfg.twist_scale_linear * twist[:3]
         w = cfg.twist_scale_angular * twist[3:]
-        if frame == "tip":
+        if frame == 'tip':
             v, w = R @ v, R @ w
         x = cfg.task.twist_to_task(v, w)
         J = cfg.task.select(J6)
         try:
-            with np.errstate(all="ignore"):  # non-finite results are caught below, by value
+            with np.errstate(all='ignore'):  # non-finite results are caught below, by value
                 return self._solve(q, J, x, period, self._in_flight(period, age))
         except (np.linalg.LinAlgError, FloatingPointError, InputError) as exc:
             # InputError here can only come from the solver or the limits rejecting a
             # non-finite intermediate: the inputs were checked above.
-            return self.zero_output(Status.NON_FINITE_OUTPUT, f"numerical failure: {exc}")
+            return self.zero_output(Status.NON_FINITE_OUTPUT, f'numerical failure: {exc}')
 
     def _in_flight(self, period: float, age: float) -> np.ndarray:
         """Joint travel commanded since the joint state was measured (``age`` ago)."""
@@ -260,49 +281,66 @@ class TeleopController:
             return np.zeros(self._kin.n)
         return period * np.sum([self._sent[-k] for k in range(1, n + 1)], axis=0)
 
-    def _solve(self, q: np.ndarray, J: np.ndarray, x: np.ndarray, period: float,
-               in_flight: np.ndarray) -> ControlOutput:
+    def _solve(
+        self, q: np.ndarray, J: np.ndarray, x: np.ndarray, period: float, in_flight: np.ndarray
+    ) -> ControlOutput:
         kin, cfg = self._kin, self._config
         main = self._solver.step(J, x)
         step = main
         qdot = np.array(main.qdot, dtype=float)
         if not np.isfinite(qdot).all():
-            return self.zero_output(Status.NON_FINITE_OUTPUT, "solver returned non-finite speeds")
+            return self.zero_output(Status.NON_FINITE_OUTPUT, 'solver returned non-finite speeds')
         q_lim = q + in_flight  # where the joints are by the time this command acts
-        guard = guard_position_limits(q_lim, qdot, kin.lower, kin.upper, cfg.position_margin,
-                                      kin.continuous)
+        guard = guard_position_limits(
+            q_lim, qdot, kin.lower, kin.upper, cfg.position_margin, kin.continuous
+        )
         blocked = guard.blocked
         if guard.any:
             step, qdot = self._resolve_without(J, x, blocked)
             if not np.isfinite(qdot).all():
-                return self.zero_output(Status.NON_FINITE_OUTPUT,
-                                        "re-solve returned non-finite speeds")
+                return self.zero_output(
+                    Status.NON_FINITE_OUTPUT, 're-solve returned non-finite speeds'
+                )
             # The re-solve may push another joint into its limit: stop that one outright.
-            again = guard_position_limits(q_lim, qdot, kin.lower, kin.upper, cfg.position_margin,
-                                          kin.continuous).blocked
+            again = guard_position_limits(
+                q_lim, qdot, kin.lower, kin.upper, cfg.position_margin, kin.continuous
+            ).blocked
             blocked = blocked | again
             qdot[blocked] = 0.0
         else:
             self._reduced_mask = None
-        caps = travel_speed_caps(q_lim, qdot, kin.lower, kin.upper, cfg.position_margin, period,
-                                 kin.continuous)
+        caps = travel_speed_caps(
+            q_lim, qdot, kin.lower, kin.upper, cfg.position_margin, period, kin.continuous
+        )
         scaling = scale_to_velocity_limits(qdot, np.minimum(self._limits, caps))
         qdot = scaling.qdot
         x_norm = float(np.linalg.norm(x))
         error = float(np.linalg.norm(x - J @ qdot)) / x_norm if x_norm > 0.0 else 0.0
         if not (np.isfinite(qdot).all() and math.isfinite(error)):
-            return self.zero_output(Status.NON_FINITE_OUTPUT, "non-finite result")
-        status = classify(main, self._prev_sigma, blocked_any=bool(blocked.any()),
-                          velocity_scale=scaling.scale, previous=self._prev_status)
+            return self.zero_output(Status.NON_FINITE_OUTPUT, 'non-finite result')
+        status = classify(
+            main,
+            self._prev_sigma,
+            blocked_any=bool(blocked.any()),
+            velocity_scale=scaling.scale,
+            previous=self._prev_status,
+        )
         if math.isfinite(main.sigma_min):
             self._prev_sigma = float(main.sigma_min)
         self._prev_status = status
         names = [kin.joint_names[i] for i in np.flatnonzero(blocked)]
         message = describe(status, step, velocity_scale=scaling.scale, blocked_names=names)
         self._sent.append(qdot.copy())
-        return ControlOutput(qdot=qdot, step=step, velocity_scale=scaling.scale,
-                             blocked=blocked, status=status, message=message,
-                             tracking_error=error, task_command=x)
+        return ControlOutput(
+            qdot=qdot,
+            step=step,
+            velocity_scale=scaling.scale,
+            blocked=blocked,
+            status=status,
+            message=message,
+            tracking_error=error,
+            task_command=x,
+        )
 
     def _resolve_without(self, J: np.ndarray, x: np.ndarray, blocked: np.ndarray):
         """Solve again with the blocked joints' columns of J zeroed (they get exactly 0)."""
@@ -317,4 +355,3 @@ class TeleopController:
         # leaves round-off, which must not nudge a joint into its limit.
         qdot[blocked] = 0.0
         return step, qdot
-

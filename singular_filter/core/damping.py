@@ -1,4 +1,5 @@
-"""Damping laws of section III: the damping factor λ as a function of a singular value.
+"""
+Damping laws of section III: the damping factor λ as a function of a singular value.
 
 Each law answers "how much damping does a singular value σ need so that a given bound
 holds?", and every law is capped by λ_max. With the joint-speed law the cap is eq. 10's
@@ -13,7 +14,7 @@ import math
 
 from singular_filter.core.errors import ConfigError
 
-DAMPING_LAWS = ("joint_speed", "residual", "condition")
+DAMPING_LAWS = ('joint_speed', 'residual', 'condition')
 
 
 def lambda_max_from_qdot_max(qdot_max: float) -> float:
@@ -22,7 +23,8 @@ def lambda_max_from_qdot_max(qdot_max: float) -> float:
 
 
 def joint_speed_lambda(sigma: float, qdot_max: float, lambda_max: float) -> float:
-    """Eq. 14 with the eq. 10 cap: smallest λ keeping ‖θ̇‖ ≤ θ̇_max along a direction of gain σ.
+    """
+    Eq. 14 with the eq. 10 cap: smallest λ keeping ‖θ̇‖ ≤ θ̇_max along a direction of gain σ.
 
     λ = 0 for σ ≥ 1/θ̇_max (the undamped speed 1/σ is already within the bound);
     λ = sqrt(σ/θ̇_max − σ²) for 1/(2θ̇_max) ≤ σ < 1/θ̇_max (eq. 14, valid while σ ≥ λ);
@@ -39,7 +41,8 @@ def joint_speed_lambda(sigma: float, qdot_max: float, lambda_max: float) -> floa
 
 
 def residual_lambda(sigma: float, residual_max: float, lambda_max: float) -> float:
-    """Eq. 16: the largest λ whose added relative tracking error ΔR stays ≤ ΔR_max, capped.
+    """
+    Eq. 16: the largest λ whose added relative tracking error ΔR stays ≤ ΔR_max, capped.
 
     λ = sqrt(σ² ΔR_max / (1 − ΔR_max)). It grows with σ and goes to 0 as σ → 0: this law
     bounds tracking error, not joint speed, and gives no damping at a singularity. Only the
@@ -50,8 +53,9 @@ def residual_lambda(sigma: float, residual_max: float, lambda_max: float) -> flo
     return min(math.sqrt(sigma * sigma * residual_max / (1.0 - residual_max)), lambda_max)
 
 
-def condition_lambda(sigma_min: float, sigma_max: float, kappa_max: float,
-                     lambda_max: float) -> float:
+def condition_lambda(
+    sigma_min: float, sigma_max: float, kappa_max: float, lambda_max: float
+) -> float:
     """Eq. 18 for the m×m matrix J Jᵀ + λ²I: smallest λ with (σ₁²+λ²)/(σ_m²+λ²) ≤ κ_max, capped."""
     num = sigma_max * sigma_max - kappa_max * sigma_min * sigma_min
     if not num > 0.0:
@@ -59,16 +63,17 @@ def condition_lambda(sigma_min: float, sigma_max: float, kappa_max: float,
     return min(math.sqrt(num / (kappa_max - 1.0)), lambda_max)
 
 
-def check_law_settings(law: str, qdot_max: float, lambda_max: float, residual_max: float,
-                       kappa_max: float) -> None:
+def check_law_settings(
+    law: str, qdot_max: float, lambda_max: float, residual_max: float, kappa_max: float
+) -> None:
     """Raise ConfigError naming the setting when a law's parameters are out of their domain."""
     if law not in DAMPING_LAWS:
-        raise ConfigError(f"damping_law={law!r} is not one of {DAMPING_LAWS}")
+        raise ConfigError(f'damping_law={law!r} is not one of {DAMPING_LAWS}')
     if not (math.isfinite(qdot_max) and qdot_max > 0.0):
-        raise ConfigError(f"qdot_max={qdot_max!r} must be a finite number > 0")
+        raise ConfigError(f'qdot_max={qdot_max!r} must be a finite number > 0')
     if not (lambda_max >= 0.0 and math.isfinite(lambda_max)):
-        raise ConfigError(f"lambda_max={lambda_max!r} must be a finite number >= 0")
+        raise ConfigError(f'lambda_max={lambda_max!r} must be a finite number >= 0')
     if not 0.0 < residual_max < 1.0:
-        raise ConfigError(f"residual_max={residual_max!r} must lie strictly between 0 and 1")
+        raise ConfigError(f'residual_max={residual_max!r} must lie strictly between 0 and 1')
     if not (kappa_max > 1.0 and math.isfinite(kappa_max)):
-        raise ConfigError(f"kappa_max={kappa_max!r} must be a finite number > 1")
+        raise ConfigError(f'kappa_max={kappa_max!r} must be a finite number > 1')

@@ -1,4 +1,5 @@
-"""Exceptions of singular_filter: one base, one subclass per kind of failure.
+"""
+Exceptions of singular_filter: one base, one subclass per kind of failure.
 
 Every message names the offending quantity, its value or shape, and the fix.
 """

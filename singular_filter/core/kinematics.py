@@ -1,4 +1,5 @@
-"""Forward kinematics and Jacobians of a serial chain, from a URDF, through Pinocchio.
+"""
+Forward kinematics and Jacobians of a serial chain, from a URDF, through Pinocchio.
 
 ``ArmKinematics`` reduces a URDF model to the chain base -> tip: the joints that move the tip
 relative to the base are controlled, every other joint is locked at 0 (its neutral value).
@@ -20,21 +21,21 @@ An instance holds one Pinocchio ``Data`` work buffer: use one instance per threa
 from __future__ import annotations
 
 import math
-import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import Sequence
+import xml.etree.ElementTree as ET
 
 import numpy as np
 import pinocchio as pin
-
 from singular_filter.core.errors import ConfigError, InputError, ModelError, ShapeError
 from singular_filter.core.models import BUILTIN_MODELS, builtin_urdf_path
 
-_EXPRESSIONS = ("base", "tip")
+_EXPRESSIONS = ('base', 'tip')
 
 
 def pose_error(R_d: np.ndarray, p_d: np.ndarray, R_a: np.ndarray, p_a: np.ndarray) -> np.ndarray:
-    """Pose error (6,) = [p_d - p_a; log3(R_d R_a^T)] in base axes (the x_d - x_a of eq. 36).
+    """
+    Pose error (6,) = [p_d - p_a; log3(R_d R_a^T)] in base axes (the x_d - x_a of eq. 36).
 
     The rotational part is the rotation vector [rad] that turns the actual orientation R_a
     into the desired R_d, expressed in the base frame; for small errors it is the angular
@@ -46,9 +47,16 @@ def pose_error(R_d: np.ndarray, p_d: np.ndarray, R_a: np.ndarray, p_a: np.ndarra
     return e
 
 
-def solve_pose(kin: "ArmKinematics", R_d: np.ndarray, p_d: np.ndarray, seed,
-               iterations: int = 300, tolerance: float = 1e-9) -> np.ndarray:
-    """Joint configuration reaching the pose (R_d, p_d): damped Newton from `seed`.
+def solve_pose(
+    kin: 'ArmKinematics',
+    R_d: np.ndarray,
+    p_d: np.ndarray,
+    seed,
+    iterations: int = 300,
+    tolerance: float = 1e-9,
+) -> np.ndarray:
+    """
+    Joint configuration reaching the pose (R_d, p_d): damped Newton from `seed`.
 
     For placing start configurations of simulated paths (off-line, not in the control
     loop). Works for redundant arms (m < n form). Raises ModelError when it does not reach
@@ -64,8 +72,10 @@ def solve_pose(kin: "ArmKinematics", R_d: np.ndarray, p_d: np.ndarray, seed,
     R, p = kin.forward(q)
     residual = float(np.linalg.norm(pose_error(R_d, p_d, R, p)))
     if residual > tolerance:
-        raise ModelError(f"solve_pose: pose error {residual:.3g} after {iterations} iterations "
-                         f"from seed {np.round(seed, 3).tolist()}; try another seed")
+        raise ModelError(
+            f'solve_pose: pose error {residual:.3g} after {iterations} iterations '
+            f'from seed {np.round(seed, 3).tolist()}; try another seed'
+        )
     return q
 
 
@@ -74,44 +84,44 @@ def _parse_urdf(xml: str) -> tuple[pin.Model, ET.Element]:
     try:
         root = ET.fromstring(xml)
     except ET.ParseError as exc:
-        raise ModelError(f"URDF is not well-formed XML: {exc}; fix the file") from None
-    if root.tag != "robot":
-        raise ModelError(f"URDF root element is <{root.tag}>, expected <robot>; fix the file")
+        raise ModelError(f'URDF is not well-formed XML: {exc}; fix the file') from None
+    if root.tag != 'robot':
+        raise ModelError(f'URDF root element is <{root.tag}>, expected <robot>; fix the file')
     _check_structure(root)
     try:
         model = pin.buildModelFromXML(xml)
     except (RuntimeError, ValueError) as exc:
-        raise ModelError(f"Pinocchio could not parse the URDF: {exc}") from None
+        raise ModelError(f'Pinocchio could not parse the URDF: {exc}') from None
     return model, root
 
 
-_JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
+_JOINT_TYPES = ('revolute', 'continuous', 'prismatic', 'fixed', 'floating', 'planar')
 
 
 def _check_structure(root: ET.Element) -> None:
     """Name the first structural URDF error (urdfdom only prints its reason to stderr)."""
-    links = [lk.get("name") for lk in root.findall("link")]
+    links = [lk.get('name') for lk in root.findall('link')]
     if not links or None in links:
-        raise ModelError("URDF: every <link> needs a name attribute, and there must be one")
+        raise ModelError('URDF: every <link> needs a name attribute, and there must be one')
     dup = sorted({nm for nm in links if links.count(nm) > 1})
     if dup:
-        raise ModelError(f"URDF: link names {dup} are used twice; rename them")
-    for j in root.findall("joint"):
-        name, jtype = j.get("name"), j.get("type")
+        raise ModelError(f'URDF: link names {dup} are used twice; rename them')
+    for j in root.findall('joint'):
+        name, jtype = j.get('name'), j.get('type')
         if jtype not in _JOINT_TYPES:
             raise ModelError(
-                f"URDF: joint {name!r} has unknown type {jtype!r}; use one of {_JOINT_TYPES}"
+                f'URDF: joint {name!r} has unknown type {jtype!r}; use one of {_JOINT_TYPES}'
             )
-        for tag in ("parent", "child"):
+        for tag in ('parent', 'child'):
             el = j.find(tag)
-            if el is None or el.get("link") not in links:
-                got = None if el is None else el.get("link")
+            if el is None or el.get('link') not in links:
+                got = None if el is None else el.get('link')
                 raise ModelError(
-                    f"URDF: joint {name!r} has {tag} link {got!r}, which is not a <link> "
-                    f"of the file; links: {', '.join(links)}"
+                    f'URDF: joint {name!r} has {tag} link {got!r}, which is not a <link> '
+                    f'of the file; links: {", ".join(links)}'
                 )
-        if jtype in ("revolute", "prismatic") and j.find("limit") is None:
-            raise ModelError(f"URDF: {jtype} joint {name!r} needs a <limit> element")
+        if jtype in ('revolute', 'prismatic') and j.find('limit') is None:
+            raise ModelError(f'URDF: {jtype} joint {name!r} needs a <limit> element')
 
 
 def _link_names(model: pin.Model) -> list[str]:
@@ -121,8 +131,8 @@ def _link_names(model: pin.Model) -> list[str]:
 def _body_frame(model: pin.Model, name: str, role: str) -> int:
     if not model.existFrame(name, pin.FrameType.BODY):
         raise ModelError(
-            f"{role} frame {name!r} is not a link of the URDF; available links: "
-            f"{', '.join(_link_names(model))}"
+            f'{role} frame {name!r} is not a link of the URDF; available links: '
+            f'{", ".join(_link_names(model))}'
         )
     return model.getFrameId(name, pin.FrameType.BODY)
 
@@ -140,17 +150,17 @@ def _default_tip(model: pin.Model) -> str:
 
 def _xml_velocity_limit(root: ET.Element, name: str) -> float:
     """Velocity limit of joint ``name`` as written in the URDF [rad/s]; inf if absent or 0."""
-    for j in root.iter("joint"):
-        if j.get("name") == name:
-            lim = j.find("limit")
-            if lim is None or lim.get("velocity") is None:
+    for j in root.iter('joint'):
+        if j.get('name') == name:
+            lim = j.find('limit')
+            if lim is None or lim.get('velocity') is None:
                 return math.inf
             try:
-                v = float(lim.get("velocity"))
+                v = float(lim.get('velocity'))
             except ValueError:
                 raise ModelError(
-                    f"URDF: joint {name!r} has velocity limit {lim.get('velocity')!r}, "
-                    "not a number"
+                    f'URDF: joint {name!r} has velocity limit {lim.get("velocity")!r}, '
+                    'not a number'
                 ) from None
             return v if v > 0.0 and math.isfinite(v) else math.inf
     return math.inf
@@ -159,7 +169,8 @@ def _xml_velocity_limit(root: ET.Element, name: str) -> float:
 def _resolve_chain(
     full: pin.Model, base: str, tip: str, joint_names: Sequence[str] | None
 ) -> list[str]:
-    """Names of the controlled joints, in public order: the joints that move tip relative to base.
+    """
+    Names of the controlled joints, in public order: the joints that move tip relative to base.
 
     A joint supports a frame when it lies on the path from the root to that frame. The chain
     is supports(tip) minus supports(base); the base must be an ancestor of the tip, i.e. every
@@ -172,16 +183,16 @@ def _resolve_chain(
     moving_base = [j for j in base_support if j != 0 and j not in tip_support]
     if moving_base:
         raise ModelError(
-            f"base frame {base!r} is moved by joints "
-            f"{[full.names[j] for j in moving_base]} that do not carry tip {tip!r}: "
-            "choose a base_frame that is an ancestor of the tip_frame"
+            f'base frame {base!r} is moved by joints '
+            f'{[full.names[j] for j in moving_base]} that do not carry tip {tip!r}: '
+            'choose a base_frame that is an ancestor of the tip_frame'
         )
     chain = [j for j in tip_support if j != 0 and j not in base_support]
     chain_names = [full.names[j] for j in chain]
     if not chain:
         raise ModelError(
-            f"tip frame {tip!r} depends on no joint between base {base!r} and it: "
-            "choose a tip_frame further along the chain"
+            f'tip frame {tip!r} depends on no joint between base {base!r} and it: '
+            'choose a tip_frame further along the chain'
         )
 
     if joint_names is None:
@@ -191,14 +202,15 @@ def _resolve_chain(
         outside = [nm for nm in public if nm not in chain_names]
         if outside or len(set(public)) != len(public) or not public:
             raise ModelError(
-                f"joint_names {public} must be distinct joints of the chain "
-                f"{base!r} -> {tip!r}, which has {chain_names}; not in chain: {outside}"
+                f'joint_names {public} must be distinct joints of the chain '
+                f'{base!r} -> {tip!r}, which has {chain_names}; not in chain: {outside}'
             )
     return public
 
 
 class ArmKinematics:
-    """Kinematics of the chain base_frame -> tip_frame of a URDF (see module docstring).
+    """
+    Kinematics of the chain base_frame -> tip_frame of a URDF (see module docstring).
 
     Build it with ``from_urdf_string``, ``from_urdf_file``, ``from_builtin`` or ``load``.
     Properties: ``joint_names``, ``n``, ``lower``/``upper`` [rad] (-inf/+inf for continuous
@@ -217,11 +229,11 @@ class ArmKinematics:
         full, root = _parse_urdf(xml)
         links = _link_names(full)
         if len(links) < 2:
-            raise ModelError(f"URDF has links {links}: need at least a base and a tip link")
+            raise ModelError(f'URDF has links {links}: need at least a base and a tip link')
         base = links[0] if base_frame is None else base_frame
         tip = _default_tip(full) if tip_frame is None else tip_frame
-        _body_frame(full, base, "base")
-        _body_frame(full, tip, "tip")
+        _body_frame(full, base, 'base')
+        _body_frame(full, tip, 'tip')
         public = _resolve_chain(full, base, tip, joint_names)
 
         keep = {full.getJointId(nm) for nm in public}
@@ -230,8 +242,8 @@ class ArmKinematics:
         for j in range(1, model.njoints):
             if model.nvs[j] != 1:
                 raise ModelError(
-                    f"joint {model.names[j]!r} has {model.nvs[j]} degrees of freedom; only "
-                    "1-DoF joints (revolute, continuous, prismatic) can be controlled"
+                    f'joint {model.names[j]!r} has {model.nvs[j]} degrees of freedom; only '
+                    '1-DoF joints (revolute, continuous, prismatic) can be controlled'
                 )
 
         self._xml = xml
@@ -239,8 +251,8 @@ class ArmKinematics:
         self._data = model.createData()
         self._oMf = self._data.oMf  # the frame-placement vector, looked up once
         self._base_name, self._tip_name = base, tip
-        self._base_id = _body_frame(model, base, "base")
-        self._tip_id = _body_frame(model, tip, "tip")
+        self._base_id = _body_frame(model, base, 'base')
+        self._tip_id = _body_frame(model, tip, 'tip')
         self._names = tuple(public)
         n = len(public)
 
@@ -296,7 +308,7 @@ class ArmKinematics:
         base_frame: str | None = None,
         tip_frame: str | None = None,
         joint_names: Sequence[str] | None = None,
-    ) -> "ArmKinematics":
+    ) -> 'ArmKinematics':
         """Chain base_frame -> tip_frame of URDF text ``xml`` (default: root -> deepest link)."""
         return cls(xml, base_frame, tip_frame, joint_names)
 
@@ -307,22 +319,22 @@ class ArmKinematics:
         base_frame: str | None = None,
         tip_frame: str | None = None,
         joint_names: Sequence[str] | None = None,
-    ) -> "ArmKinematics":
+    ) -> 'ArmKinematics':
         """Chain of the URDF file at ``path``."""
         try:
-            xml = Path(path).read_text(encoding="utf-8")
+            xml = Path(path).read_text(encoding='utf-8')
         except OSError as exc:
-            raise ModelError(f"cannot read URDF file {str(path)!r}: {exc.strerror}") from None
+            raise ModelError(f'cannot read URDF file {str(path)!r}: {exc.strerror}') from None
         return cls(xml, base_frame, tip_frame, joint_names)
 
     @classmethod
     def from_builtin(
         cls,
         name: str,
-        base_frame: str | None = "base_link",
-        tip_frame: str | None = "tool",
+        base_frame: str | None = 'base_link',
+        tip_frame: str | None = 'tool',
         joint_names: Sequence[str] | None = None,
-    ) -> "ArmKinematics":
+    ) -> 'ArmKinematics':
         """Built-in model ``name`` (see ``singular_filter.core.models.BUILTIN_MODELS``)."""
         return cls.from_urdf_file(builtin_urdf_path(name), base_frame, tip_frame, joint_names)
 
@@ -333,20 +345,20 @@ class ArmKinematics:
         base_frame: str | None = None,
         tip_frame: str | None = None,
         joint_names: Sequence[str] | None = None,
-    ) -> "ArmKinematics":
+    ) -> 'ArmKinematics':
         """Resolve ``source`` as URDF XML (starts with "<"), a built-in name, or a file path."""
         text = str(source)
-        if text.lstrip().startswith("<"):
+        if text.lstrip().startswith('<'):
             return cls.from_urdf_string(text, base_frame, tip_frame, joint_names)
         if text in BUILTIN_MODELS:
             return cls.from_builtin(
-                text, base_frame or "base_link", tip_frame or "tool", joint_names
+                text, base_frame or 'base_link', tip_frame or 'tool', joint_names
             )
         if Path(text).is_file():
             return cls.from_urdf_file(text, base_frame, tip_frame, joint_names)
         raise ModelError(
             f"robot model {text[:80]!r} is neither URDF XML (starting with '<'), nor a "
-            f"built-in model {sorted(BUILTIN_MODELS)}, nor an existing file"
+            f'built-in model {sorted(BUILTIN_MODELS)}, nor an existing file'
         )
 
     # ------------------------------------------------------------------ properties
@@ -395,8 +407,7 @@ class ArmKinematics:
 
     def __repr__(self) -> str:
         return (
-            f"ArmKinematics({self._base_name!r} -> {self._tip_name!r}, "
-            f"joints={list(self._names)})"
+            f'ArmKinematics({self._base_name!r} -> {self._tip_name!r}, joints={list(self._names)})'
         )
 
     # ------------------------------------------------------------------ evaluation
@@ -405,13 +416,13 @@ class ArmKinematics:
         q = np.asarray(q, dtype=float)
         if q.shape != (len(self._names),):
             raise ShapeError(
-                f"q has shape {q.shape}, expected ({len(self._names)},): one angle per joint "
-                f"of {list(self._names)}"
+                f'q has shape {q.shape}, expected ({len(self._names)},): one angle per joint '
+                f'of {list(self._names)}'
             )
         # A sum is NaN or inf iff some entry is (barring overflow past 1e308, which no joint
         # angle reaches); summing a list is ~5x cheaper than np.isfinite(q).all() at n = 6.
         if not math.isfinite(sum(q.tolist())) and not np.isfinite(q).all():
-            raise InputError(f"q contains non-finite values {q.tolist()}: send finite angles")
+            raise InputError(f'q contains non-finite values {q.tolist()}: send finite angles')
         if self._plain:
             return q
         qp = self._qbuf
@@ -434,16 +445,16 @@ class ArmKinematics:
     def _express(self, J_pin: np.ndarray, expressed_in: str) -> np.ndarray:
         """Reorder columns into public order and, for "base", rotate world axes into base axes."""
         J = J_pin if self._plain else J_pin[:, self._idx_v]
-        if expressed_in == "base" and not self._base_is_world:
+        if expressed_in == 'base' and not self._base_is_world:
             J = np.vstack((self._R_bw @ J[:3], self._R_bw @ J[3:]))
         return J
 
     def _reference(self, expressed_in: str):
-        if expressed_in == "base":
+        if expressed_in == 'base':
             return pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        if expressed_in == "tip":
+        if expressed_in == 'tip':
             return pin.ReferenceFrame.LOCAL
-        raise ConfigError(f"expressed_in={expressed_in!r}: choose one of {_EXPRESSIONS}")
+        raise ConfigError(f'expressed_in={expressed_in!r}: choose one of {_EXPRESSIONS}')
 
     def forward(self, q) -> tuple[np.ndarray, np.ndarray]:
         """Tip pose in the base frame: R (3, 3) and p (3,) [m]."""
@@ -452,14 +463,15 @@ class ArmKinematics:
         pin.updateFramePlacement(self._model, self._data, self._tip_id)
         return self._pose_from_data()
 
-    def jacobian(self, q, expressed_in: str = "base") -> np.ndarray:
+    def jacobian(self, q, expressed_in: str = 'base') -> np.ndarray:
         """Twist Jacobian (6, n), rows [vx vy vz wx wy wz], of the tip origin."""
         return self.forward_and_jacobian(q, expressed_in)[2]
 
     def forward_and_jacobian(
-        self, q, expressed_in: str = "base"
+        self, q, expressed_in: str = 'base'
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(R, p, J) from a single forward pass: the tip pose and its Jacobian.
+        """
+        (R, p, J) from a single forward pass: the tip pose and its Jacobian.
 
         One ``computeFrameJacobian`` call (it runs the forward pass and updates the tip
         placement), then at most one column reorder and one rotation into base axes.

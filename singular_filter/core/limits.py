@@ -1,4 +1,5 @@
-"""Joint limits: uniform velocity scaling and the position-limit guard.
+"""
+Joint limits: uniform velocity scaling and the position-limit guard.
 
 Both are pure functions on numpy arrays; the controller composes them after the solver.
 
@@ -20,14 +21,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
 from singular_filter.core.errors import ConfigError, InputError, ShapeError
 from singular_filter.core.validation import float_vector as _vector
 
 
 @dataclass(frozen=True)
 class VelocityScaling:
-    """Result of :func:`scale_to_velocity_limits`.
+    """
+    Result of :func:`scale_to_velocity_limits`.
 
     ``qdot``: scaled joint speeds, same units as the input; ``scale``: the factor s in [0, 1]
     that was applied (1 means no joint was over its limit). s is > 0 for any sane ratio; it
@@ -41,7 +42,8 @@ class VelocityScaling:
 
 @dataclass(frozen=True)
 class PositionGuard:
-    """Result of :func:`guard_position_limits`.
+    """
+    Result of :func:`guard_position_limits`.
 
     ``blocked[i]`` is True when joint i sits within the margin of (or beyond) a position limit
     and the proposed speed would drive it further into that limit.
@@ -55,10 +57,9 @@ class PositionGuard:
         return bool(self.blocked.any())
 
 
-
-
 def scale_to_velocity_limits(qdot, limits) -> VelocityScaling:
-    """Scale ``qdot`` uniformly so that ``|qdot_i| <= limits_i`` for every joint.
+    """
+    Scale ``qdot`` uniformly so that ``|qdot_i| <= limits_i`` for every joint.
 
     ``s = min(1, min_i limits_i / |qdot_i|)`` over joints with ``qdot_i != 0``; the output is
     ``s * qdot``. ``limits`` may contain ``inf`` (no limit on that joint) but every entry must be
@@ -73,28 +74,31 @@ def scale_to_velocity_limits(qdot, limits) -> VelocityScaling:
     InputError on non-finite speeds (the caller must not scale garbage into something that
     looks valid).
     """
-    q = _vector("qdot", qdot)
-    lim = _vector("velocity limits", limits, q.shape[0])
+    q = _vector('qdot', qdot)
+    lim = _vector('velocity limits', limits, q.shape[0])
     if np.isnan(lim).any() or (lim <= 0.0).any():
         raise ConfigError(
-            f"velocity limits must be > 0 (inf allowed), got {lim.tolist()}; "
-            "fix the URDF <limit velocity=...> or the velocity_limits parameter")
+            f'velocity limits must be > 0 (inf allowed), got {lim.tolist()}; '
+            'fix the URDF <limit velocity=...> or the velocity_limits parameter'
+        )
     if not np.isfinite(q).all():
-        raise InputError(f"qdot must be finite before velocity scaling, got {q.tolist()}")
+        raise InputError(f'qdot must be finite before velocity scaling, got {q.tolist()}')
     speed = np.abs(q)
     moving = speed > 0.0
     scale = 1.0
     if moving.any():
         # errstate: a subnormal speed can overflow the ratio to inf, which is harmless here.
-        with np.errstate(over="ignore"):
+        with np.errstate(over='ignore'):
             scale = float(min(1.0, np.min(lim[moving] / speed[moving])))
     out = np.clip(q * scale, -lim, lim)
     return VelocityScaling(qdot=out, scale=scale)
 
 
-def travel_speed_caps(q, qdot, lower, upper, margin: float, horizon: float,
-                      continuous=None) -> np.ndarray:
-    """Per-joint speed caps that keep each joint out of its margin band over ``horizon`` [s].
+def travel_speed_caps(
+    q, qdot, lower, upper, margin: float, horizon: float, continuous=None
+) -> np.ndarray:
+    """
+    Per-joint speed caps that keep each joint out of its margin band over ``horizon`` [s].
 
     A joint moving towards a limit may cover at most the distance left to the band,
     ``upper_i - margin - q_i`` (or ``q_i - lower_i - margin``), before the next command can
@@ -109,9 +113,9 @@ def travel_speed_caps(q, qdot, lower, upper, margin: float, horizon: float,
     lo, hi = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
     cont = np.zeros(qv.shape, dtype=bool) if continuous is None else np.asarray(continuous, bool)
     if not (np.isfinite(horizon) and horizon > 0.0):
-        raise ConfigError(f"horizon must be a finite time > 0 s, got {horizon}")
+        raise ConfigError(f'horizon must be a finite time > 0 s, got {horizon}')
     caps = np.full(qv.shape, np.inf)
-    with np.errstate(invalid="ignore"):  # inf - inf for unlimited joints: masked below
+    with np.errstate(invalid='ignore'):  # inf - inf for unlimited joints: masked below
         up = (v > 0.0) & np.isfinite(hi) & ~cont
         down = (v < 0.0) & np.isfinite(lo) & ~cont
         caps[up] = np.maximum(hi[up] - margin - qv[up], 0.0) / horizon
@@ -120,7 +124,8 @@ def travel_speed_caps(q, qdot, lower, upper, margin: float, horizon: float,
 
 
 def guard_position_limits(q, qdot, lower, upper, margin: float, continuous=None) -> PositionGuard:
-    """Find the joints that must not move because they would go further into a limit.
+    """
+    Find the joints that must not move because they would go further into a limit.
 
     Joint i is blocked when
 
@@ -141,22 +146,23 @@ def guard_position_limits(q, qdot, lower, upper, margin: float, continuous=None)
     Raises ShapeError on mismatched lengths, ConfigError on a negative/NaN margin or on
     ``lower > upper``, InputError on non-finite ``q`` or ``qdot``.
     """
-    qv = _vector("q", q)
+    qv = _vector('q', q)
     n = qv.shape[0]
-    v = _vector("qdot", qdot, n)
-    lo = _vector("lower position limits", lower, n)
-    hi = _vector("upper position limits", upper, n)
+    v = _vector('qdot', qdot, n)
+    lo = _vector('lower position limits', lower, n)
+    hi = _vector('upper position limits', upper, n)
     cont = np.zeros(n, dtype=bool) if continuous is None else np.asarray(continuous, dtype=bool)
     if cont.shape != (n,):
-        raise ShapeError(f"continuous must have shape ({n},), got shape {cont.shape}")
+        raise ShapeError(f'continuous must have shape ({n},), got shape {cont.shape}')
     if not (np.isfinite(margin) and margin >= 0.0):
-        raise ConfigError(f"position margin must be a finite value >= 0 (rad or m), got {margin}")
+        raise ConfigError(f'position margin must be a finite value >= 0 (rad or m), got {margin}')
     if np.isnan(lo).any() or np.isnan(hi).any() or (lo > hi).any():
         raise ConfigError(
-            f"position limits must satisfy lower <= upper, got lower={lo.tolist()}, "
-            f"upper={hi.tolist()}")
+            f'position limits must satisfy lower <= upper, got lower={lo.tolist()}, '
+            f'upper={hi.tolist()}'
+        )
     if not (np.isfinite(qv).all() and np.isfinite(v).all()):
-        raise InputError(f"q and qdot must be finite, got q={qv.tolist()}, qdot={v.tolist()}")
+        raise InputError(f'q and qdot must be finite, got q={qv.tolist()}, qdot={v.tolist()}')
     # inf - margin stays inf, so a joint without a finite limit never enters the band.
     into_upper = (qv >= hi - margin) & (v > 0.0)
     into_lower = (qv <= lo + margin) & (v < 0.0)

@@ -1,4 +1,5 @@
-"""Damped least-squares inverse kinematics with numerical filtering (Maciejewski & Klein 1988).
+"""
+Damped least-squares inverse kinematics with numerical filtering (Maciejewski & Klein 1988).
 
 One `Solver` per arm is stepped once per control cycle with the task Jacobian J (m×n, m ≤ n)
 and the commanded task velocity ẋ (m,), and returns the joint velocity θ̇ (n,) with its
@@ -29,13 +30,12 @@ cycle's estimate, which is how the paper resolves its "circular dilemma".
 Units: J maps joint rates (rad/s) to task rates; ẋ and the diagnostics use the same task units.
 """
 
-import math
 from dataclasses import dataclass, replace
+import math
 from typing import Optional
 
 import numpy as np
 from scipy.linalg.lapack import dpotrf, dpotrs
-
 from singular_filter.core.damping import (
     check_law_settings,
     condition_lambda,
@@ -45,10 +45,17 @@ from singular_filter.core.damping import (
 )
 from singular_filter.core.errors import ConfigError, InputError, ShapeError
 
-FORMULATIONS = ("pseudoinverse", "constant", "variable", "filtered",
-                "variable_exact", "filtered_exact")
-ALPHA_LAWS = ("joint_speed", "constant", "command")
-ESTIMATORS = ("norm", "rayleigh")
+FORMULATIONS = (
+    'pseudoinverse',
+    'constant',
+    'variable',
+    'filtered',
+    'variable_exact',
+    'filtered_exact',
+)
+ALPHA_LAWS = ('joint_speed', 'constant', 'command')
+ESTIMATORS = ('norm', 'rayleigh')
+
 
 def _norm(v: np.ndarray) -> float:
     """Euclidean norm of a 1-D vector; np.linalg.norm costs ~1.5 µs of dispatch per call here."""
@@ -62,7 +69,8 @@ _NEGLIGIBLE = 1e-12
 
 @dataclass(frozen=True)
 class SolverConfig:
-    """Settings of one solver; every field is checked by `validate`.
+    """
+    Settings of one solver; every field is checked by `validate`.
 
     formulation: one of `FORMULATIONS`.
     damping_law: "joint_speed" (eq. 14), "residual" (eq. 16) or "condition" (eq. 18).
@@ -87,15 +95,15 @@ class SolverConfig:
     pinv_rcond: relative cut-off of the pseudoinverse.
     """
 
-    formulation: str = "filtered"
-    damping_law: str = "joint_speed"
+    formulation: str = 'filtered'
+    damping_law: str = 'joint_speed'
     qdot_max: float = 1.0
     lambda_max: Optional[float] = None
-    alpha_law: str = "joint_speed"
+    alpha_law: str = 'joint_speed'
     alpha_max: Optional[float] = None
     residual_max: float = 0.05
     kappa_max: float = 1.0e4
-    estimator: str = "norm"
+    estimator: str = 'norm'
     same_cycle_correction: bool = False
     compute_reference: bool = False
     pinv_rcond: float = 1.0e-10
@@ -115,32 +123,37 @@ class SolverConfig:
     @property
     def joint_speed_bound(self) -> float:
         """‖θ̇‖ per unit ‖ẋ‖ guaranteed by the joint-speed law with exact σ (eq. 10, 14)."""
-        return max(self.qdot_max, 1.0 / (2.0 * self.lambda_cap)) if self.lambda_cap > 0 \
-            else math.inf
+        return (
+            max(self.qdot_max, 1.0 / (2.0 * self.lambda_cap)) if self.lambda_cap > 0 else math.inf
+        )
 
-    def validate(self) -> "SolverConfig":
+    def validate(self) -> 'SolverConfig':
         """Raise ConfigError naming the field and value if anything is out of its domain."""
         if self.formulation not in FORMULATIONS:
-            raise ConfigError(f"formulation={self.formulation!r} is not one of {FORMULATIONS}")
+            raise ConfigError(f'formulation={self.formulation!r} is not one of {FORMULATIONS}')
         if self.alpha_law not in ALPHA_LAWS:
-            raise ConfigError(f"alpha_law={self.alpha_law!r} is not one of {ALPHA_LAWS}")
+            raise ConfigError(f'alpha_law={self.alpha_law!r} is not one of {ALPHA_LAWS}')
         if self.estimator not in ESTIMATORS:
-            raise ConfigError(f"estimator={self.estimator!r} is not one of {ESTIMATORS}")
-        check_law_settings(self.damping_law, self.qdot_max, self.lambda_cap,
-                           self.residual_max, self.kappa_max)
+            raise ConfigError(f'estimator={self.estimator!r} is not one of {ESTIMATORS}')
+        check_law_settings(
+            self.damping_law, self.qdot_max, self.lambda_cap, self.residual_max, self.kappa_max
+        )
         if not (math.isfinite(self.alpha_cap) and self.alpha_cap >= 0.0):
-            raise ConfigError(f"alpha_max={self.alpha_max!r} must be a finite number >= 0")
-        if self.formulation == "constant" and self.lambda_cap == 0.0:
-            raise ConfigError("formulation='constant' with lambda_max=0 is the undamped "
-                              "solution: set lambda_max > 0 or use 'pseudoinverse'")
+            raise ConfigError(f'alpha_max={self.alpha_max!r} must be a finite number >= 0')
+        if self.formulation == 'constant' and self.lambda_cap == 0.0:
+            raise ConfigError(
+                "formulation='constant' with lambda_max=0 is the undamped "
+                "solution: set lambda_max > 0 or use 'pseudoinverse'"
+            )
         if not 0.0 < self.pinv_rcond < 1.0:
-            raise ConfigError(f"pinv_rcond={self.pinv_rcond!r} must lie in (0, 1)")
+            raise ConfigError(f'pinv_rcond={self.pinv_rcond!r} must lie in (0, 1)')
         return self
 
 
 @dataclass(frozen=True)
 class StepResult:
-    """Outcome of one solver step.
+    """
+    Outcome of one solver step.
 
     qdot: joint velocity (n,). sigma_min: σ̂_min after this step (exact for the pseudoinverse
     and *_exact). lam, alpha: the damping used this step. sigma_eff: the singular value the λ
@@ -182,14 +195,15 @@ class Solver:
 
     def reset(self) -> None:
         """Forget the estimate; the next step re-initialises it from an exact SVD."""
-        self._u = None          # û, unit m-vector
+        self._u = None  # û, unit m-vector
         self._sigma = math.nan  # σ̂_min from the last step
         self._sigma_o = math.inf  # σ_o of eq. 34 from the last step
-        self._v1 = None         # power-iteration vector for σ₁ (condition law only)
+        self._v1 = None  # power-iteration vector for σ₁ (condition law only)
         self._sigma1 = math.nan
 
     def reconfigure(self, config: SolverConfig) -> None:
-        """Replace the settings from the next step on, keeping the estimate of û and σ̂.
+        """
+        Replace the settings from the next step on, keeping the estimate of û and σ̂.
 
         A change of formulation resets the estimate instead: the pseudoinverse and the exact
         formulations do not maintain û, so after them it would be stale.
@@ -205,11 +219,14 @@ class Solver:
         """Solve one cycle: joint velocity for task velocity `xdot` at Jacobian `J`."""
         J, xdot = self._check(J, xdot)
         cfg = self._config
-        if cfg.formulation == "pseudoinverse":
+        if cfg.formulation == 'pseudoinverse':
             return self._pseudoinverse(J, xdot)
-        exact = cfg.formulation.endswith("_exact")
-        svd = np.linalg.svd(J, full_matrices=False) if (exact or cfg.compute_reference
-                                                         or self._u is None) else None
+        exact = cfg.formulation.endswith('_exact')
+        svd = (
+            np.linalg.svd(J, full_matrices=False)
+            if (exact or cfg.compute_reference or self._u is None)
+            else None
+        )
         if self._u is None:
             self._init_from_svd(svd, xdot)
         if exact:
@@ -217,13 +234,14 @@ class Solver:
             self._u, self._sigma, self._sigma1 = U[:, -1].copy(), float(s[-1]), float(s[0])
             self._sigma_o = _exact_sigma_o(svd, xdot)
         JJt = J @ J.T
-        if cfg.damping_law == "condition" and not exact:
+        if cfg.damping_law == 'condition' and not exact:
             self._update_sigma1(JJt)
         result = self._damped(J, JJt, xdot, exact)
         if svd is not None and not exact:
             U, s, _ = svd
-            result = replace(result, sigma_min_exact=float(s[-1]),
-                             alignment=abs(float(U[:, -1] @ self._u)))
+            result = replace(
+                result, sigma_min_exact=float(s[-1]), alignment=abs(float(U[:, -1] @ self._u))
+            )
         elif exact:
             result = replace(result, sigma_min_exact=result.sigma_min, alignment=1.0)
         return result
@@ -235,8 +253,17 @@ class Solver:
         keep = s > self._config.pinv_rcond * s[0] if s[0] > 0 else np.zeros_like(s, bool)
         inv = np.divide(1.0, s, out=np.zeros_like(s), where=keep)
         qdot = Vt.T @ (inv * (U.T @ xdot))
-        return _result(J, xdot, qdot, float(s[-1]), 0.0, 0.0, math.nan,
-                       sigma_min_exact=float(s[-1]), alignment=math.nan)
+        return _result(
+            J,
+            xdot,
+            qdot,
+            float(s[-1]),
+            0.0,
+            0.0,
+            math.nan,
+            sigma_min_exact=float(s[-1]),
+            alignment=math.nan,
+        )
 
     def _damped(self, J, JJt, xdot, exact) -> StepResult:
         cfg = self._config
@@ -266,16 +293,17 @@ class Solver:
     def _choose_damping(self, xdot):
         """λ, α and the σ the λ law saw, from the latest estimate (the previous cycle's)."""
         cfg = self._config
-        form = cfg.formulation.replace("_exact", "")
-        if form == "constant":
+        form = cfg.formulation.replace('_exact', '')
+        if form == 'constant':
             return cfg.lambda_cap, 0.0, math.nan
-        if form == "variable":
+        if form == 'variable':
             return self._law(self._sigma), 0.0, self._sigma
-        if cfg.alpha_law == "constant":
+        if cfg.alpha_law == 'constant':
             alpha = cfg.alpha_cap
-        elif cfg.alpha_law == "command":
-            alpha = joint_speed_lambda(self._sigma, _singular_budget(xdot, self._u, cfg.qdot_max),
-                                       cfg.alpha_cap)
+        elif cfg.alpha_law == 'command':
+            alpha = joint_speed_lambda(
+                self._sigma, _singular_budget(xdot, self._u, cfg.qdot_max), cfg.alpha_cap
+            )
         else:
             alpha = joint_speed_lambda(self._sigma, cfg.qdot_max, cfg.alpha_cap)
         sigma_eff = _effective_sigma(xdot, self._u, self._sigma, self._sigma_o)
@@ -283,9 +311,9 @@ class Solver:
 
     def _law(self, sigma: float) -> float:
         cfg = self._config
-        if cfg.damping_law == "joint_speed":
+        if cfg.damping_law == 'joint_speed':
             return joint_speed_lambda(sigma, cfg.qdot_max, cfg.lambda_cap)
-        if cfg.damping_law == "residual":
+        if cfg.damping_law == 'residual':
             return residual_lambda(sigma, cfg.residual_max, cfg.lambda_cap)
         return condition_lambda(sigma, self._sigma1, cfg.kappa_max, cfg.lambda_cap)
 
@@ -301,7 +329,7 @@ class Solver:
     def _update_estimate(self, u_prime, lam, alpha) -> None:
         """Eq. 25 (or the Rayleigh quotient) for σ̂, then û ← û'/‖û'‖ (eq. 26)."""
         norm = _norm(u_prime)
-        if self._config.estimator == "rayleigh":
+        if self._config.estimator == 'rayleigh':
             mu = float(self._u @ u_prime) / (norm * norm)
         else:
             mu = 1.0 / norm
@@ -344,18 +372,19 @@ class Solver:
         J = np.asarray(J, dtype=float)
         xdot = np.asarray(xdot, dtype=float)
         if J.ndim != 2:
-            raise ShapeError(f"J must be a 2-D (m, n) array, got shape {J.shape}")
+            raise ShapeError(f'J must be a 2-D (m, n) array, got shape {J.shape}')
         m, n = J.shape
         if m == 0 or n == 0:
-            raise ShapeError(f"J must have at least one row and one column, got shape {J.shape}")
+            raise ShapeError(f'J must have at least one row and one column, got shape {J.shape}')
         if m > n:
-            raise ConfigError(f"J has m={m} task rows but only n={n} joints: the task is "
-                              f"over-determined; select at most {n} task axes")
+            raise ConfigError(
+                f'J has m={m} task rows but only n={n} joints: the task is '
+                f'over-determined; select at most {n} task axes'
+            )
         if xdot.shape != (m,):
-            raise ShapeError(f"xdot must have shape ({m},) to match J {J.shape}, "
-                             f"got {xdot.shape}")
+            raise ShapeError(f'xdot must have shape ({m},) to match J {J.shape}, got {xdot.shape}')
         if not (np.isfinite(J).all() and np.isfinite(xdot).all()):
-            raise InputError("J and xdot must be finite; got a NaN or Inf entry")
+            raise InputError('J and xdot must be finite; got a NaN or Inf entry')
         if self._u is not None and self._u.shape != (m,):
             self.reset()  # the task changed size: the old estimate means nothing now
         return J, xdot
@@ -363,15 +392,17 @@ class Solver:
 
 # -- free helpers ----------------------------------------------------------------------------
 
+
 def _factor_solve(JJt, xdot, u, lam, alpha):
-    """Cholesky of J Jᵀ + α²ûûᵀ + λ²I and the two right-hand sides [ẋ, û] (eq. 22/27).
+    """
+    Cholesky of J Jᵀ + α²ûûᵀ + λ²I and the two right-hand sides [ẋ, û] (eq. 22/27).
 
     Returns (z, û') or None when the matrix is not positive definite (λ = α = 0 at a
     singular J). LAPACK directly: no explicit inverse, and no per-call wrapper overhead.
     """
     m = JJt.shape[0]
     A = JJt.copy()
-    A.flat[::m + 1] += lam * lam
+    A.flat[:: m + 1] += lam * lam
     if alpha > 0.0:
         A += (alpha * alpha) * np.outer(u, u)
     c, info = dpotrf(A, lower=0, clean=0, overwrite_a=1)
@@ -408,7 +439,8 @@ def _effective_sigma(xdot, u, sigma_min, sigma_o) -> float:
 
 
 def _singular_budget(xdot, u, qdot_max) -> float:
-    """θ̇_max·‖ẋ‖/‖ẋ_s‖: the joint-speed bound per unit of the singular component alone.
+    """
+    θ̇_max·‖ẋ‖/‖ẋ_s‖: the joint-speed bound per unit of the singular component alone.
 
     Beyond the paper (alpha_law="command"): eq. 14 applied to the singular component with
     the whole budget of the command, so a command with a small singular part is damped less.
@@ -437,6 +469,13 @@ def _exact_sigma_o(svd, xdot) -> float:
 def _result(J, xdot, qdot, sigma_min, lam, alpha, sigma_eff, **extra) -> StepResult:
     x_norm = _norm(xdot)
     err = _norm(xdot - J @ qdot) / x_norm if x_norm > 0.0 else 0.0
-    return StepResult(qdot=qdot, sigma_min=sigma_min, lam=lam, alpha=alpha,
-                      sigma_eff=sigma_eff, tracking_error=err,
-                      qdot_norm=_norm(qdot), **extra)
+    return StepResult(
+        qdot=qdot,
+        sigma_min=sigma_min,
+        lam=lam,
+        alpha=alpha,
+        sigma_eff=sigma_eff,
+        tracking_error=err,
+        qdot_norm=_norm(qdot),
+        **extra,
+    )

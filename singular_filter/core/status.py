@@ -1,4 +1,5 @@
-"""Status codes of the filter and their human-readable description.
+"""
+Status codes of the filter and their human-readable description.
 
 Codes 0-6 keep the meaning and value of MoveIt Servo's ``StatusCode`` so that tools and people
 who know Servo read them correctly; codes from 10 up are this package's own. Servo's 4/5
@@ -7,9 +8,9 @@ who know Servo read them correctly; codes from 10 up are this package's own. Ser
 
 from __future__ import annotations
 
-import math
 from enum import IntEnum
-from typing import TYPE_CHECKING, Sequence
+import math
+from typing import Sequence, TYPE_CHECKING
 
 if TYPE_CHECKING:  # only for annotations: status must stay importable on its own
     from singular_filter.core.solver import StepResult
@@ -45,10 +46,12 @@ class Status(IntEnum):
 _NOISE = 1e-7
 
 #: statuses that mean the commanded motion is being damped near a singularity
-SINGULARITY_STATUSES = frozenset({
-    Status.DECELERATE_FOR_APPROACHING_SINGULARITY,
-    Status.DECELERATE_FOR_LEAVING_SINGULARITY,
-})
+SINGULARITY_STATUSES = frozenset(
+    {
+        Status.DECELERATE_FOR_APPROACHING_SINGULARITY,
+        Status.DECELERATE_FOR_LEAVING_SINGULARITY,
+    }
+)
 
 
 def damping_active(lam: float, alpha: float, threshold: float = 0.0) -> bool:
@@ -56,11 +59,19 @@ def damping_active(lam: float, alpha: float, threshold: float = 0.0) -> bool:
     return lam > threshold or alpha > threshold
 
 
-def classify(step: "StepResult", previous_sigma_min: float | None, *,
-             blocked_any: bool = False, velocity_scale: float = 1.0,
-             previous: Status | None = None, damping_threshold: float = 0.0,
-             tolerance: float | None = None, error_threshold: float = 0.01) -> Status:
-    """Choose the status of one cycle.
+def classify(
+    step: 'StepResult',
+    previous_sigma_min: float | None,
+    *,
+    blocked_any: bool = False,
+    velocity_scale: float = 1.0,
+    previous: Status | None = None,
+    damping_threshold: float = 0.0,
+    tolerance: float | None = None,
+    error_threshold: float = 0.01,
+) -> Status:
+    """
+    Choose the status of one cycle.
 
     Priority (first match wins): JOINT_BOUND, then the singularity codes, then
     VELOCITY_LIMITED, else NO_WARNING. Joint blocking deviates the motion most, so it is
@@ -86,13 +97,15 @@ def classify(step: "StepResult", previous_sigma_min: float | None, *,
     """
     if blocked_any:
         return Status.JOINT_BOUND
-    if (damping_active(step.lam, step.alpha, damping_threshold)
-            and step.tracking_error > error_threshold):
+    if (
+        damping_active(step.lam, step.alpha, damping_threshold)
+        and step.tracking_error > error_threshold
+    ):
         sigma = float(step.sigma_min)
         if previous_sigma_min is None or not math.isfinite(previous_sigma_min):
             return Status.DECELERATE_FOR_APPROACHING_SINGULARITY
         if tolerance is None:
-            tol = _NOISE * math.sqrt(sigma * sigma + step.alpha ** 2 + step.lam ** 2)
+            tol = _NOISE * math.sqrt(sigma * sigma + step.alpha**2 + step.lam**2)
         else:
             tol = float(tolerance)
         if sigma < previous_sigma_min - tol:
@@ -108,24 +121,30 @@ def classify(step: "StepResult", previous_sigma_min: float | None, *,
 
 
 _HEADLINES = {
-    Status.NO_WARNING: "ok",
-    Status.DECELERATE_FOR_APPROACHING_SINGULARITY: "near singularity (approaching)",
-    Status.HALT_FOR_SINGULARITY: "halted at singularity",
-    Status.DECELERATE_FOR_LEAVING_SINGULARITY: "near singularity (leaving)",
-    Status.JOINT_BOUND: "joint at position limit",
-    Status.VELOCITY_LIMITED: "joint speeds scaled to velocity limits",
-    Status.COMMAND_STALE: "command stale, holding still",
-    Status.JOINT_STATE_STALE: "joint state stale, holding still",
-    Status.INPUT_REJECTED: "input rejected, holding still",
-    Status.NON_FINITE_OUTPUT: "non-finite result, holding still",
-    Status.WAITING_FOR_JOINT_STATE: "waiting for joint state",
+    Status.NO_WARNING: 'ok',
+    Status.DECELERATE_FOR_APPROACHING_SINGULARITY: 'near singularity (approaching)',
+    Status.HALT_FOR_SINGULARITY: 'halted at singularity',
+    Status.DECELERATE_FOR_LEAVING_SINGULARITY: 'near singularity (leaving)',
+    Status.JOINT_BOUND: 'joint at position limit',
+    Status.VELOCITY_LIMITED: 'joint speeds scaled to velocity limits',
+    Status.COMMAND_STALE: 'command stale, holding still',
+    Status.JOINT_STATE_STALE: 'joint state stale, holding still',
+    Status.INPUT_REJECTED: 'input rejected, holding still',
+    Status.NON_FINITE_OUTPUT: 'non-finite result, holding still',
+    Status.WAITING_FOR_JOINT_STATE: 'waiting for joint state',
 }
 
 
-def describe(status: Status, step: "StepResult | None" = None, *,
-             velocity_scale: float | None = None, blocked_names: Sequence[str] = (),
-             detail: str = "") -> str:
-    """A one-line text a person can read, e.g.
+def describe(
+    status: Status,
+    step: 'StepResult | None' = None,
+    *,
+    velocity_scale: float | None = None,
+    blocked_names: Sequence[str] = (),
+    detail: str = '',
+) -> str:
+    """
+    A one-line text a person can read, e.g.
     ``"near singularity (approaching), σ̂_min 0.012, damping λ 0.06"``.
 
     Solver figures are appended when ``step`` is given: sigma_min always, lambda and alpha when
@@ -134,18 +153,18 @@ def describe(status: Status, step: "StepResult | None" = None, *,
     """
     parts = [_HEADLINES.get(Status(status), Status(status).name.lower())]
     if blocked_names:
-        parts.append("blocked " + ", ".join(blocked_names))
+        parts.append('blocked ' + ', '.join(blocked_names))
     if step is not None:
-        parts.append(f"σ̂_min {step.sigma_min:.3g}")
+        parts.append(f'σ̂_min {step.sigma_min:.3g}')
         damping = []
         if step.lam > 0.0:
-            damping.append(f"λ {step.lam:.3g}")
+            damping.append(f'λ {step.lam:.3g}')
         if step.alpha > 0.0:
-            damping.append(f"α {step.alpha:.3g}")
+            damping.append(f'α {step.alpha:.3g}')
         if damping:
-            parts.append("damping " + " ".join(damping))
+            parts.append('damping ' + ' '.join(damping))
     if velocity_scale is not None and velocity_scale < 1.0:
-        parts.append(f"speed scale {velocity_scale:.3g}")
+        parts.append(f'speed scale {velocity_scale:.3g}')
     if detail:
         parts.append(detail)
-    return ", ".join(parts)
+    return ', '.join(parts)

@@ -1,4 +1,5 @@
-"""Which components of the tip twist are commanded, and in what units.
+"""
+Which components of the tip twist are commanded, and in what units.
 
 A task space picks m of the six twist components [vx vy vz wx wy wz] (m <= n joints) and
 scales the angular ones by a characteristic length L [m]:
@@ -19,21 +20,21 @@ protect orientation more, a smaller one less.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 from typing import Iterable
 
 import numpy as np
-
 from singular_filter.core.errors import ConfigError, ShapeError
 
 #: The six twist components, in the row order of ``ArmKinematics.jacobian``.
-AXES: tuple[str, ...] = ("vx", "vy", "vz", "wx", "wy", "wz")
+AXES: tuple[str, ...] = ('vx', 'vy', 'vz', 'wx', 'wy', 'wz')
 
 
 @dataclass(frozen=True)
 class TaskSpace:
-    """Selected twist axes (canonical order) and the characteristic length L [m].
+    """
+    Selected twist axes (canonical order) and the characteristic length L [m].
 
     See the module docstring for the maths and for how to choose L.
     """
@@ -45,48 +46,46 @@ class TaskSpace:
         axes = self.axes
         if isinstance(axes, str):
             raise ConfigError(
-                f"task axes {axes!r} given as one string: use TaskSpace.parse({axes!r})"
+                f'task axes {axes!r} given as one string: use TaskSpace.parse({axes!r})'
             )
         axes = tuple(str(a).strip() for a in axes)
         unknown = [a for a in axes if a not in AXES]
         if unknown:
             raise ConfigError(
-                f"task axes {list(axes)}: unknown {unknown}; choose among {', '.join(AXES)}"
+                f'task axes {list(axes)}: unknown {unknown}; choose among {", ".join(AXES)}'
             )
         if not axes:
-            raise ConfigError(f"task axes are empty: select at least one of {', '.join(AXES)}")
+            raise ConfigError(f'task axes are empty: select at least one of {", ".join(AXES)}')
         dups = sorted({a for a in axes if axes.count(a) > 1})
         if dups:
-            raise ConfigError(f"task axes {list(axes)} repeat {dups}: name each axis once")
+            raise ConfigError(f'task axes {list(axes)} repeat {dups}: name each axis once')
         L = self.characteristic_length
         try:
             L = float(L)
         except (TypeError, ValueError):
             raise ConfigError(
-                f"characteristic_length={L!r} is not a number: give a length in metres, e.g. 0.2"
+                f'characteristic_length={L!r} is not a number: give a length in metres, e.g. 0.2'
             ) from None
         if not (math.isfinite(L) and L > 0.0):
             raise ConfigError(
-                f"characteristic_length={L!r} m must be finite and > 0, e.g. 0.2 "
-                "(tool length) or 1.0 (unscaled)"
+                f'characteristic_length={L!r} m must be finite and > 0, e.g. 0.2 '
+                '(tool length) or 1.0 (unscaled)'
             )
         canonical = tuple(a for a in AXES if a in axes)
-        object.__setattr__(self, "axes", canonical)
-        object.__setattr__(self, "characteristic_length", L)
+        object.__setattr__(self, 'axes', canonical)
+        object.__setattr__(self, 'characteristic_length', L)
         rows = np.array([AXES.index(a) for a in canonical], dtype=np.intp)
         scale = np.array([1.0 if r < 3 else L for r in rows])
         rows.setflags(write=False)
         scale.setflags(write=False)
-        object.__setattr__(self, "_rows", rows)
-        object.__setattr__(self, "_scale", scale)
+        object.__setattr__(self, '_rows', rows)
+        object.__setattr__(self, '_scale', scale)
 
     @classmethod
-    def parse(
-        cls, spec: str | Iterable[str], characteristic_length: float = 1.0
-    ) -> "TaskSpace":
+    def parse(cls, spec: str | Iterable[str], characteristic_length: float = 1.0) -> 'TaskSpace':
         """From "vx,vy" (commas and/or spaces) or a list of axis names."""
         if isinstance(spec, str):
-            names = tuple(s for s in spec.replace(",", " ").split() if s)
+            names = tuple(s for s in spec.replace(',', ' ').split() if s)
         else:
             names = tuple(spec)
         return cls(names, characteristic_length)
@@ -105,7 +104,7 @@ class TaskSpace:
         """Raise ConfigError unless the task has at most n coordinates (n = number of joints)."""
         if self.m > n:
             raise ConfigError(
-                f"task has {self.m} axes but the arm has {n} joints: select task axes "
+                f'task has {self.m} axes but the arm has {n} joints: select task axes '
                 "(parameter task_axes), e.g. 'vx,vy' for a planar arm"
             )
 
@@ -113,7 +112,7 @@ class TaskSpace:
         """Task Jacobian (m, n) = S W J6 from the (6, n) twist Jacobian."""
         J6 = np.asarray(J6, dtype=float)
         if J6.ndim != 2 or J6.shape[0] != 6:
-            raise ShapeError(f"J6 has shape {J6.shape}, expected (6, n): rows [vx vy vz wx wy wz]")
+            raise ShapeError(f'J6 has shape {J6.shape}, expected (6, n): rows [vx vy vz wx wy wz]')
         return J6[self._rows] * self._scale[:, None]
 
     def twist_to_task(self, v3, w3) -> np.ndarray:
@@ -121,7 +120,7 @@ class TaskSpace:
         v3 = np.asarray(v3, dtype=float)
         w3 = np.asarray(w3, dtype=float)
         if v3.shape != (3,) or w3.shape != (3,):
-            raise ShapeError(f"v3, w3 have shapes {v3.shape}, {w3.shape}, expected (3,), (3,)")
+            raise ShapeError(f'v3, w3 have shapes {v3.shape}, {w3.shape}, expected (3,), (3,)')
         return np.concatenate((v3, w3))[self._rows] * self._scale
 
     def task_to_twist(self, x) -> np.ndarray:
@@ -129,7 +128,7 @@ class TaskSpace:
         x = np.asarray(x, dtype=float)
         if x.shape != (self.m,):
             raise ShapeError(
-                f"task vector has shape {x.shape}, expected ({self.m},) for {self.axes}"
+                f'task vector has shape {x.shape}, expected ({self.m},) for {self.axes}'
             )
         out = np.zeros(6)
         out[self._rows] = x / self._scale

@@ -1,4 +1,5 @@
-"""Checks on run-time inputs: twist commands, joint states, stamps and frames.
+"""
+Checks on run-time inputs: twist commands, joint states, stamps and frames.
 
 Pure functions on plain Python / numpy values, so that the ROS node only translates message
 fields into arguments and an :class:`~singular_filter.core.errors.InputError` into a rejected
@@ -9,15 +10,14 @@ Units: linear speeds in m/s, angular speeds in rad/s, times in seconds.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
+import math
 from typing import NamedTuple
 
 import numpy as np
-
 from singular_filter.core.errors import ConfigError, InputError, ShapeError
 
-_AXES = ("x", "y", "z")
+_AXES = ('x', 'y', 'z')
 
 
 class JointStateSample(NamedTuple):
@@ -28,7 +28,8 @@ class JointStateSample(NamedTuple):
 
 
 class StampCheck(NamedTuple):
-    """Outcome of :func:`check_stamp`.
+    """
+    Outcome of :func:`check_stamp`.
 
     ``stamped`` is False for a zero stamp; ``age`` is ``now - stamp`` in seconds (0 when
     unstamped; negative when the stamp lies slightly in the future, within tolerance).
@@ -42,25 +43,28 @@ def _positive(name: str, value: float) -> float:
     """Return ``value`` as float after checking it is > 0 (inf allowed), else ConfigError."""
     v = float(value)
     if not v > 0.0:
-        raise ConfigError(f"{name} must be > 0, got {value!r}")
+        raise ConfigError(f'{name} must be > 0, got {value!r}')
     return v
 
 
 def float_vector(field: str, value, length: int | None = None) -> np.ndarray:
-    """Convert ``value`` to a 1-D float array, raising InputError (not numeric) or ShapeError
-    (not 1-D, or not ``length`` long); used for message fields and for the limits' inputs."""
+    """
+    Convert ``value`` to a 1-D float array, raising InputError (not numeric) or ShapeError
+    (not 1-D, or not ``length`` long); used for message fields and for the limits' inputs.
+    """
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise InputError(f"{field} must be numeric, got {value!r}") from exc
+        raise InputError(f'{field} must be numeric, got {value!r}') from exc
     if arr.ndim != 1 or (length is not None and arr.shape[0] != length):
-        want = "(n,)" if length is None else f"({length},)"
-        raise ShapeError(f"{field} must have shape {want}, got shape {arr.shape}")
+        want = '(n,)' if length is None else f'({length},)'
+        raise ShapeError(f'{field} must have shape {want}, got shape {arr.shape}')
     return arr
 
 
 def check_twist(linear3, angular3, max_linear: float, max_angular: float) -> np.ndarray:
-    """Return the twist ``[v; w]`` as a (6,) array after rejecting unusable commands.
+    """
+    Return the twist ``[v; w]`` as a (6,) array after rejecting unusable commands.
 
     ``linear3`` (m/s) and ``angular3`` (rad/s) are 3-sequences. ``max_linear`` and
     ``max_angular`` are the *absurd-magnitude* thresholds on the Euclidean norms: anything
@@ -72,28 +76,35 @@ def check_twist(linear3, angular3, max_linear: float, max_angular: float) -> np.
     non-finite entry or an absurd norm; ShapeError for a wrong length; ConfigError for a
     non-positive threshold.
     """
-    lin_max = _positive("max_linear_speed", max_linear)
-    ang_max = _positive("max_angular_speed", max_angular)
+    lin_max = _positive('max_linear_speed', max_linear)
+    ang_max = _positive('max_angular_speed', max_angular)
     parts = []
-    for field, value, limit, unit in (("linear", linear3, lin_max, "m/s"),
-                                      ("angular", angular3, ang_max, "rad/s")):
+    for field, value, limit, unit in (
+        ('linear', linear3, lin_max, 'm/s'),
+        ('angular', angular3, ang_max, 'rad/s'),
+    ):
         arr = float_vector(field, value, 3)
         for axis, entry in zip(_AXES, arr):
             if not np.isfinite(entry):
-                raise InputError(f"twist {field}.{axis} is {entry}: every component must be finite")
+                raise InputError(
+                    f'twist {field}.{axis} is {entry}: every component must be finite'
+                )
         norm = math.hypot(*arr)  # overflow-safe, unlike sqrt(x.x)
         if norm > limit:
             raise InputError(
-                f"twist {field} norm {norm:.6g} {unit} exceeds the absurd-magnitude threshold "
-                f"{limit:.6g} {unit} (value {arr.tolist()}); check the units of the teleop source "
-                f"or raise max_{field}_speed")
+                f'twist {field} norm {norm:.6g} {unit} exceeds the absurd-magnitude threshold '
+                f'{limit:.6g} {unit} (value {arr.tolist()}); check the units of the teleop source '
+                f'or raise max_{field}_speed'
+            )
         parts.append(arr)
     return np.concatenate(parts)
 
 
-def map_joint_state(names: Sequence[str], positions, velocities,
-                    required_names: Sequence[str]) -> JointStateSample:
-    """Pick the required joints out of a JointState-like message, by name.
+def map_joint_state(
+    names: Sequence[str], positions, velocities, required_names: Sequence[str]
+) -> JointStateSample:
+    """
+    Pick the required joints out of a JointState-like message, by name.
 
     Joint state broadcasters list joints in any order and may add joints of other devices, so
     the mapping is by name and extra joints are ignored. ``velocities`` may be empty (many
@@ -109,32 +120,35 @@ def map_joint_state(names: Sequence[str], positions, velocities,
     """
     required = list(required_names)
     if len(set(required)) != len(required):
-        raise ConfigError(f"required joint names contain duplicates: {required}")
+        raise ConfigError(f'required joint names contain duplicates: {required}')
     names = [str(name) for name in names]
-    pos = float_vector("joint_state.position", positions)
-    vel = float_vector("joint_state.velocity", velocities)
+    pos = float_vector('joint_state.position', positions)
+    vel = float_vector('joint_state.velocity', velocities)
     if pos.shape[0] != len(names):
         raise InputError(
-            f"joint_state has {len(names)} names but {pos.shape[0]} positions; "
-            "position must list one value per name")
+            f'joint_state has {len(names)} names but {pos.shape[0]} positions; '
+            'position must list one value per name'
+        )
     if vel.shape[0] not in (0, len(names)):
         raise InputError(
-            f"joint_state has {len(names)} names but {vel.shape[0]} velocities; "
-            "velocity must be empty or list one value per name")
+            f'joint_state has {len(names)} names but {vel.shape[0]} velocities; '
+            'velocity must be empty or list one value per name'
+        )
     index = {}
     for i, name in enumerate(names):
         if name in index:
             raise InputError(
-                f"joint_state lists joint {name!r} twice (entries {index[name]} and {i})")
+                f'joint_state lists joint {name!r} twice (entries {index[name]} and {i})'
+            )
         index[name] = i
     missing = [name for name in required if name not in index]
     if missing:
-        raise InputError(f"joint_state lacks required joint(s) {missing}; it has {names}")
+        raise InputError(f'joint_state lacks required joint(s) {missing}; it has {names}')
     order = np.array([index[name] for name in required], dtype=int)
     q = pos[order]
     bad = [(required[k], q[k]) for k in range(len(required)) if not np.isfinite(q[k])]
     if bad:
-        raise InputError(f"joint_state position is not finite for {bad}")
+        raise InputError(f'joint_state position is not finite for {bad}')
     qdot = None
     if vel.shape[0]:
         qdot = vel[order]
@@ -143,9 +157,11 @@ def map_joint_state(names: Sequence[str], positions, velocities,
     return JointStateSample(q=q, qdot=qdot)
 
 
-def check_stamp(stamp_seconds: float, now_seconds: float, max_age: float,
-                max_future: float) -> StampCheck:
-    """Reject a command whose header stamp is too old or lies too far in the future.
+def check_stamp(
+    stamp_seconds: float, now_seconds: float, max_age: float, max_future: float
+) -> StampCheck:
+    """
+    Reject a command whose header stamp is too old or lies too far in the future.
 
     A stamp of exactly 0 means *unstamped*: tools such as ``ros2 topic pub`` and some joystick
     drivers leave the header empty. Such a message is accepted with ``stamped=False`` and the
@@ -160,31 +176,34 @@ def check_stamp(stamp_seconds: float, now_seconds: float, max_age: float,
 
     Raises InputError for a stale / future / non-finite stamp, ConfigError for bad tolerances.
     """
-    age_max = _positive("max command age", max_age)
+    age_max = _positive('max command age', max_age)
     future_max = float(max_future)
     if not future_max >= 0.0:
-        raise ConfigError(f"max command future offset must be >= 0 s, got {max_future!r}")
+        raise ConfigError(f'max command future offset must be >= 0 s, got {max_future!r}')
     stamp = float(stamp_seconds)
     now = float(now_seconds)
     if not (np.isfinite(stamp) and np.isfinite(now)):
-        raise InputError(f"stamp {stamp} or clock {now} is not finite")
+        raise InputError(f'stamp {stamp} or clock {now} is not finite')
     if stamp == 0.0:
         return StampCheck(stamped=False, age=0.0)
     age = now - stamp
     if age > age_max:
         raise InputError(
-            f"command stamp {stamp:.9f} s is {age:.3f} s old (limit {age_max:.3f} s); "
-            "the publisher is late or its clock is behind this node's")
+            f'command stamp {stamp:.9f} s is {age:.3f} s old (limit {age_max:.3f} s); '
+            "the publisher is late or its clock is behind this node's"
+        )
     if -age > future_max:
         raise InputError(
-            f"command stamp {stamp:.9f} s is {-age:.3f} s in the future "
-            f"(limit {future_max:.3f} s); "
-            "publisher and filter probably use different clocks (check use_sim_time)")
+            f'command stamp {stamp:.9f} s is {-age:.3f} s in the future '
+            f'(limit {future_max:.3f} s); '
+            'publisher and filter probably use different clocks (check use_sim_time)'
+        )
     return StampCheck(stamped=True, age=age)
 
 
 def resolve_frame(frame_id: str, base_frame: str, tip_frame: str) -> str:
-    """Map a twist's ``header.frame_id`` to ``"base"`` or ``"tip"``.
+    """
+    Map a twist's ``header.frame_id`` to ``"base"`` or ``"tip"``.
 
     An empty frame_id means the base frame (the convention of unstamped ``cmd_vel``). One
     leading ``/`` is ignored, since ROS 1 habits still produce ``/base_link``. If base and tip
@@ -192,12 +211,13 @@ def resolve_frame(frame_id: str, base_frame: str, tip_frame: str) -> str:
     accepted ones: transforming through tf is the node's business, not this function's.
     """
     frame = str(frame_id)
-    if frame.startswith("/"):
+    if frame.startswith('/'):
         frame = frame[1:]
-    if frame == "" or frame == base_frame:
-        return "base"
+    if frame == '' or frame == base_frame:
+        return 'base'
     if frame == tip_frame:
-        return "tip"
+        return 'tip'
     raise InputError(
-        f"twist frame_id {frame_id!r} is not supported; use {base_frame!r} (or empty) for the "
-        f"base frame or {tip_frame!r} for the tool frame")
+        f'twist frame_id {frame_id!r} is not supported; use {base_frame!r} (or empty) for the '
+        f'base frame or {tip_frame!r} for the tool frame'
+    )

@@ -1,4 +1,5 @@
-"""ROS 2 node ``singular_filter``: teleop twists in, joint velocity commands out.
+"""
+ROS 2 node ``singular_filter``: teleop twists in, joint velocity commands out.
 
 A thin translation between messages and the core (:class:`~singular_filter.core.controller.
 TeleopController`): the callbacks only validate an input and store it with its arrival time
@@ -43,19 +44,23 @@ moved meanwhile), so the first cycle afterwards starts from an exact SVD.
 from __future__ import annotations
 
 import array
+from dataclasses import dataclass
 import math
 import signal
 import sys
 import time
-from dataclasses import dataclass
 from typing import Any, NamedTuple
 
-import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Twist, TwistStamped
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                SetParametersResult)
+import numpy as np
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
+import rclpy
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -63,19 +68,31 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
-
-from singular_filter.ros import params
 from singular_filter.core.controller import TeleopController
 from singular_filter.core.errors import ConfigError, InputError, ModelError, SingularFilterError
-from singular_filter.core.status import Status, describe
-from singular_filter.core.validation import check_stamp, check_twist, map_joint_state, resolve_frame
+from singular_filter.core.status import describe, Status
+from singular_filter.core.validation import (
+    check_stamp,
+    check_twist,
+    map_joint_state,
+    resolve_frame,
+)
+from singular_filter.ros import params
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-NODE_NAME = "singular_filter"
+NODE_NAME = 'singular_filter'
 
 #: fields of ~/filter_state, in order
-FILTER_STATE_FIELDS = ("sigma_min", "lambda", "alpha", "sigma_eff", "tracking_error",
-                       "qdot_norm", "velocity_scale", "status")
+FILTER_STATE_FIELDS = (
+    'sigma_min',
+    'lambda',
+    'alpha',
+    'sigma_eff',
+    'tracking_error',
+    'qdot_norm',
+    'velocity_scale',
+    'status',
+)
 
 _OK, _WARN, _ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 
@@ -105,9 +122,9 @@ class _Joint(NamedTuple):
 
 class _Command(NamedTuple):
     twist: np.ndarray  # (6,) [v m/s; w rad/s] as received (before twist_scale)
-    frame: str         # "base" or "tip"
-    time: float        # arrival, node clock [s]
-    rejected: str      # reason if this message was rejected (twist is then zero), else ""
+    frame: str  # "base" or "tip"
+    time: float  # arrival, node clock [s]
+    rejected: str  # reason if this message was rejected (twist is then zero), else ""
 
 
 class Tick(NamedTuple):
@@ -147,7 +164,8 @@ _ZERO_TWIST.setflags(write=False)
 
 
 def descriptor_for(spec: params.ParamSpec) -> ParameterDescriptor:
-    """The ParameterDescriptor of a spec.
+    """
+    The ParameterDescriptor of a spec.
 
     Doubles (and double arrays) are dynamically typed so that an integer, as
     ``ros2 param set node p 1`` or ``-p p:=1`` sends it, is accepted; a pre-set callback
@@ -156,20 +174,28 @@ def descriptor_for(spec: params.ParamSpec) -> ParameterDescriptor:
     """
     text = spec.description
     if spec.choices:
-        text += " Choices: " + ", ".join(spec.choices) + "."
+        text += ' Choices: ' + ', '.join(spec.choices) + '.'
     d = ParameterDescriptor(description=text, read_only=spec.read_only)
     if spec.choices:
-        d.additional_constraints = "one of: " + ", ".join(spec.choices)
+        d.additional_constraints = 'one of: ' + ', '.join(spec.choices)
     if spec.type in (params.DOUBLE, params.DOUBLE_ARRAY):
         d.dynamic_typing = True
     if spec.range is not None and spec.type == params.DOUBLE:
-        d.floating_point_range = [FloatingPointRange(
-            from_value=float(spec.range.min), to_value=float(spec.range.max),
-            step=float(spec.range.step))]
+        d.floating_point_range = [
+            FloatingPointRange(
+                from_value=float(spec.range.min),
+                to_value=float(spec.range.max),
+                step=float(spec.range.step),
+            )
+        ]
     elif spec.range is not None and spec.type == params.INTEGER:
-        d.integer_range = [IntegerRange(
-            from_value=int(spec.range.min), to_value=int(spec.range.max),
-            step=int(spec.range.step))]
+        d.integer_range = [
+            IntegerRange(
+                from_value=int(spec.range.min),
+                to_value=int(spec.range.max),
+                step=int(spec.range.step),
+            )
+        ]
     return d
 
 
@@ -187,8 +213,10 @@ def _plain(value: Any) -> Any:
 
 
 class FilterNode(Node):
-    """The filter node; ``node_kwargs`` go to ``rclpy.node.Node`` (e.g. ``context=``,
-    ``parameter_overrides=``). Raises ConfigError / ModelError on a bad configuration."""
+    """
+    The filter node; ``node_kwargs`` go to ``rclpy.node.Node`` (e.g. ``context=``,
+    ``parameter_overrides=``). Raises ConfigError / ModelError on a bad configuration.
+    """
 
     def __init__(self, **node_kwargs) -> None:
         super().__init__(NODE_NAME, **node_kwargs)
@@ -206,7 +234,7 @@ class FilterNode(Node):
         values = self._read_all()
         reasons = params.validate(values)
         if reasons:
-            raise ConfigError("; ".join(reasons))
+            raise ConfigError('; '.join(reasons))
         values = {k: params.coerce(params.SPEC_BY_NAME[k], x) for k, x in values.items()}
         self.kinematics = params.load_kinematics(values)
         config = params.build_config(values, self.kinematics.n)
@@ -224,28 +252,35 @@ class FilterNode(Node):
         self._last_diag = (time.monotonic(), 0)
         self._cmd_msg = Float64MultiArray()
         self._state_msg = Float64MultiArray()
-        self._state_msg.layout.dim = [MultiArrayDimension(
-            label=",".join(FILTER_STATE_FIELDS), size=len(FILTER_STATE_FIELDS),
-            stride=len(FILTER_STATE_FIELDS))]
+        self._state_msg.layout.dim = [
+            MultiArrayDimension(
+                label=','.join(FILTER_STATE_FIELDS),
+                size=len(FILTER_STATE_FIELDS),
+                stride=len(FILTER_STATE_FIELDS),
+            )
+        ]
 
         best_effort = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
-        self.create_subscription(Twist, "cmd_vel", self._on_twist, best_effort)
-        self.create_subscription(TwistStamped, "cmd_vel_stamped", self._on_twist_stamped,
-                                 best_effort)
-        self.create_subscription(JointState, "joint_states", self._on_joint_state, best_effort)
-        self._cmd_pub = self.create_publisher(Float64MultiArray, "commands", 10)
-        self._state_pub = self.create_publisher(Float64MultiArray, "~/filter_state", 10)
-        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self._timer = self.create_timer(1.0 / values["rate_hz"], self._on_tick)
-        self._diag_timer = self.create_timer(values["diagnostics_period"],
-                                             self._publish_diagnostics)
+        self.create_subscription(Twist, 'cmd_vel', self._on_twist, best_effort)
+        self.create_subscription(
+            TwistStamped, 'cmd_vel_stamped', self._on_twist_stamped, best_effort
+        )
+        self.create_subscription(JointState, 'joint_states', self._on_joint_state, best_effort)
+        self._cmd_pub = self.create_publisher(Float64MultiArray, 'commands', 10)
+        self._state_pub = self.create_publisher(Float64MultiArray, '~/filter_state', 10)
+        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self._timer = self.create_timer(1.0 / values['rate_hz'], self._on_tick)
+        self._diag_timer = self.create_timer(
+            values['diagnostics_period'], self._publish_diagnostics
+        )
 
         self.add_pre_set_parameters_callback(self._coerce_numbers)
         self.add_on_set_parameters_callback(self._check_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self.get_logger().info(
-            f"filtering {self.kinematics.base_frame}->{self.kinematics.tip_frame}, joints "
-            f"{list(self.joint_names)}, {config.solver.formulation} at {values['rate_hz']:g} Hz")
+            f'filtering {self.kinematics.base_frame}->{self.kinematics.tip_frame}, joints '
+            f'{list(self.joint_names)}, {config.solver.formulation} at {values["rate_hz"]:g} Hz'
+        )
 
     def _declare(self, spec: params.ParamSpec) -> None:
         descriptor = descriptor_for(spec)
@@ -262,8 +297,9 @@ class FilterNode(Node):
         values = {}
         for spec in params.SPECS:
             p = self.get_parameter_or(spec.name)  # unset (empty-list default) -> NOT_SET
-            values[spec.name] = spec.default if p.type_ == Parameter.Type.NOT_SET \
-                else _plain(p.value)
+            values[spec.name] = (
+                spec.default if p.type_ == Parameter.Type.NOT_SET else _plain(p.value)
+            )
         return values
 
     # ------------------------------------------------------------------ parameters
@@ -272,11 +308,17 @@ class FilterNode(Node):
         out = []
         for p in parameters:
             spec = params.SPEC_BY_NAME.get(p.name)
-            if (spec is not None and spec.type == params.DOUBLE
-                    and p.type_ == Parameter.Type.INTEGER):
+            if (
+                spec is not None
+                and spec.type == params.DOUBLE
+                and p.type_ == Parameter.Type.INTEGER
+            ):
                 p = Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
-            elif (spec is not None and spec.type == params.DOUBLE_ARRAY
-                  and p.type_ == Parameter.Type.INTEGER_ARRAY):
+            elif (
+                spec is not None
+                and spec.type == params.DOUBLE_ARRAY
+                and p.type_ == Parameter.Type.INTEGER_ARRAY
+            ):
                 p = Parameter(p.name, Parameter.Type.DOUBLE_ARRAY, [float(x) for x in p.value])
             out.append(p)
         return out
@@ -289,16 +331,15 @@ class FilterNode(Node):
             if p.name not in params.SPEC_BY_NAME:
                 continue  # e.g. use_sim_time: not ours to judge
             if p.type_ == Parameter.Type.NOT_SET:
-                return self._refuse(f"{p.name} cannot be unset")
+                return self._refuse(f'{p.name} cannot be unset')
             updates[p.name] = _plain(p.value)
         if not updates:
             return SetParametersResult(successful=True)
         prospective = {**self.values, **updates}
         reasons = params.validate(prospective)
         if reasons:
-            return self._refuse("; ".join(reasons))
-        prospective = {k: params.coerce(params.SPEC_BY_NAME[k], x)
-                       for k, x in prospective.items()}
+            return self._refuse('; '.join(reasons))
+        prospective = {k: params.coerce(params.SPEC_BY_NAME[k], x) for k, x in prospective.items()}
         try:
             config = params.build_config(prospective, self.kinematics.n)
         except ConfigError as exc:
@@ -308,7 +349,7 @@ class FilterNode(Node):
 
     def _refuse(self, reason: str) -> SetParametersResult:
         self.counters.parameter_rejections += 1
-        self.get_logger().warning(f"parameter change refused: {reason}")
+        self.get_logger().warning(f'parameter change refused: {reason}')
         return SetParametersResult(successful=False, reason=reason)
 
     def _apply_parameters(self, parameters: list[Parameter]) -> None:
@@ -321,20 +362,22 @@ class FilterNode(Node):
         self.controller.reconfigure(config)
         self.values = values
         self.counters.parameter_updates += 1
-        changed = ", ".join(f"{k}={values[k]!r}" for k in values if values[k] != old[k])
-        self.get_logger().info(f"parameters applied from the next cycle: {changed}")
-        if values["rate_hz"] != old["rate_hz"]:
-            self._timer.timer_period_ns = int(round(1e9 / values["rate_hz"]))
-        if values["diagnostics_period"] != old["diagnostics_period"]:
-            self._diag_timer.timer_period_ns = int(round(1e9 * values["diagnostics_period"]))
+        changed = ', '.join(f'{k}={values[k]!r}' for k in values if values[k] != old[k])
+        self.get_logger().info(f'parameters applied from the next cycle: {changed}')
+        if values['rate_hz'] != old['rate_hz']:
+            self._timer.timer_period_ns = int(round(1e9 / values['rate_hz']))
+        if values['diagnostics_period'] != old['diagnostics_period']:
+            self._diag_timer.timer_period_ns = int(round(1e9 * values['diagnostics_period']))
 
     # ------------------------------------------------------------------ inputs
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _warn(self, key: str, text: str) -> None:
-        """A warning at most every _THROTTLE_S [s, node clock] per key; a clock that jumps
-        back (simulation restarted) re-arms it."""
+        """
+        A warning at most every _THROTTLE_S [s, node clock] per key; a clock that jumps
+        back (simulation restarted) re-arms it.
+        """
         now = self._now()
         if now - self._last_warn.get(key, -math.inf) >= _THROTTLE_S or now < self._last_warn[key]:
             self._last_warn[key] = now
@@ -343,22 +386,22 @@ class FilterNode(Node):
     def _store_twist(self, linear, angular, frame: str, now: float) -> None:
         v = self.values
         try:
-            twist = check_twist(linear, angular, v["max_linear_speed"], v["max_angular_speed"])
+            twist = check_twist(linear, angular, v['max_linear_speed'], v['max_angular_speed'])
         except SingularFilterError as exc:
             self._reject_twist(str(exc), now)
             return
-        self._cmd = _Command(twist, frame, now, "")
+        self._cmd = _Command(twist, frame, now, '')
 
     def _reject_twist(self, reason: str, now: float) -> None:
         """Drop the message and stop: the operator's device is sending something unusable."""
         self.counters.twist_rejected += 1
-        self._cmd = _Command(np.zeros(6), "base", now, reason)
-        self._warn("twist", f"twist rejected, stopping: {reason}")
+        self._cmd = _Command(np.zeros(6), 'base', now, reason)
+        self._warn('twist', f'twist rejected, stopping: {reason}')
 
     def _on_twist(self, msg: Twist) -> None:
         self.counters.twist_received += 1
         now = self._now()
-        self._store_twist(_xyz(msg.linear), _xyz(msg.angular), "base", now)
+        self._store_twist(_xyz(msg.linear), _xyz(msg.angular), 'base', now)
 
     def _on_twist_stamped(self, msg: TwistStamped) -> None:
         self.counters.twist_received += 1
@@ -366,33 +409,40 @@ class FilterNode(Node):
         v = self.values
         stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
         try:
-            frame = resolve_frame(msg.header.frame_id, self.kinematics.base_frame,
-                                  self.kinematics.tip_frame)
+            frame = resolve_frame(
+                msg.header.frame_id, self.kinematics.base_frame, self.kinematics.tip_frame
+            )
         except SingularFilterError as exc:
             self.counters.unknown_frame += 1
             self._reject_twist(str(exc), now)
             return
         try:
-            check_stamp(stamp, now, v["stamp_max_age"], v["stamp_max_future"])
+            check_stamp(stamp, now, v['stamp_max_age'], v['stamp_max_future'])
         except SingularFilterError as exc:
             self.counters.stamp_rejected += 1
             self._reject_twist(str(exc), now)
             return
         # A stamped command ages from its stamp when that is earlier than its arrival, so
         # stamp_max_age + transport cannot extend how long it drives the arm.
-        self._store_twist(_xyz(msg.twist.linear), _xyz(msg.twist.angular), frame,
-                          min(now, stamp) if stamp > 0.0 else now)
+        self._store_twist(
+            _xyz(msg.twist.linear),
+            _xyz(msg.twist.angular),
+            frame,
+            min(now, stamp) if stamp > 0.0 else now,
+        )
 
     def _on_joint_state(self, msg: JointState) -> None:
-        """Keep the latest usable joint state. A rejected message is dropped without stopping:
+        """
+        Keep the latest usable joint state. A rejected message is dropped without stopping:
         several publishers often share /joint_states (arm, gripper) and a message without our
-        joints is normal; the timeout still stops the arm if no usable message comes."""
+        joints is normal; the timeout still stops the arm if no usable message comes.
+        """
         self.counters.joint_state_received += 1
         try:
             sample = map_joint_state(msg.name, msg.position, msg.velocity, self.joint_names)
         except SingularFilterError as exc:
             self.counters.joint_state_rejected += 1
-            self._warn("joint_state", f"joint state ignored: {exc}")
+            self._warn('joint_state', f'joint state ignored: {exc}')
             return
         self._joint = _Joint(sample.q, self._now())
 
@@ -403,19 +453,19 @@ class FilterNode(Node):
         zero = np.zeros(len(self.joint_names))
         if self._joint is None:
             status = Status.WAITING_FOR_JOINT_STATE
-            topic = self.resolve_topic_name("joint_states")
-            return Tick(zero, status, describe(status, detail=f"none on {topic} yet"),
-                        _NAN_STATE)
+            topic = self.resolve_topic_name('joint_states')
+            return Tick(zero, status, describe(status, detail=f'none on {topic} yet'), _NAN_STATE)
         age = now - self._joint.time
         # A negative age means the clock jumped back (use_sim_time reset, NTP step): the
         # stored state is of unknown age, so it counts as stale too.
-        if not 0.0 <= age <= v["joint_state_timeout"]:
+        if not 0.0 <= age <= v['joint_state_timeout']:
             self.counters.stale_joint_state_cycles += 1
             self._blind = True
             status = Status.JOINT_STATE_STALE
-            detail = (f"last one {age:.3f} s ago, joint_state_timeout "
-                      f"{v['joint_state_timeout']:g} s")
-            self._warn("joint_state_stale", f"joint state stale, sending zeros: {detail}")
+            detail = (
+                f'last one {age:.3f} s ago, joint_state_timeout {v["joint_state_timeout"]:g} s'
+            )
+            self._warn('joint_state_stale', f'joint state stale, sending zeros: {detail}')
             return Tick(zero, status, describe(status, detail=detail), _NAN_STATE)
         if self._blind:
             # the arm may have moved while this node was blind: re-initialise the estimate of
@@ -423,27 +473,27 @@ class FilterNode(Node):
             self.controller.reset()
             self._blind = False
         cmd = self._cmd
-        override, detail = None, ""
-        if cmd is None or not 0.0 <= now - cmd.time <= v["command_timeout"]:
+        override, detail = None, ''
+        if cmd is None or not 0.0 <= now - cmd.time <= v['command_timeout']:
             self.counters.stale_command_cycles += 1
-            twist, frame, override = _ZERO_TWIST, "base", Status.COMMAND_STALE
+            twist, frame, override = _ZERO_TWIST, 'base', Status.COMMAND_STALE
         elif cmd.rejected:
-            twist, frame, override = _ZERO_TWIST, "base", Status.INPUT_REJECTED
+            twist, frame, override = _ZERO_TWIST, 'base', Status.INPUT_REJECTED
             detail = cmd.rejected
         else:
             twist, frame = cmd.twist, cmd.frame
         try:
             # the speeds act for one period, computed from a joint state `age` old
-            out = self.controller.update(self._joint.q, twist, frame, 1.0 / v["rate_hz"], age)
+            out = self.controller.update(self._joint.q, twist, frame, 1.0 / v['rate_hz'], age)
         except InputError as exc:
             # e.g. max_linear_speed lowered below a twist accepted earlier: the input is
             # what is refused, not the computation
-            self._warn("input", f"input refused by the core, holding still: {exc}")
+            self._warn('input', f'input refused by the core, holding still: {exc}')
             status = Status.INPUT_REJECTED
             return Tick(zero, status, describe(status, detail=str(exc)), _NAN_STATE)
         except Exception as exc:  # noqa: BLE001  last resort: never let a cycle kill the node
             self.counters.core_errors += 1
-            self._warn("core", f"core failed, holding still: {type(exc).__name__}: {exc}")
+            self._warn('core', f'core failed, holding still: {type(exc).__name__}: {exc}')
             status = Status.NON_FINITE_OUTPUT
             return Tick(zero, status, describe(status, detail=str(exc)), _NAN_STATE)
         qdot = np.asarray(out.qdot, dtype=float)
@@ -451,20 +501,20 @@ class FilterNode(Node):
             # last line of defence: the velocity controller would drop it and hold the old value
             self.counters.core_errors += 1
             status = Status.NON_FINITE_OUTPUT
-            return Tick(zero, status, describe(status, detail=f"core returned {qdot}"),
-                        _NAN_STATE)
+            return Tick(zero, status, describe(status, detail=f'core returned {qdot}'), _NAN_STATE)
         s = out.step
         solver = (s.sigma_min, s.lam, s.alpha, s.sigma_eff) if s is not None else _NAN_STATE[:4]
         qdot_norm = float(np.linalg.norm(qdot))  # what is sent, after limits and blocking
-        state = tuple(float(x) for x in (*solver, out.tracking_error, qdot_norm,
-                                         out.velocity_scale))
+        state = tuple(
+            float(x) for x in (*solver, out.tracking_error, qdot_norm, out.velocity_scale)
+        )
         if override is None:
             return Tick(qdot, Status(out.status), out.message, state)
         return Tick(qdot, override, describe(override, detail=detail), state)
 
     def _on_tick(self) -> None:
         started = time.monotonic()
-        if started - self._last_tick_start > 1.5 / self.values["rate_hz"]:
+        if started - self._last_tick_start > 1.5 / self.values['rate_hz']:
             self.counters.late_cycles += int(self.counters.cycles > 0)
         self._last_tick_start = started
         tick = self.compute(self._now())
@@ -486,32 +536,38 @@ class FilterNode(Node):
         tick = self.last_tick
         worst = self._period_worst or tick
         self._period_worst = None
-        status = DiagnosticStatus(name=f"{self.get_name()}: filter",
-                                  hardware_id=f"{self.kinematics.base_frame}->"
-                                              f"{self.kinematics.tip_frame}")
+        status = DiagnosticStatus(
+            name=f'{self.get_name()}: filter',
+            hardware_id=f'{self.kinematics.base_frame}->{self.kinematics.tip_frame}',
+        )
         if tick is None:
-            status.level, status.message = _WARN, "no cycle yet"
+            status.level, status.message = _WARN, 'no cycle yet'
         else:
             status.level = LEVELS[worst.status]
             status.message = worst.message
-        values = {"status": "" if tick is None else tick.status.name,
-                  "status_code": "" if tick is None else str(int(tick.status))}
+        values = {
+            'status': '' if tick is None else tick.status.name,
+            'status_code': '' if tick is None else str(int(tick.status)),
+        }
         if tick is not None:
-            values.update({name: repr(float(x)) for name, x in
-                           zip(FILTER_STATE_FIELDS[:-1], tick.state)})
+            values.update(
+                {name: repr(float(x)) for name, x in zip(FILTER_STATE_FIELDS[:-1], tick.state)}
+            )
         values.update({k: str(c) for k, c in self.counters.as_dict().items()})
-        values["formulation"] = self.values["formulation"]
-        values["rate_hz"] = repr(float(self.values["rate_hz"]))
+        values['formulation'] = self.values['formulation']
+        values['rate_hz'] = repr(float(self.values['rate_hz']))
         # the rate the loop really ran at since the last report, by the monotonic clock
         now, cycles = time.monotonic(), self.counters.cycles
         last_time, last_cycles = self._last_diag
         self._last_diag = (now, cycles)
         achieved = (cycles - last_cycles) / (now - last_time) if now > last_time else math.nan
-        values["achieved_rate_hz"] = repr(float(achieved))
-        if tick is not None and status.level == _OK and achieved < 0.9 * self.values["rate_hz"]:
+        values['achieved_rate_hz'] = repr(float(achieved))
+        if tick is not None and status.level == _OK and achieved < 0.9 * self.values['rate_hz']:
             status.level = _WARN
-            status.message = (f"loop running at {achieved:.0f} Hz of {self.values['rate_hz']:g} "
-                              f"Hz requested (CPU overloaded?)")
+            status.message = (
+                f'loop running at {achieved:.0f} Hz of {self.values["rate_hz"]:g} '
+                f'Hz requested (CPU overloaded?)'
+            )
         status.values = [KeyValue(key=k, value=x) for k, x in values.items()]
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = self.get_clock().now().to_msg()
@@ -530,7 +586,7 @@ class FilterNode(Node):
         try:
             self.publish_zeros()
         except Exception as exc:  # noqa: BLE001 - shutting down: never mask the destroy
-            self.get_logger().error(f"could not publish zeros on shutdown: {exc}")
+            self.get_logger().error(f'could not publish zeros on shutdown: {exc}')
         super().destroy_node()
 
 
@@ -544,14 +600,16 @@ def _interrupt(signum, frame):
 
 def _make_executor(kind: str):
     """The executor named by the ``executor`` parameter (see params.py for the measured cost)."""
-    if kind == "events":
+    if kind == 'events':
         from rclpy.experimental import EventsExecutor
+
         return EventsExecutor()
     return SingleThreadedExecutor()
 
 
 def main(args=None) -> None:
-    """Console entry point ``filter_node``; exits with status 2 on a bad configuration.
+    """
+    Console entry point ``filter_node``; exits with status 2 on a bad configuration.
 
     The Jazzy pattern, with one change: rclpy's own signal handler shuts the context down
     before ``finally`` runs, after which nothing can be published, so the zero command on
@@ -568,7 +626,7 @@ def main(args=None) -> None:
         # non-interactive shell inherits SIGINT as ignored, and would never stop on Ctrl-C.
         for sig in previous:
             signal.signal(sig, _interrupt)
-        executor = _make_executor(node.values["executor"])
+        executor = _make_executor(node.values['executor'])
         executor.add_node(node)
         # spin_once in a loop, not executor.spin(): the EventsExecutor of rclpy 7.1.6 (Jazzy)
         # never fired timers from spin() in our test, but does from spin_once.
@@ -577,7 +635,7 @@ def main(args=None) -> None:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ConfigError, ModelError) as exc:
-        rclpy.logging.get_logger(NODE_NAME).fatal(f"cannot start: {exc}")
+        rclpy.logging.get_logger(NODE_NAME).fatal(f'cannot start: {exc}')
         code = 2
     finally:
         for sig, handler in previous.items():
@@ -589,5 +647,5 @@ def main(args=None) -> None:
         sys.exit(code)
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     main()

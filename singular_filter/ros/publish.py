@@ -2,7 +2,8 @@
 
 
 def publish_unless_shutting_down(node, publisher, msg) -> bool:
-    """Publish `msg`; return False instead of raising when the node's context is shutting down.
+    """
+    Publish `msg`; return False instead of raising when the node's context is shutting down.
 
     Ctrl-C shuts the context down from the signal handler, possibly while a timer callback
     runs: a failed publish is then part of shutting down, not an error. Any failure while the

@@ -1,4 +1,5 @@
-"""``singular_filter_demo``: teleoperate the simulated PUMA through its wrist singularity.
+"""
+``singular_filter_demo``: teleoperate the simulated PUMA through its wrist singularity.
 
     singular_filter_demo [--output results/demo.png] [--formulation pseudoinverse] ...
     python -m singular_filter.tools.demo --help
@@ -28,28 +29,32 @@ import argparse
 import json
 import math
 import os
+from pathlib import Path
 import random
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
-import rclpy
 from geometry_msgs.msg import Twist
+import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
-
-from singular_filter.tools.demo_report import (Recorder, format_summary, plot_recording,
-                                         status_line, summarize)
-from singular_filter.tools.demo_scenario import DEFAULT_SCRIPT, SCRIPTS, get_script
 from singular_filter.core.errors import SingularFilterError
 from singular_filter.core.kinematics import ArmKinematics
 from singular_filter.core.solver import FORMULATIONS
+from singular_filter.tools.demo_report import (
+    format_summary,
+    plot_recording,
+    Recorder,
+    status_line,
+    summarize,
+)
+from singular_filter.tools.demo_scenario import DEFAULT_SCRIPT, get_script, SCRIPTS
+from std_msgs.msg import Float64MultiArray
 
 _PACKAGE_PARENT = str(Path(__file__).resolve().parents[1])
 _STARTUP_TIMEOUT = 60.0  # s for the filter to report its first solved cycle
@@ -58,42 +63,78 @@ _GRACE = 5.0  # s a child gets to exit after SIGINT before it is killed
 
 def parse_args(argv=None) -> argparse.Namespace:
     p = argparse.ArgumentParser(
-        prog="singular_filter_demo",
-        description="Drive the simulated PUMA 560 through its wrist singularity with the "
-                    "singularity filter; print a live status, a summary and save a plot.")
-    p.add_argument("--script", default=DEFAULT_SCRIPT, choices=sorted(s for s, v in
-                   SCRIPTS.items() if v.robot_model),
-                   help="teleop script (its robot model is simulated); default %(default)s")
-    p.add_argument("--formulation", default="filtered", choices=FORMULATIONS,
-                   help="filter formulation; 'pseudoinverse' shows the undamped blow-up "
-                        "(default %(default)s)")
-    p.add_argument("--output", default="results/demo.png", type=Path,
-                   help="plot file (PNG); default %(default)s")
-    p.add_argument("--summary-json", type=Path, default=None,
-                   help="also write the summary as JSON to this file")
-    p.add_argument("--duration", type=float, default=None,
-                   help="stop this many seconds after the script's first twist (default: "
-                        "when the script ends)")
-    p.add_argument("--speedup", type=float, default=1.0,
-                   help="play the script this many times faster along the same path "
-                        "(twists scaled up, durations down); default %(default)s")
-    p.add_argument("--domain-id", type=int, default=None,
-                   help="ROS_DOMAIN_ID for the demo's graph (default: random in 1-101)")
-    p.add_argument("--filter-param", action="append", default=[], metavar="NAME:=VALUE",
-                   help="extra parameter for the filter node, e.g. qdot_max:=10 (repeatable)")
-    p.add_argument("--no-plot", action="store_true", help="skip the PNG")
-    p.add_argument("--check", action="store_true",
-                   help="exit with status 1 unless every check in the summary passed")
+        prog='singular_filter_demo',
+        description='Drive the simulated PUMA 560 through its wrist singularity with the '
+        'singularity filter; print a live status, a summary and save a plot.',
+    )
+    p.add_argument(
+        '--script',
+        default=DEFAULT_SCRIPT,
+        choices=sorted(s for s, v in SCRIPTS.items() if v.robot_model),
+        help='teleop script (its robot model is simulated); default %(default)s',
+    )
+    p.add_argument(
+        '--formulation',
+        default='filtered',
+        choices=FORMULATIONS,
+        help="filter formulation; 'pseudoinverse' shows the undamped blow-up "
+        '(default %(default)s)',
+    )
+    p.add_argument(
+        '--output',
+        default='results/demo.png',
+        type=Path,
+        help='plot file (PNG); default %(default)s',
+    )
+    p.add_argument(
+        '--summary-json',
+        type=Path,
+        default=None,
+        help='also write the summary as JSON to this file',
+    )
+    p.add_argument(
+        '--duration',
+        type=float,
+        default=None,
+        help="stop this many seconds after the script's first twist (default: "
+        'when the script ends)',
+    )
+    p.add_argument(
+        '--speedup',
+        type=float,
+        default=1.0,
+        help='play the script this many times faster along the same path '
+        '(twists scaled up, durations down); default %(default)s',
+    )
+    p.add_argument(
+        '--domain-id',
+        type=int,
+        default=None,
+        help="ROS_DOMAIN_ID for the demo's graph (default: random in 1-101)",
+    )
+    p.add_argument(
+        '--filter-param',
+        action='append',
+        default=[],
+        metavar='NAME:=VALUE',
+        help='extra parameter for the filter node, e.g. qdot_max:=10 (repeatable)',
+    )
+    p.add_argument('--no-plot', action='store_true', help='skip the PNG')
+    p.add_argument(
+        '--check',
+        action='store_true',
+        help='exit with status 1 unless every check in the summary passed',
+    )
     args = p.parse_args(argv)
     if not (math.isfinite(args.speedup) and 0.1 <= args.speedup <= 10.0):
-        p.error(f"--speedup must lie in [0.1, 10], got {args.speedup}")
+        p.error(f'--speedup must lie in [0.1, 10], got {args.speedup}')
     if args.duration is not None and not args.duration > 0.0:
-        p.error(f"--duration must be > 0 s, got {args.duration}")
+        p.error(f'--duration must be > 0 s, got {args.duration}')
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
-        p.error(f"--domain-id must lie in [0, 232], got {args.domain_id}")
+        p.error(f'--domain-id must lie in [0, 232], got {args.domain_id}')
     for item in args.filter_param:
-        if ":=" not in item:
-            p.error(f"--filter-param {item!r}: write NAME:=VALUE")
+        if ':=' not in item:
+            p.error(f'--filter-param {item!r}: write NAME:=VALUE')
     return args
 
 
@@ -101,25 +142,25 @@ class Monitor(Node):
     """Records the demo's topics into a :class:`Recorder` (callbacks only store)."""
 
     def __init__(self, recorder: Recorder, t0: float, **kwargs) -> None:
-        super().__init__("singular_filter_demo_monitor", **kwargs)
+        super().__init__('singular_filter_demo_monitor', **kwargs)
         self.rec = recorder
         self.t0 = t0
-        self.create_subscription(Float64MultiArray, "singular_filter/filter_state",
-                                 self._on_state, 100)
-        self.create_subscription(JointState, "joint_states", self._on_joints, 100)
-        self.create_subscription(Float64MultiArray, "commands", self._on_command, 100)
-        self.create_subscription(Twist, "cmd_vel", self._on_twist, 100)
+        self.create_subscription(
+            Float64MultiArray, 'singular_filter/filter_state', self._on_state, 100
+        )
+        self.create_subscription(JointState, 'joint_states', self._on_joints, 100)
+        self.create_subscription(Float64MultiArray, 'commands', self._on_command, 100)
+        self.create_subscription(Twist, 'cmd_vel', self._on_twist, 100)
 
     def _t(self) -> float:
         return time.monotonic() - self.t0
 
     def _on_state(self, msg: Float64MultiArray) -> None:
-        label = msg.layout.dim[0].label if msg.layout.dim else ""
+        label = msg.layout.dim[0].label if msg.layout.dim else ''
         self.rec.add_state(self._t(), label, list(msg.data))
 
     def _on_joints(self, msg: JointState) -> None:
-        self.rec.add_joint_state(self._t(), list(msg.name), list(msg.position),
-                                 list(msg.velocity))
+        self.rec.add_joint_state(self._t(), list(msg.name), list(msg.position), list(msg.velocity))
 
     def _on_command(self, msg: Float64MultiArray) -> None:
         self.rec.add_command(self._t(), list(msg.data))
@@ -134,15 +175,21 @@ class Child:
 
     def __init__(self, name: str, module: str, params: dict, env: dict, log_dir: Path) -> None:
         self.name = name
-        self.log_path = log_dir / f"{name}.log"
-        cmd = [sys.executable, "-m", module, "--ros-args"]
+        self.log_path = log_dir / f'{name}.log'
+        cmd = [sys.executable, '-m', module, '--ros-args']
         for key, value in params.items():
-            cmd += ["-p", f"{key}:={value}"]
-        self._log = open(self.log_path, "w", encoding="utf-8")
+            cmd += ['-p', f'{key}:={value}']
+        self._log = open(self.log_path, 'w', encoding='utf-8')
         # Own session: a Ctrl-C in the terminal reaches only the demo, which then stops
         # the children in order.
-        self.proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=self._log,
-                                     stderr=subprocess.STDOUT, env=env, start_new_session=True)
+        self.proc = subprocess.Popen(
+            cmd,
+            stdin=subprocess.DEVNULL,
+            stdout=self._log,
+            stderr=subprocess.STDOUT,
+            env=env,
+            start_new_session=True,
+        )
 
     def running(self) -> bool:
         return self.proc.poll() is None
@@ -162,10 +209,10 @@ class Child:
 
     def tail(self, lines: int = 15) -> str:
         try:
-            text = self.log_path.read_text(encoding="utf-8", errors="replace")
+            text = self.log_path.read_text(encoding='utf-8', errors='replace')
         except OSError:
-            return ""
-        return "\n".join(f"    {ln}" for ln in text.splitlines()[-lines:])
+            return ''
+        return '\n'.join(f'    {ln}' for ln in text.splitlines()[-lines:])
 
 
 class _Display:
@@ -182,31 +229,33 @@ class _Display:
             return
         self._last = now
         if self.tty:
-            sys.stdout.write("\r" + line.ljust(self._width))
+            sys.stdout.write('\r' + line.ljust(self._width))
             self._width = len(line)
         else:
-            sys.stdout.write(line + "\n")
+            sys.stdout.write(line + '\n')
         sys.stdout.flush()
 
     def finish(self) -> None:
         if self.tty and self._width:
-            sys.stdout.write("\n")
+            sys.stdout.write('\n')
             sys.stdout.flush()
 
 
 def _child_env(domain_id: int) -> dict:
     env = dict(os.environ)
-    env["ROS_DOMAIN_ID"] = str(domain_id)
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    env["PYTHONUNBUFFERED"] = "1"
+    env['ROS_DOMAIN_ID'] = str(domain_id)
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    env['PYTHONUNBUFFERED'] = '1'
     # So that the children import this very package, installed or from a source tree.
-    env["PYTHONPATH"] = os.pathsep.join(
-        [_PACKAGE_PARENT] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
+    env['PYTHONPATH'] = os.pathsep.join(
+        [_PACKAGE_PARENT] + [p for p in env.get('PYTHONPATH', '').split(os.pathsep) if p]
+    )
     return env
 
 
 class _StopRequest:
-    """SIGINT/SIGTERM handler that only records the request.
+    """
+    SIGINT/SIGTERM handler that only records the request.
 
     Raising KeyboardInterrupt from the signal handler could interrupt rclpy in the middle of
     converting a message (it then surfaces as a RuntimeError); the demo's loops instead check
@@ -217,7 +266,7 @@ class _StopRequest:
         self.signum: int | None = None
         self._previous = {}
 
-    def __enter__(self) -> "_StopRequest":
+    def __enter__(self) -> '_StopRequest':
         for sig in (signal.SIGINT, signal.SIGTERM):
             self._previous[sig] = signal.signal(sig, self._handle)
         return self
@@ -240,24 +289,28 @@ def run(args: argparse.Namespace) -> int:
     script = get_script(args.script)
     kin = ArmKinematics.from_builtin(script.robot_model)
     domain_id = args.domain_id if args.domain_id is not None else random.randint(1, 101)
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     env = _child_env(domain_id)
     output = Path(args.output)
-    log_dir = output.parent / "demo_logs"
+    log_dir = output.parent / 'demo_logs'
     log_dir.mkdir(parents=True, exist_ok=True)
-    filter_params = {"robot_model": script.robot_model, "formulation": args.formulation}
+    filter_params = {'robot_model': script.robot_model, 'formulation': args.formulation}
     if kin.n < 6:
-        filter_params["task_axes"] = "vx,vy"
+        filter_params['task_axes'] = 'vx,vy'
     for item in args.filter_param:
-        key, value = item.split(":=", 1)
+        key, value = item.split(':=', 1)
         filter_params[key.strip()] = value.strip()
-    print(f"singular_filter demo: script {script.name!r} on {script.robot_model} "
-          f"({script.description}); formulation {args.formulation!r}; "
-          f"ROS_DOMAIN_ID={domain_id}; logs in {log_dir}", flush=True)
+    print(
+        f'singular_filter demo: script {script.name!r} on {script.robot_model} '
+        f'({script.description}); formulation {args.formulation!r}; '
+        f'ROS_DOMAIN_ID={domain_id}; logs in {log_dir}',
+        flush=True,
+    )
 
     context = Context()
-    rclpy.init(context=context, domain_id=domain_id,
-               signal_handler_options=SignalHandlerOptions.NO)
+    rclpy.init(
+        context=context, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO
+    )
     rec = Recorder(kin.joint_names, kin.velocity_limits)
     children: list[Child] = []
     display = _Display()
@@ -269,10 +322,20 @@ def run(args: argparse.Namespace) -> int:
         monitor = Monitor(rec, t0, context=context)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(monitor)
-        children.append(Child("singular_filter", "singular_filter.ros.filter_node",
-                              filter_params, env, log_dir))
-        children.append(Child("joint_simulator", "singular_filter.ros.simulator_node",
-                              {"robot_model": script.robot_model}, env, log_dir))
+        children.append(
+            Child(
+                'singular_filter', 'singular_filter.ros.filter_node', filter_params, env, log_dir
+            )
+        )
+        children.append(
+            Child(
+                'joint_simulator',
+                'singular_filter.ros.simulator_node',
+                {'robot_model': script.robot_model},
+                env,
+                log_dir,
+            )
+        )
 
         def live() -> bool:
             return any(math.isfinite(s[0]) for s in rec.state[-5:])
@@ -283,19 +346,30 @@ def run(args: argparse.Namespace) -> int:
             stop.check()
             dead = [c for c in children if not c.running()]
             if dead or time.monotonic() > deadline:
-                why = (f"{dead[0].name} exited with status {dead[0].proc.returncode}" if dead
-                       else f"no solved filter cycle within {_STARTUP_TIMEOUT:g} s")
-                print(f"\ndemo failed: {why}", file=sys.stderr)
+                why = (
+                    f'{dead[0].name} exited with status {dead[0].proc.returncode}'
+                    if dead
+                    else f'no solved filter cycle within {_STARTUP_TIMEOUT:g} s'
+                )
+                print(f'\ndemo failed: {why}', file=sys.stderr)
                 for c in children:
-                    print(f"  {c.name} log ({c.log_path}):\n{c.tail()}", file=sys.stderr)
+                    print(f'  {c.name} log ({c.log_path}):\n{c.tail()}', file=sys.stderr)
                 return 1
             display.show(status_line(rec, time.monotonic() - t0))
 
-        teleop = Child("scripted_teleop", "singular_filter.ros.scripted_teleop",
-                       {"script": script.name, "speed_scale": args.speedup,
-                        "time_scale": args.speedup,
-                        # the filter and this monitor: start only when both listen
-                        "wait_for_subscribers": 2}, env, log_dir)
+        teleop = Child(
+            'scripted_teleop',
+            'singular_filter.ros.scripted_teleop',
+            {
+                'script': script.name,
+                'speed_scale': args.speedup,
+                'time_scale': args.speedup,
+                # the filter and this monitor: start only when both listen
+                'wait_for_subscribers': 2,
+            },
+            env,
+            log_dir,
+        )
         children.insert(0, teleop)
         teleop_start = time.monotonic()
         while True:
@@ -314,12 +388,15 @@ def run(args: argparse.Namespace) -> int:
                     break
             dead = [c for c in children[1:] if not c.running()]
             if dead:
-                print(f"\ndemo failed: {dead[0].name} exited with status "
-                      f"{dead[0].proc.returncode}:\n{dead[0].tail()}", file=sys.stderr)
+                print(
+                    f'\ndemo failed: {dead[0].name} exited with status '
+                    f'{dead[0].proc.returncode}:\n{dead[0].tail()}',
+                    file=sys.stderr,
+                )
                 code = 1
                 break
         if teleop.proc.poll() not in (None, 0):
-            print(f"\ndemo: scripted_teleop failed:\n{teleop.tail()}", file=sys.stderr)
+            print(f'\ndemo: scripted_teleop failed:\n{teleop.tail()}', file=sys.stderr)
             code = 1
     except KeyboardInterrupt:
         interrupted, code = True, 130
@@ -337,13 +414,18 @@ def run(args: argparse.Namespace) -> int:
     duration = t_stop - t0 - (start if start is not None else 0.0)
     plot = None
     if not args.no_plot and rec.state:
-        title = (f"singular_filter demo: {script.name} on {script.robot_model}, "
-                 f"{args.formulation}")
+        title = f'singular_filter demo: {script.name} on {script.robot_model}, {args.formulation}'
         plot = str(plot_recording(rec, output, title, script.singular_joint, t_start=start))
-    summary = summarize(rec, script=script.name, formulation=args.formulation,
-                        duration_s=duration, singular_joint=script.singular_joint, plot=plot)
+    summary = summarize(
+        rec,
+        script=script.name,
+        formulation=args.formulation,
+        duration_s=duration,
+        singular_joint=script.singular_joint,
+        plot=plot,
+    )
     if interrupted:
-        print("interrupted: summary of what was recorded")
+        print('interrupted: summary of what was recorded')
     print(format_summary(summary), flush=True)
     if args.summary_json is not None:
         args.summary_json.parent.mkdir(parents=True, exist_ok=True)
@@ -359,9 +441,9 @@ def main(argv=None) -> int:
     try:
         return run(args)
     except SingularFilterError as exc:
-        print(f"singular_filter_demo: {exc}", file=sys.stderr)
+        print(f'singular_filter_demo: {exc}', file=sys.stderr)
         return 1
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     sys.exit(main())

@@ -1,4 +1,5 @@
-"""What the demo measured: the recording, its summary, the live status line and the plot.
+"""
+What the demo measured: the recording, its summary, the live status line and the plot.
 
 ROS-free: the demo's monitor node hands message fields to :class:`Recorder`; everything
 computed from them lives here so it can be tested on synthetic data.
@@ -11,23 +12,31 @@ see :mod:`singular_filter.core.task_space`), tracking error as a fraction (eq. 3
 
 from __future__ import annotations
 
-import math
 from collections import Counter
 from dataclasses import asdict, dataclass, field
+import math
 from pathlib import Path
 from typing import Sequence
 
 import numpy as np
-
 from singular_filter.core.status import Status
 
 #: the fields of the filter node's ~/filter_state, in the order it documents
-STATE_FIELDS = ("sigma_min", "lambda", "alpha", "sigma_eff", "tracking_error",
-                "qdot_norm", "velocity_scale", "status")
+STATE_FIELDS = (
+    'sigma_min',
+    'lambda',
+    'alpha',
+    'sigma_eff',
+    'tracking_error',
+    'qdot_norm',
+    'velocity_scale',
+    'status',
+)
 
 
 class Recorder:
-    """Accumulates time-stamped samples of the three topics (and the teleop twist).
+    """
+    Accumulates time-stamped samples of the three topics (and the teleop twist).
 
     ``joint_names``: the controlled joints, in the order of the filter's commands;
     ``velocity_limits`` [rad/s]: their limits, for the speed check.
@@ -49,7 +58,7 @@ class Recorder:
 
     def add_state(self, t: float, labels: str, data: Sequence[float]) -> None:
         """A filter_state sample; ``labels`` is layout.dim[0].label (comma separated)."""
-        names = [s.strip() for s in labels.split(",")] if labels else list(STATE_FIELDS)
+        names = [s.strip() for s in labels.split(',')] if labels else list(STATE_FIELDS)
         values = dict(zip(names, data))
         self.state_t.append(t)
         self.state.append(tuple(float(values.get(f, math.nan)) for f in STATE_FIELDS))
@@ -103,7 +112,7 @@ class Recorder:
         """For each filter_state sample: was the latest twist before it non-zero?"""
         if not self.twist_t:
             return np.zeros(len(self.state_t), dtype=bool)
-        idx = np.searchsorted(np.array(self.twist_t), np.array(self.state_t), side="right") - 1
+        idx = np.searchsorted(np.array(self.twist_t), np.array(self.state_t), side='right') - 1
         norms = np.array(self.twist_norm)
         return (idx >= 0) & (norms[np.clip(idx, 0, None)] > 0.0)
 
@@ -117,16 +126,16 @@ class DemoSummary:
     duration_s: float
     samples: dict[str, int]
     velocity_limits: list[float]
-    max_joint_speed: float          # max_i,t |qdot_i| [rad/s] over the commands
-    max_speed_ratio: float          # max_i,t |qdot_i| / limit_i  (<= 1 when within bound)
+    max_joint_speed: float  # max_i,t |qdot_i| [rad/s] over the commands
+    max_speed_ratio: float  # max_i,t |qdot_i| / limit_i  (<= 1 when within bound)
     fastest_joint: str
-    max_qdot_norm: float            # max_t ‖qdot‖ [rad/s]
-    min_sigma_min: float            # smallest sigma_min estimate reported [m/rad]
+    max_qdot_norm: float  # max_t ‖qdot‖ [rad/s]
+    min_sigma_min: float  # smallest sigma_min estimate reported [m/rad]
     singular_joint: str
-    singular_joint_crossings: int   # sign changes of that joint's position
+    singular_joint_crossings: int  # sign changes of that joint's position
     singular_joint_min_abs_deg: float
-    peak_tracking_error: float      # [1]
-    mean_tracking_error: float      # [1], over cycles with a non-zero twist
+    peak_tracking_error: float  # [1]
+    mean_tracking_error: float  # [1], over cycles with a non-zero twist
     non_finite_commands: int
     statuses: dict[str, int]
     plot: str | None = None
@@ -157,8 +166,15 @@ def sign_changes(x: np.ndarray) -> int:
     return int(np.count_nonzero(s[1:] != s[:-1]))
 
 
-def summarize(rec: Recorder, *, script: str, formulation: str, duration_s: float,
-              singular_joint: str = "", plot: str | None = None) -> DemoSummary:
+def summarize(
+    rec: Recorder,
+    *,
+    script: str,
+    formulation: str,
+    duration_s: float,
+    singular_joint: str = '',
+    plot: str | None = None,
+) -> DemoSummary:
     """Summary of a recording (see :class:`DemoSummary` for the fields and units)."""
     cmds = rec.command_array()
     finite_rows = np.all(np.isfinite(cmds), axis=1)
@@ -172,98 +188,124 @@ def summarize(rec: Recorder, *, script: str, formulation: str, duration_s: float
         max_norm = float(np.max(np.linalg.norm(good, axis=1)))
     else:
         max_ratio = max_speed = max_norm = math.nan
-        fastest = ""
-    err = rec.field("tracking_error")
+        fastest = ''
+    err = rec.field('tracking_error')
     moving = rec.moving_mask() & np.isfinite(err)
-    status_codes = rec.field("status")
+    status_codes = rec.field('status')
     statuses = Counter()
     for code in status_codes[np.isfinite(status_codes)].astype(int):
         try:
             statuses[Status(code).name] += 1
         except ValueError:
-            statuses[f"code_{code}"] += 1
+            statuses[f'code_{code}'] += 1
     crossings, min_abs = 0, math.nan
     if singular_joint in rec.joint_names:
         angle = rec.position_array()[:, rec.joint_names.index(singular_joint)]
         crossings = sign_changes(angle)
         min_abs = math.degrees(_nanmin(np.abs(angle)))
     checks = {
-        "commands_received": bool(good.size),
-        "joint_speeds_within_limits": bool(good.size) and max_ratio <= 1.0 + 1e-9,
-        "all_commands_finite": bool(np.all(finite_rows)),
+        'commands_received': bool(good.size),
+        'joint_speeds_within_limits': bool(good.size) and max_ratio <= 1.0 + 1e-9,
+        'all_commands_finite': bool(np.all(finite_rows)),
     }
     if singular_joint:
-        checks["singularity_crossed"] = crossings > 0
+        checks['singularity_crossed'] = crossings > 0
     return DemoSummary(
-        script=script, formulation=formulation, duration_s=float(duration_s),
-        samples={"filter_state": len(rec.state_t), "joint_states": len(rec.joint_t),
-                 "commands": len(rec.command_t), "cmd_vel": len(rec.twist_t)},
+        script=script,
+        formulation=formulation,
+        duration_s=float(duration_s),
+        samples={
+            'filter_state': len(rec.state_t),
+            'joint_states': len(rec.joint_t),
+            'commands': len(rec.command_t),
+            'cmd_vel': len(rec.twist_t),
+        },
         velocity_limits=[float(v) for v in rec.velocity_limits],
-        max_joint_speed=max_speed, max_speed_ratio=max_ratio, fastest_joint=fastest,
-        max_qdot_norm=max_norm, min_sigma_min=_nanmin(rec.field("sigma_min")),
-        singular_joint=singular_joint, singular_joint_crossings=crossings,
+        max_joint_speed=max_speed,
+        max_speed_ratio=max_ratio,
+        fastest_joint=fastest,
+        max_qdot_norm=max_norm,
+        min_sigma_min=_nanmin(rec.field('sigma_min')),
+        singular_joint=singular_joint,
+        singular_joint_crossings=crossings,
         singular_joint_min_abs_deg=min_abs,
         peak_tracking_error=_nanmax(err),
         mean_tracking_error=float(np.mean(err[moving])) if np.any(moving) else math.nan,
         non_finite_commands=int(np.count_nonzero(~finite_rows)),
-        statuses=dict(statuses), plot=plot, checks=checks)
+        statuses=dict(statuses),
+        plot=plot,
+        checks=checks,
+    )
 
 
-def status_line(rec: Recorder, t: float, singular_joint: str = "") -> str:
+def status_line(rec: Recorder, t: float, singular_joint: str = '') -> str:
     """One line describing the latest samples (for the live display)."""
     if not rec.state:
-        return f"t={t:5.1f} s  waiting for the filter..."
+        return f't={t:5.1f} s  waiting for the filter...'
     s = dict(zip(STATE_FIELDS, rec.state[-1]))
-    parts = [f"t={t:5.1f} s", f"σ̂min={s['sigma_min']:.4f}", f"λ={s['lambda']:.4f}",
-             f"α={s['alpha']:.4f}", f"err={100.0 * s['tracking_error']:5.1f} %",
-             f"|q̇|={s['qdot_norm']:.3f} rad/s"]
+    parts = [
+        f't={t:5.1f} s',
+        f'σ̂min={s["sigma_min"]:.4f}',
+        f'λ={s["lambda"]:.4f}',
+        f'α={s["alpha"]:.4f}',
+        f'err={100.0 * s["tracking_error"]:5.1f} %',
+        f'|q̇|={s["qdot_norm"]:.3f} rad/s',
+    ]
     if singular_joint in rec.joint_names and rec.positions:
         angle = rec.positions[-1][rec.joint_names.index(singular_joint)]
-        parts.append(f"{singular_joint}={math.degrees(angle):+6.1f}°")
-    if math.isfinite(s["status"]):
+        parts.append(f'{singular_joint}={math.degrees(angle):+6.1f}°')
+    if math.isfinite(s['status']):
         try:
-            parts.append(Status(int(s["status"])).name)
+            parts.append(Status(int(s['status'])).name)
         except ValueError:
-            parts.append(f"status {int(s['status'])}")
-    return "  ".join(parts)
+            parts.append(f'status {int(s["status"])}')
+    return '  '.join(parts)
 
 
 def format_summary(s: DemoSummary) -> str:
     """Human-readable multi-line summary with a ✓/✗ per check."""
-    mark = {True: "ok ", False: "FAIL"}
+    mark = {True: 'ok ', False: 'FAIL'}
     lines = [
-        f"demo summary: script {s.script!r}, formulation {s.formulation!r}, "
-        f"{s.duration_s:.1f} s",
-        f"  samples: " + ", ".join(f"{k} {v}" for k, v in s.samples.items()),
-        f"  max joint speed: {s.max_joint_speed:.3f} rad/s ({s.fastest_joint}), "
-        f"{100.0 * s.max_speed_ratio:.1f} % of its limit; max ‖q̇‖ {s.max_qdot_norm:.3f} rad/s",
-        f"  min σ̂_min reached: {s.min_sigma_min:.5f} m/rad",
+        f'demo summary: script {s.script!r}, formulation {s.formulation!r}, {s.duration_s:.1f} s',
+        '  samples: ' + ', '.join(f'{k} {v}' for k, v in s.samples.items()),
+        f'  max joint speed: {s.max_joint_speed:.3f} rad/s ({s.fastest_joint}), '
+        f'{100.0 * s.max_speed_ratio:.1f} % of its limit; max ‖q̇‖ {s.max_qdot_norm:.3f} rad/s',
+        f'  min σ̂_min reached: {s.min_sigma_min:.5f} m/rad',
     ]
     if s.singular_joint:
-        lines.append(f"  {s.singular_joint} crossed 0: {s.singular_joint_crossings} time(s) "
-                     f"(closest |{s.singular_joint}| {s.singular_joint_min_abs_deg:.2f}°)")
+        lines.append(
+            f'  {s.singular_joint} crossed 0: {s.singular_joint_crossings} time(s) '
+            f'(closest |{s.singular_joint}| {s.singular_joint_min_abs_deg:.2f}°)'
+        )
     lines += [
-        f"  tracking error: peak {100.0 * s.peak_tracking_error:.1f} %, mean while moving "
-        f"{100.0 * s.mean_tracking_error:.2f} %",
-        f"  non-finite commands: {s.non_finite_commands}",
-        "  statuses: " + (", ".join(f"{k} {v}" for k, v in sorted(s.statuses.items())) or "-"),
-        "  checks: " + ", ".join(f"[{mark[v]}] {k}" for k, v in s.checks.items()),
+        f'  tracking error: peak {100.0 * s.peak_tracking_error:.1f} %, mean while moving '
+        f'{100.0 * s.mean_tracking_error:.2f} %',
+        f'  non-finite commands: {s.non_finite_commands}',
+        '  statuses: ' + (', '.join(f'{k} {v}' for k, v in sorted(s.statuses.items())) or '-'),
+        '  checks: ' + ', '.join(f'[{mark[v]}] {k}' for k, v in s.checks.items()),
     ]
     if s.plot:
-        lines.append(f"  plot: {s.plot}")
-    return "\n".join(lines)
+        lines.append(f'  plot: {s.plot}')
+    return '\n'.join(lines)
 
 
-def plot_recording(rec: Recorder, path: str | Path, title: str, singular_joint: str = "",
-                   t_start: float | None = None) -> Path:
-    """Save σ̂_min, λ/α, tracking error, joint speeds and the singular joint vs time as a PNG.
+def plot_recording(
+    rec: Recorder,
+    path: str | Path,
+    title: str,
+    singular_joint: str = '',
+    t_start: float | None = None,
+) -> Path:
+    """
+    Save σ̂_min, λ/α, tracking error, joint speeds and the singular joint vs time as a PNG.
 
     ``t_start`` [s, recording time]: the moment the script started (its first twist); the time
     axis then counts from it, and the idle start-up before it (beyond half a second) is left
     out.
     """
     import matplotlib
-    matplotlib.use("Agg")
+
+    matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
     path = Path(path)
@@ -276,34 +318,34 @@ def plot_recording(rec: Recorder, path: str | Path, title: str, singular_joint: 
 
     ts = shifted(rec.state_t)
     rows = 5 if singular_joint in rec.joint_names else 4
-    fig, axes = plt.subplots(rows, 1, sharex=True, figsize=(9, 2.1 * rows), layout="constrained")
+    fig, axes = plt.subplots(rows, 1, sharex=True, figsize=(9, 2.1 * rows), layout='constrained')
     ax = axes[0]
-    ax.plot(ts, rec.field("sigma_min"), color="C0")
-    ax.set_ylabel(r"$\hat\sigma_{\min}$ [m/rad]")
+    ax.plot(ts, rec.field('sigma_min'), color='C0')
+    ax.set_ylabel(r'$\hat\sigma_{\min}$ [m/rad]')
     ax.set_ylim(bottom=0.0)
     ax = axes[1]
-    ax.plot(ts, rec.field("lambda"), label=r"$\lambda$", color="C1")
-    ax.plot(ts, rec.field("alpha"), label=r"$\alpha$", color="C2", linestyle="--")
-    ax.set_ylabel("damping [m/rad]")
-    ax.legend(loc="upper right")
+    ax.plot(ts, rec.field('lambda'), label=r'$\lambda$', color='C1')
+    ax.plot(ts, rec.field('alpha'), label=r'$\alpha$', color='C2', linestyle='--')
+    ax.set_ylabel('damping [m/rad]')
+    ax.legend(loc='upper right')
     ax = axes[2]
-    ax.plot(ts, 100.0 * rec.field("tracking_error"), color="C3")
-    ax.set_ylabel("tracking error [%]")
+    ax.plot(ts, 100.0 * rec.field('tracking_error'), color='C3')
+    ax.set_ylabel('tracking error [%]')
     ax = axes[3]
     tc = shifted(rec.command_t)
     cmds = rec.command_array()
     for i, name in enumerate(rec.joint_names):
         ax.plot(tc, np.abs(cmds[:, i]) / rec.velocity_limits[i], label=name, linewidth=1.0)
-    ax.axhline(1.0, color="k", linestyle=":", linewidth=1.0)
-    ax.set_ylabel(r"$|\dot q_i|$ / limit$_i$")
-    ax.legend(loc="upper right", ncol=min(6, len(rec.joint_names)), fontsize="small")
+    ax.axhline(1.0, color='k', linestyle=':', linewidth=1.0)
+    ax.set_ylabel(r'$|\dot q_i|$ / limit$_i$')
+    ax.legend(loc='upper right', ncol=min(6, len(rec.joint_names)), fontsize='small')
     if rows == 5:
         ax = axes[4]
         i = rec.joint_names.index(singular_joint)
-        ax.plot(shifted(rec.joint_t), np.degrees(rec.position_array()[:, i]), color="C4")
-        ax.axhline(0.0, color="k", linestyle=":", linewidth=1.0)
-        ax.set_ylabel(f"{singular_joint} [deg]")
-    axes[-1].set_xlabel("time [s]" if t_start is None else "time since the script started [s]")
+        ax.plot(shifted(rec.joint_t), np.degrees(rec.position_array()[:, i]), color='C4')
+        ax.axhline(0.0, color='k', linestyle=':', linewidth=1.0)
+        ax.set_ylabel(f'{singular_joint} [deg]')
+    axes[-1].set_xlabel('time [s]' if t_start is None else 'time since the script started [s]')
     if t_start is not None:
         end = max((t[-1] for t in (rec.state_t, rec.command_t, rec.joint_t) if t), default=0.0)
         axes[-1].set_xlim(lo, end - origin)

@@ -1,4 +1,5 @@
-"""The demo scenario: home poses of the built-in arms and the scripted teleop motions.
+"""
+The demo scenario: home poses of the built-in arms and the scripted teleop motions.
 
 ROS-free, so the scripts can be checked against the solver without any node running.
 
@@ -34,7 +35,6 @@ from singular_filter.core.models import HOME_POSES
 _DEG = math.pi / 180.0
 
 
-
 class TwistSegment(NamedTuple):
     """A constant twist held for ``duration`` [s]: ``linear`` [m/s], ``angular`` [rad/s], base axes."""
 
@@ -44,7 +44,8 @@ class TwistSegment(NamedTuple):
 
 
 class TeleopScript(NamedTuple):
-    """A named sequence of twist segments, meant for ``robot_model`` from its home pose.
+    """
+    A named sequence of twist segments, meant for ``robot_model`` from its home pose.
 
     ``singular_joint``: the joint whose crossing of 0 marks passing the singularity the
     script aims at ("" if none); the demo reports whether it changed sign.
@@ -54,7 +55,7 @@ class TeleopScript(NamedTuple):
     robot_model: str
     description: str
     segments: tuple[TwistSegment, ...]
-    singular_joint: str = ""
+    singular_joint: str = ''
 
     @property
     def duration(self) -> float:
@@ -73,16 +74,17 @@ class TeleopScript(NamedTuple):
         return None
 
 
-_DOWN_IN = (-0.05, -0.002, -0.05)   # m/s: towards the base and down, with a sideways drift
+_DOWN_IN = (-0.05, -0.002, -0.05)  # m/s: towards the base and down, with a sideways drift
 _UP_OUT = tuple(-c for c in _DOWN_IN)
 
 SCRIPTS: dict[str, TeleopScript] = {
-    s.name: s for s in (
+    s.name: s
+    for s in (
         TeleopScript(
-            name="wrist_singularity",
-            robot_model="puma560",
-            description="PUMA tool translated at fixed orientation through theta_5 = 0, "
-                        "pause, and back through it again",
+            name='wrist_singularity',
+            robot_model='puma560',
+            description='PUMA tool translated at fixed orientation through theta_5 = 0, '
+            'pause, and back through it again',
             segments=(
                 TwistSegment(0.5),
                 TwistSegment(4.0, _DOWN_IN),
@@ -90,13 +92,13 @@ SCRIPTS: dict[str, TeleopScript] = {
                 TwistSegment(4.0, _UP_OUT),
                 TwistSegment(0.5),
             ),
-            singular_joint="joint5",
+            singular_joint='joint5',
         ),
         TeleopScript(
-            name="reach_out",
-            robot_model="planar_2link",
-            description="2-link tip pushed outward along x beyond full extension "
-                        "(elbow singularity theta_2 = 0), then pulled back",
+            name='reach_out',
+            robot_model='planar_2link',
+            description='2-link tip pushed outward along x beyond full extension '
+            '(elbow singularity theta_2 = 0), then pulled back',
             segments=(
                 TwistSegment(0.5),
                 TwistSegment(3.0, (0.5, 0.0, 0.0)),
@@ -104,18 +106,18 @@ SCRIPTS: dict[str, TeleopScript] = {
                 TwistSegment(3.0, (-0.5, 0.0, 0.0)),
                 TwistSegment(0.5),
             ),
-            singular_joint="joint2",
+            singular_joint='joint2',
         ),
         TeleopScript(
-            name="idle",
-            robot_model="",
-            description="zero twists only (for checking that nothing moves)",
+            name='idle',
+            robot_model='',
+            description='zero twists only (for checking that nothing moves)',
             segments=(TwistSegment(2.0),),
         ),
     )
 }
 
-DEFAULT_SCRIPT = "wrist_singularity"
+DEFAULT_SCRIPT = 'wrist_singularity'
 
 
 def get_script(name: str) -> TeleopScript:
@@ -124,4 +126,5 @@ def get_script(name: str) -> TeleopScript:
         return SCRIPTS[name]
     except KeyError:
         raise ConfigError(
-            f"unknown teleop script {name!r}: choose one of {sorted(SCRIPTS)}") from None
+            f'unknown teleop script {name!r}: choose one of {sorted(SCRIPTS)}'
+        ) from None

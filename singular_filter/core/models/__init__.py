@@ -1,4 +1,5 @@
-"""Built-in robot models shipped as package data (URDF files beside this module).
+"""
+Built-in robot models shipped as package data (URDF files beside this module).
 
 ``BUILTIN_MODELS`` names them; ``builtin_urdf_path(name)`` returns the file path. The files
 are found through ``Path(__file__).parent``, which works from the source tree and from an
@@ -17,15 +18,15 @@ _DEG = math.pi / 180.0
 
 #: name -> URDF file name; every model has base frame "base_link" and tip frame "tool".
 BUILTIN_MODELS: dict[str, str] = {
-    "planar_2link": "planar_2link.urdf",
-    "puma560": "puma560.urdf",
+    'planar_2link': 'planar_2link.urdf',
+    'puma560': 'puma560.urdf',
 }
 
 #: Initial joint positions [rad] of the simulator for each built-in model (away from any
 #: singularity, inside every position limit).
 HOME_POSES: dict[str, tuple[float, ...]] = {
-    "puma560": tuple(a * _DEG for a in (0.0, -45.0, 135.0, 0.0, 30.0, 0.0)),
-    "planar_2link": tuple(a * _DEG for a in (30.0, 90.0)),
+    'puma560': tuple(a * _DEG for a in (0.0, -45.0, 135.0, 0.0, 30.0, 0.0)),
+    'planar_2link': tuple(a * _DEG for a in (30.0, 90.0)),
 }
 
 
@@ -35,12 +36,12 @@ def builtin_urdf_path(name: str) -> Path:
         filename = BUILTIN_MODELS[name]
     except KeyError:
         raise ModelError(
-            f"unknown built-in model {name!r}: choose one of {sorted(BUILTIN_MODELS)}"
+            f'unknown built-in model {name!r}: choose one of {sorted(BUILTIN_MODELS)}'
         ) from None
     path = _HERE / filename
     if not path.is_file():
         raise ModelError(
-            f"built-in model {name!r}: file {path} is missing; the package data was not "
-            "installed (install singular_filter/core/models/*.urdf with the package)"
+            f'built-in model {name!r}: file {path} is missing; the package data was not '
+            'installed (install singular_filter/core/models/*.urdf with the package)'
         )
     return path

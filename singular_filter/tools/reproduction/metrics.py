@@ -1,12 +1,12 @@
 """Figures of merit of one simulation, as the paper reports them."""
 
 import numpy as np
-
 from singular_filter.tools.reproduction.simulate import SimResult
 
 
 def summarise(sim: SimResult, qdot_max: float) -> dict:
-    """Peak error (%), error integral, and joint speed against the bound, in and out of window.
+    """
+    Peak error (%), error integral, and joint speed against the bound, in and out of window.
 
     The error integral is Σ_k ‖ẋ_c − Jθ̇‖ over the intervals of the window, in task units (cm
     for the 2-link, m for the PUMA): our reading of the paper's "integral error of 9.94 cm".
@@ -18,30 +18,29 @@ def summarise(sim: SimResult, qdot_max: float) -> dict:
     outside = np.ones(len(sim.error), bool)
     outside[a:b] = False
     return {
-        "window": [int(a), int(b)],
-        "peak_error_pct": 100.0 * float(np.max(sim.error[a:b])),
-        "error_integral": float(np.sum(sim.abs_error[a:b])),
-        "path_peak_error_pct": 100.0 * float(np.max(sim.error)),
-        "path_median_error_pct": 100.0 * float(np.median(sim.error)),
-        "outside_median_error_pct": 100.0 * float(np.median(sim.error[outside])),
-        "path_error_integral": float(np.sum(sim.abs_error)),
-        "max_qdot_norm": float(np.max(sim.qdot_norm)),
-        "max_qdot_bound": float(qdot_max * np.max(xc_norm)),
-        "max_qdot_per_command": float(np.max(ratio)),
-        "qdot_max": float(qdot_max),
-        "bound_exceeded_intervals": int(np.sum(ratio > qdot_max * (1 + 1e-9))),
+        'window': [int(a), int(b)],
+        'peak_error_pct': 100.0 * float(np.max(sim.error[a:b])),
+        'error_integral': float(np.sum(sim.abs_error[a:b])),
+        'path_peak_error_pct': 100.0 * float(np.max(sim.error)),
+        'path_median_error_pct': 100.0 * float(np.median(sim.error)),
+        'outside_median_error_pct': 100.0 * float(np.median(sim.error[outside])),
+        'path_error_integral': float(np.sum(sim.abs_error)),
+        'max_qdot_norm': float(np.max(sim.qdot_norm)),
+        'max_qdot_bound': float(qdot_max * np.max(xc_norm)),
+        'max_qdot_per_command': float(np.max(ratio)),
+        'qdot_max': float(qdot_max),
+        'bound_exceeded_intervals': int(np.sum(ratio > qdot_max * (1 + 1e-9))),
         # |û·u_m| of the estimate (NaN for methods without one): worst in the window, and
         # the mean over the last quarter of the path, after any late crossing
-        "alignment_min_window": _nanmin(sim.alignment[a:b]),
-        "alignment_mean_last_quarter": _nanmean(sim.alignment[-max(1, len(sim.alignment) // 4):]),
-        "max_qdot_per_command_last_quarter": float(
-            np.max(ratio[-max(1, len(ratio) // 4):])),
+        'alignment_min_window': _nanmin(sim.alignment[a:b]),
+        'alignment_mean_last_quarter': _nanmean(sim.alignment[-max(1, len(sim.alignment) // 4) :]),
+        'max_qdot_per_command_last_quarter': float(np.max(ratio[-max(1, len(ratio) // 4) :])),
     }
 
 
 def _nanmin(v) -> float:
-    return float(np.nanmin(v)) if np.any(np.isfinite(v)) else float("nan")
+    return float(np.nanmin(v)) if np.any(np.isfinite(v)) else float('nan')
 
 
 def _nanmean(v) -> float:
-    return float(np.nanmean(v)) if np.any(np.isfinite(v)) else float("nan")
+    return float(np.nanmean(v)) if np.any(np.isfinite(v)) else float('nan')

@@ -1,4 +1,5 @@
-"""Closed-loop resolved-rate simulation of eq. 36-37, one step per computation interval.
+"""
+Closed-loop resolved-rate simulation of eq. 36-37, one step per computation interval.
 
 Each interval k: the commanded velocity is ẋ_c = ẋ_d + k_p (x_d − x_a) (eq. 36), with ẋ_d the
 desired displacement over the interval and the orientation error taken as the rotation vector
@@ -12,7 +13,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
-
 from singular_filter.core.kinematics import ArmKinematics
 from singular_filter.tools.reproduction.trajectories import Trajectory
 
@@ -23,18 +23,18 @@ class SimResult:
 
     trajectory: Trajectory
     method: str
-    q: np.ndarray               # (N+1, n) joint configurations
-    tip: np.ndarray             # (N+1, 3) actual tip positions, task units
-    xdot_c: np.ndarray          # (N, m) commanded velocity, eq. 36
-    error: np.ndarray           # (N,) eq. 37
-    abs_error: np.ndarray       # (N,) ‖ẋ_c − Jθ̇‖, task units per interval
-    qdot_norm: np.ndarray       # (N,) ‖θ̇‖, rad per interval
-    qdot: np.ndarray            # (N, n)
+    q: np.ndarray  # (N+1, n) joint configurations
+    tip: np.ndarray  # (N+1, 3) actual tip positions, task units
+    xdot_c: np.ndarray  # (N, m) commanded velocity, eq. 36
+    error: np.ndarray  # (N,) eq. 37
+    abs_error: np.ndarray  # (N,) ‖ẋ_c − Jθ̇‖, task units per interval
+    qdot_norm: np.ndarray  # (N,) ‖θ̇‖, rad per interval
+    qdot: np.ndarray  # (N, n)
     lam: np.ndarray
     alpha: np.ndarray
-    sigma_hat: np.ndarray       # (N,) the solver's σ̂_min
+    sigma_hat: np.ndarray  # (N,) the solver's σ̂_min
     singular_values: np.ndarray  # (N, m) exact, of the task Jacobian
-    alignment: np.ndarray       # (N,) |ûᵀu_m| (nan when the method keeps no û)
+    alignment: np.ndarray  # (N,) |ûᵀu_m| (nan when the method keeps no û)
 
 
 def task_jacobian(kin: ArmKinematics, traj: Trajectory, q):
@@ -45,12 +45,14 @@ def task_jacobian(kin: ArmKinematics, traj: Trajectory, q):
     return R, p * traj.unit_scale, traj.task.select(J6)
 
 
-def run(kin: ArmKinematics, traj: Trajectory, solver, kp: float, method: str = "") -> SimResult:
+def run(kin: ArmKinematics, traj: Trajectory, solver, kp: float, method: str = '') -> SimResult:
     """Simulate `solver` (anything with ``step(J, xdot)`` returning a StepResult) along `traj`."""
     N, n, m = traj.intervals, kin.n, traj.task.m
     q = np.array(traj.q0, float)
-    rec = {key: np.full(N, np.nan) for key in
-           ("error", "abs_error", "qdot_norm", "lam", "alpha", "sigma_hat", "alignment")}
+    rec = {
+        key: np.full(N, np.nan)
+        for key in ('error', 'abs_error', 'qdot_norm', 'lam', 'alpha', 'sigma_hat', 'alignment')
+    }
     qs, tips = np.empty((N + 1, n)), np.empty((N + 1, 3))
     xdot_c, qdots, svals = np.empty((N, m)), np.empty((N, n)), np.empty((N, m))
     for k in range(N):
@@ -59,22 +61,31 @@ def run(kin: ArmKinematics, traj: Trajectory, solver, kp: float, method: str = "
         v = traj.positions[k + 1] - traj.positions[k] + kp * (traj.positions[k] - p)
         w = np.zeros(3)
         if traj.rotations is not None:
-            w = (pin.log3(traj.rotations[k + 1] @ traj.rotations[k].T)
-                 + kp * pin.log3(traj.rotations[k] @ R.T))
+            w = pin.log3(traj.rotations[k + 1] @ traj.rotations[k].T) + kp * pin.log3(
+                traj.rotations[k] @ R.T
+            )
         xc = traj.task.twist_to_task(v, w)
         r = solver.step(J, xc)
         U, s, _ = np.linalg.svd(J, full_matrices=False)
-        u_hat = getattr(solver, "u_hat", None)
+        u_hat = getattr(solver, 'u_hat', None)
         if u_hat is not None:
-            rec["alignment"][k] = abs(float(u_hat @ U[:, -1]))
+            rec['alignment'][k] = abs(float(u_hat @ U[:, -1]))
         xdot_c[k], qdots[k], svals[k] = xc, r.qdot, s
         resid = float(np.linalg.norm(xc - J @ r.qdot))
-        rec["abs_error"][k] = resid
-        rec["error"][k] = resid / max(float(np.linalg.norm(xc)), 1e-300)
-        rec["qdot_norm"][k], rec["lam"][k], rec["alpha"][k] = r.qdot_norm, r.lam, r.alpha
-        rec["sigma_hat"][k] = r.sigma_min
+        rec['abs_error'][k] = resid
+        rec['error'][k] = resid / max(float(np.linalg.norm(xc)), 1e-300)
+        rec['qdot_norm'][k], rec['lam'][k], rec['alpha'][k] = r.qdot_norm, r.lam, r.alpha
+        rec['sigma_hat'][k] = r.sigma_min
         q = q + r.qdot
     qs[N] = q
     tips[N] = task_jacobian(kin, traj, q)[1]
-    return SimResult(trajectory=traj, method=method, q=qs, tip=tips, xdot_c=xdot_c,
-                     qdot=qdots, singular_values=svals, **rec)
+    return SimResult(
+        trajectory=traj,
+        method=method,
+        q=qs,
+        tip=tips,
+        xdot_c=xdot_c,
+        qdot=qdots,
+        singular_values=svals,
+        **rec,
+    )

@@ -1,4 +1,5 @@
-"""The desired paths of the paper's section VI, with every choice the text leaves open.
+"""
+The desired paths of the paper's section VI, with every choice the text leaves open.
 
 All paths are sampled once per computation interval, as in the paper: ``positions[k]`` is the
 desired tip position at interval k, so ``positions[k+1] - positions[k]`` is the desired
@@ -29,13 +30,12 @@ C modified: the first half of C, then the position held at the vertex and the or
 turned about the axis of joint 5 at 5 mrad per interval for 100 intervals.
 """
 
-import math
 from dataclasses import dataclass
+import math
 from typing import Optional
 
 import numpy as np
 import pinocchio as pin
-
 from singular_filter.core.kinematics import ArmKinematics, solve_pose
 from singular_filter.core.models.dh import PUMA_DH
 from singular_filter.core.task_space import TaskSpace
@@ -43,7 +43,8 @@ from singular_filter.core.task_space import TaskSpace
 
 @dataclass(frozen=True)
 class Trajectory:
-    """A desired tip path sampled per interval, the arm's start and where its singularity is.
+    """
+    A desired tip path sampled per interval, the arm's start and where its singularity is.
 
     positions: (N+1, 3) desired tip positions in task units (cm for the 2-link, m for PUMA).
     rotations: (N+1, 3, 3) desired orientations, or None for a position-only task.
@@ -61,7 +62,7 @@ class Trajectory:
     unit_scale: float = 1.0
     singular_window: tuple = (0, 0)
     midpoint: int = 0
-    description: str = ""
+    description: str = ''
 
     @property
     def intervals(self) -> int:
@@ -84,10 +85,17 @@ def planar_square() -> Trajectory:
     q0 = _planar_ik(A[0], A[1], elbow_sign=+1.0)
     mid = 700  # midpoint of DA: interval 600 is D, 800 is A
     return Trajectory(
-        name="2link_square", model="planar_2link", task=TaskSpace.parse("vx,vy"), q0=q0,
-        positions=positions, rotations=None, unit_scale=100.0,
-        singular_window=(mid - 50, mid + 50), midpoint=mid,
-        description="200 cm square ABCD, 1 cm/interval; window: ±50 cm around the DA midpoint")
+        name='2link_square',
+        model='planar_2link',
+        task=TaskSpace.parse('vx,vy'),
+        q0=q0,
+        positions=positions,
+        rotations=None,
+        unit_scale=100.0,
+        singular_window=(mid - 50, mid + 50),
+        midpoint=mid,
+        description='200 cm square ABCD, 1 cm/interval; window: ±50 cm around the DA midpoint',
+    )
 
 
 def _planar_ik(x: float, y: float, elbow_sign: float) -> np.ndarray:
@@ -117,9 +125,18 @@ def _puma_case(name, kin, positions, R_fixed, seed, window, description) -> Traj
     n = len(positions)
     rot = np.repeat(R_fixed[None], n, axis=0)
     q0 = solve_pose(kin, rot[0], positions[0], seed)
-    return Trajectory(name=name, model="puma560", task=TaskSpace.parse("vx,vy,vz,wx,wy,wz"),
-                      q0=q0, positions=positions, rotations=rot, unit_scale=1.0,
-                      singular_window=window, midpoint=(n - 1) // 2, description=description)
+    return Trajectory(
+        name=name,
+        model='puma560',
+        task=TaskSpace.parse('vx,vy,vz,wx,wy,wz'),
+        q0=q0,
+        positions=positions,
+        rotations=rot,
+        unit_scale=1.0,
+        singular_window=window,
+        midpoint=(n - 1) // 2,
+        description=description,
+    )
 
 
 def puma_a(kin: ArmKinematics) -> Trajectory:
@@ -131,9 +148,16 @@ def puma_a(kin: ArmKinematics) -> Trajectory:
     phi = 2 * math.pi * np.arange(N + 1) / N  # phi = 0 at the bottom, pi at the top
     positions = centre + r * np.column_stack([np.sin(phi), np.zeros(N + 1), -np.cos(phi)])
     seed = q_top + np.array([0.0, 0.1, -0.1, 0.0, 0.3, 0.0])
-    return _puma_case("puma_A", kin, positions, R_top, seed, (75, 125),
-                      "circle r = 5 cm in the arm plane, 1.571 mm/interval; wrist singularity "
-                      "at the top (interval 100); window: intervals 75-125")
+    return _puma_case(
+        'puma_A',
+        kin,
+        positions,
+        R_top,
+        seed,
+        (75, 125),
+        'circle r = 5 cm in the arm plane, 1.571 mm/interval; wrist singularity '
+        'at the top (interval 100); window: intervals 75-125',
+    )
 
 
 def puma_b(kin: ArmKinematics) -> Trajectory:
@@ -150,14 +174,22 @@ def puma_b(kin: ArmKinematics) -> Trajectory:
     wc_offset = R_fixed[:, 2] * PUMA_DH[5].d  # tip = wrist centre + d6 · approach
     positions = wc_mid + wc_offset + np.outer(offsets, [1.0, 0.0, 0.0])
     seed = q_mid + np.array([0.0, -0.2, 0.0, 0.0, 0.4, 0.0])
-    return _puma_case("puma_B", kin, positions, R_fixed, seed, (80, 120),
-                      "20 cm line along x, cosine profile, peak 1.571 mm/interval; shoulder "
-                      "singularity at interval 100, near-wrist-singularity at the end; "
-                      "window: intervals 80-120")
+    return _puma_case(
+        'puma_B',
+        kin,
+        positions,
+        R_fixed,
+        seed,
+        (80, 120),
+        '20 cm line along x, cosine profile, peak 1.571 mm/interval; shoulder '
+        'singularity at interval 100, near-wrist-singularity at the end; '
+        'window: intervals 80-120',
+    )
 
 
 def _wrist_aligned_rotation(kin, q_guess, wc_target) -> np.ndarray:
-    """Orientation whose approach axis is the forearm axis when the wrist centre is at target.
+    """
+    Orientation whose approach axis is the forearm axis when the wrist centre is at target.
 
     Solves the position of the wrist centre with joints 1-3 (θ4..θ6 = 0), then returns the
     tip rotation there: at θ5 = 0 the approach axis equals the forearm axis (z3).
@@ -190,13 +222,20 @@ def puma_c(kin: ArmKinematics) -> Trajectory:
     """Trajectory C: two √2 mm/interval segments meeting at the triple singularity."""
     q_v, R_v, p_v = puma_c_vertex(kin)
     k = np.arange(201)
-    up = np.minimum(k, 100) - 100          # -100..0 then 0
-    down = np.maximum(k - 100, 0)          # 0 then 0..100
+    up = np.minimum(k, 100) - 100  # -100..0 then 0
+    down = np.maximum(k - 100, 0)  # 0 then 0..100
     positions = p_v + 1e-3 * np.column_stack([up + down, np.zeros(201), up - down])
     seed = q_v + np.array([0.0, 0.3, -0.5, 0.0, 0.3, 0.0])
-    return _puma_case("puma_C", kin, positions, R_v, seed, (80, 120),
-                      "two segments (+1,0,+1) then (+1,0,-1) mm/interval; triple singularity "
-                      "at the vertex (interval 100); window: intervals 80-120")
+    return _puma_case(
+        'puma_C',
+        kin,
+        positions,
+        R_v,
+        seed,
+        (80, 120),
+        'two segments (+1,0,+1) then (+1,0,-1) mm/interval; triple singularity '
+        'at the vertex (interval 100); window: intervals 80-120',
+    )
 
 
 def puma_c_modified(kin: ArmKinematics, rate: float = 5e-3) -> Trajectory:
@@ -209,11 +248,19 @@ def puma_c_modified(kin: ArmKinematics, rate: float = 5e-3) -> Trajectory:
     rotations = base.rotations.copy()
     for k in range(101, 201):
         rotations[k] = pin.exp3(axis5 * rate * (k - 100)) @ R_v
-    return Trajectory(name="puma_C_modified", model="puma560", task=base.task, q0=base.q0,
-                      positions=positions, rotations=rotations, unit_scale=1.0,
-                      singular_window=(90, 140), midpoint=100,
-                      description=f"C to the vertex, then rotation about joint 5's axis at "
-                                  f"{rate * 1e3:g} mrad/interval; window: intervals 90-140")
+    return Trajectory(
+        name='puma_C_modified',
+        model='puma560',
+        task=base.task,
+        q0=base.q0,
+        positions=positions,
+        rotations=rotations,
+        unit_scale=1.0,
+        singular_window=(90, 140),
+        midpoint=100,
+        description=f"C to the vertex, then rotation about joint 5's axis at "
+        f'{rate * 1e3:g} mrad/interval; window: intervals 90-140',
+    )
 
 
 def _joint_axis(kin: ArmKinematics, q, index) -> np.ndarray:
@@ -224,5 +271,10 @@ def _joint_axis(kin: ArmKinematics, q, index) -> np.ndarray:
 
 def paper_cases(kin_puma: ArmKinematics):
     """All section VI trajectories, in the paper's order."""
-    return [planar_square(), puma_a(kin_puma), puma_b(kin_puma), puma_c(kin_puma),
-            puma_c_modified(kin_puma)]
+    return [
+        planar_square(),
+        puma_a(kin_puma),
+        puma_b(kin_puma),
+        puma_c(kin_puma),
+        puma_c_modified(kin_puma),
+    ]

@@ -1,7 +1,15 @@
 """
-The filter node in a loop with the simulator, measured from outside, at 250/500/1000 Hz.
+The filter node in a loop with the simulator, beside its floor, measured from outside.
 
-Processes: ``python -m singular_filter.ros.filter_node`` (PUMA 560, ``rate_hz`` = R) and
+The floor (:mod:`benchmarks.floor_node`) is a minimal rclpy node of the filter node's shape
+(cmd_vel and joint_states subscriptions, best effort; a timer; two Float64MultiArray
+publishes per tick; the same executor and spin loop). Floor and filter run one after the
+other, interleaved, under the same protocol; what the filter costs beyond the floor is its
+own work, and the ratio of their per-cycle CPU (CPU time / commands sent) is the figure
+that survives this machine's day-to-day drift.
+
+Processes: ``python -m singular_filter.ros.filter_node`` (PUMA 560, ``rate_hz`` = R) or the
+floor, and
 ``python -m singular_filter.ros.simulator_node`` (joint_states at 250 Hz, a typical
 joint_state_broadcaster rate, for every R), each its own process; this process runs the
 monitor node, which publishes ``cmd_vel`` (geometry_msgs/Twist) at 50 Hz (each slot
@@ -33,7 +41,9 @@ controller would see it. The monitor itself shares the 2 cores.
 Each rate runs twice (interleaved), and both rows are reported: the spread between them is
 the machine's, shared with other work.
 
-``python -m benchmarks.node_loop [--window S] [--repeats N] [--rates 250 500 1000]``
+``python -m benchmarks.node_loop [--short] [--window S] [--repeats N] [--rates 250 1000]
+[--executors single_threaded events] [--nodes floor filter]``; ``--short`` is 5 s windows,
+one repeat. ``SINGULAR_FILTER_BENCH_DOMAIN`` sets the ROS domain (default 63).
 """
 
 from __future__ import annotations
@@ -51,7 +61,9 @@ import time
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
-DOMAIN_ID = 63
+DOMAIN_ID = int(os.environ.get('SINGULAR_FILTER_BENCH_DOMAIN', '63'))
+FILTER_MODULE = 'singular_filter.ros.filter_node'
+FLOOR_MODULE = 'benchmarks.floor_node'
 TWIST_HZ = 50.0
 SPEED = 0.02  # m/s
 SIM_HZ = 250.0
@@ -63,6 +75,7 @@ class LoopRow:
     """Figures of one filter rate (see the module docstring)."""
 
     rate_hz: float
+    node: str  # filter, or floor (benchmarks.floor_node)
     executor: str
     achieved_hz: float
     node_hz: float  # cycles counted by the filter itself (its /diagnostics)
@@ -77,6 +90,11 @@ class LoopRow:
     hop_median_ms: float
     twists: int
     missed: int
+
+    @property
+    def cpu_per_cycle_us(self) -> float:
+        """CPU time per command sent [µs] (the rate-independent cost of one cycle)."""
+        return 1e4 * self.cpu_pct / self.achieved_hz if self.achieved_hz > 0 else math.nan
 
 
 def _env() -> dict:
@@ -93,7 +111,8 @@ def _env() -> dict:
 def _cpu_seconds(pid: int) -> float:
     """Utime + stime [s] of process pid (fields 14 and 15 of /proc/<pid>/stat)."""
     raw = Path(f'/proc/{pid}/stat').read_text()
-    fields = raw[raw.rindex(')') + 2 :].split()  # after "(comm)"; fields[0] is field 3
+    tail = raw.rindex(')') + 2  # after "(comm)"; the split's [0] is field 3
+    fields = raw[tail:].split()
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
@@ -159,9 +178,10 @@ class _Monitor:
 
     def _arm(self) -> None:
         """
-        One-shot timer for the next twist: 50 Hz slots, each delayed by a random 0-5 ms
-        so that publications do not phase-lock to the filter's timer (a fixed-period
-        publisher would see one fixed latency per rate, not its distribution). Waiting
+        Arm a one-shot timer for the next twist.
+
+        50 Hz slots, each delayed by a random 0-5 ms so that publications do not phase-lock
+        to the filter's timer (a fixed-period publisher would see one fixed latency per rate, not its distribution). Waiting
         stays inside rcl, so the monitor does not busy-poll a core.
         """
         now = time.monotonic()
@@ -191,13 +211,39 @@ def _spin_until(executor, deadline: float, predicate=lambda: False) -> bool:
     return False
 
 
+def _node_under_test(node: str, rate_hz: float, executor: str, logdir: Path):
+    """Start the node under test: the filter, or the floor of the same shape."""
+    if node == 'floor':
+        return _start(
+            FLOOR_MODULE,
+            {'rate_hz': float(rate_hz), 'joints': len(PUMA_JOINTS), 'executor': executor},
+            logdir / f'floor_{rate_hz:g}_{executor}.log',
+        )
+    # joint_names given explicitly, so both nodes agree on the order whatever the defaults
+    # (an early filter_node failed to start with the empty default).
+    return _start(
+        FILTER_MODULE,
+        {
+            'robot_model': 'puma560',
+            'rate_hz': float(rate_hz),
+            'joint_names': '[' + ','.join(PUMA_JOINTS) + ']',
+            'executor': executor,
+        },
+        logdir / f'filter_{rate_hz:g}_{executor}.log',
+    )
+
+
 def measure_rate(
-    rate_hz: float, window: float, logdir: Path, executor: str = 'single_threaded'
+    rate_hz: float,
+    window: float,
+    logdir: Path,
+    executor: str = 'single_threaded',
+    node: str = 'filter',
 ) -> LoopRow:
     """
-    Start filter + simulator at `rate_hz`, run the protocol, stop them, return figures.
+    Start `node` (filter or floor) + simulator at `rate_hz`, run the protocol, return figures.
 
-    `executor` is the filter node's ``executor`` parameter (single_threaded or events).
+    `executor` is the node's ``executor`` parameter (single_threaded or events).
     """
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
@@ -208,18 +254,7 @@ def measure_rate(
         {'robot_model': 'puma560', 'rate_hz': SIM_HZ},
         logdir / f'sim_{rate_hz:g}.log',
     )
-    # joint_names given explicitly, so both nodes agree on the order whatever the defaults
-    # (an early filter_node failed to start with the empty default).
-    filt = _start(
-        'singular_filter.ros.filter_node',
-        {
-            'robot_model': 'puma560',
-            'rate_hz': float(rate_hz),
-            'joint_names': '[' + ','.join(PUMA_JOINTS) + ']',
-            'executor': executor,
-        },
-        logdir / f'filter_{rate_hz:g}_{executor}.log',
-    )
+    filt = _node_under_test(node, rate_hz, executor, logdir)
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=DOMAIN_ID)
@@ -229,14 +264,14 @@ def measure_rate(
         ex.add_node(mon.node)
         if not _spin_until(ex, time.monotonic() + 30.0, lambda: len(mon.commands) > 50):
             raise RuntimeError(
-                f'no commands from the filter node at {rate_hz} Hz within 30 s; see {logdir}'
+                f'no commands from the {node} node at {rate_hz} Hz within 30 s; see {logdir}'
             )
         mon.mode = 'hold'
         _spin_until(ex, time.monotonic() + 1.0)
         tail = [c for _, c in mon.commands[-20:]]
         d = np.mean(tail, axis=0)
         if not np.linalg.norm(d) > 0.0:
-            raise RuntimeError('the filter node commands zero joint speed for a held twist')
+            raise RuntimeError(f'the {node} node commands zero joint speed for a held twist')
         d = d / np.linalg.norm(d)
         n_cmd0, n_tw0, n_echo0 = len(mon.commands), len(mon.twists), len(mon.echo)
         mon.mode = 'flip'
@@ -283,6 +318,7 @@ def measure_rate(
         node_late = (lb - la) / max(cb - ca, 1)
     return LoopRow(
         rate_hz=float(rate_hz),
+        node=node,
         executor=executor,
         achieved_hz=float(in_win.sum() / (t1 - t0)),
         node_hz=float(node_hz),
@@ -301,51 +337,102 @@ def measure_rate(
 
 
 EXECUTORS = ('single_threaded', 'events')
+NODES = ('floor', 'filter')
 
 
 def run_all(
-    rates=(250.0, 500.0, 1000.0),
+    rates=(250.0, 1000.0),
     window: float = 15.0,
     repeats: int = 2,
     logdir: Path = Path('results/bench/node_logs'),
-    executors=EXECUTORS,
+    executors=('single_threaded',),
+    nodes=NODES,
 ) -> list[LoopRow]:
-    """Every rate and executor `repeats` times, interleaved (the machine's load drifts)."""
-    return [
-        measure_rate(r, window, logdir, ex)
-        for _ in range(repeats)
-        for r in rates
-        for ex in executors
+    """
+    Every rate, executor and node `repeats` times, interleaved (the machine's load drifts).
+
+    Within a repeat the nodes alternate order (floor first, then filter first), so neither
+    always gets the quieter slot.
+    """
+    rows = []
+    for k in range(repeats):
+        for r in rates:
+            for ex in executors:
+                order = nodes if k % 2 == 0 else tuple(reversed(nodes))
+                rows += [measure_rate(r, window, logdir, ex, n) for n in order]
+    return rows
+
+
+def floor_of(row: LoopRow, rows: list[LoopRow]) -> LoopRow | None:
+    """Return the floor row measured next to `row` (same rate and executor, nearest in the run)."""
+    i = rows.index(row)
+    floors = [
+        (abs(j - i), f)
+        for j, f in enumerate(rows)
+        if f.node == 'floor' and f.rate_hz == row.rate_hz and f.executor == row.executor
     ]
+    return min(floors, key=lambda x: x[0])[1] if floors else None
 
 
 def table(rows: list[LoopRow]) -> str:
+    """Markdown table of the rows, with the filter's cost as a ratio to its floor."""
     out = [
-        "| rate_hz | executor | achieved Hz (commands received) | node's own Hz | node late % | late (> 2T) % | p99 jitter µs | filter CPU % of a core | "
-        'simulator / monitor CPU % | latency median ms | latency p99 ms | one hop median ms '
-        '| twists | missed |',
-        '|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|',
+        "| rate_hz | node | executor | achieved Hz (commands received) | node's own Hz | "
+        'late (> 2T) % | p99 jitter µs | CPU % of a core | CPU per cycle µs | '
+        'per-cycle CPU / floor | simulator / monitor CPU % | latency median ms | '
+        'latency p99 ms | one hop median ms | twists | missed |',
+        '|---:|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|',
     ]
     for r in rows:
+        f = floor_of(r, rows)
+        ratio = r.cpu_per_cycle_us / f.cpu_per_cycle_us if f is not None else math.nan
         out.append(
-            f'| {r.rate_hz:g} | {r.executor} | {r.achieved_hz:.1f} | {r.node_hz:.1f} | '
-            f'{100 * r.node_late_share:.2f} | {100 * r.late_share:.2f} | '
-            f'{r.jitter_p99_us:.0f} | {r.cpu_pct:.0f} | '
-            f'{r.sim_cpu_pct:.0f} / {r.monitor_cpu_pct:.0f} | {r.latency_median_ms:.2f} | '
-            f'{r.latency_p99_ms:.2f} | {r.hop_median_ms:.2f} | {r.twists} | {r.missed} |'
+            f'| {r.rate_hz:g} | {r.node} | {r.executor} | {r.achieved_hz:.1f} | '
+            f'{r.node_hz:.1f} | {100 * r.late_share:.2f} | '
+            f'{r.jitter_p99_us:.0f} | {r.cpu_pct:.0f} | {r.cpu_per_cycle_us:.0f} | '
+            f'{ratio:.2f} | {r.sim_cpu_pct:.0f} / {r.monitor_cpu_pct:.0f} | '
+            f'{r.latency_median_ms:.2f} | {r.latency_p99_ms:.2f} | {r.hop_median_ms:.2f} | '
+            f'{r.twists} | {r.missed} |'
+        )
+    return '\n'.join(out)
+
+
+def summary(rows: list[LoopRow]) -> str:
+    """Filter against floor per rate: the issue's targets, as ratios measured in this run."""
+    out = []
+    for r in rows:
+        f = floor_of(r, rows)
+        if r.node != 'filter' or f is None:
+            continue
+        period_ms = 1e3 / r.rate_hz
+        out.append(
+            f'{r.rate_hz:g} Hz ({r.executor}): rate {r.achieved_hz / f.achieved_hz:.3f}x floor, '
+            f'late {100 * r.late_share:.2f} % (floor {100 * f.late_share:.2f} %), '
+            f'CPU {r.cpu_pct / f.cpu_pct:.2f}x floor (per cycle '
+            f'{r.cpu_per_cycle_us / f.cpu_per_cycle_us:.2f}x), latency p99 '
+            f'{r.latency_p99_ms:.2f} ms vs floor p99 + one period '
+            f'{f.latency_p99_ms + period_ms:.2f} ms'
         )
     return '\n'.join(out)
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    """Command line: see the module docstring."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     ap.add_argument('--window', type=float, default=15.0)
     ap.add_argument('--repeats', type=int, default=2)
-    ap.add_argument('--rates', type=float, nargs='+', default=[250.0, 500.0, 1000.0])
+    ap.add_argument('--rates', type=float, nargs='+', default=[250.0, 1000.0])
     ap.add_argument('--logs', type=Path, default=Path('results/bench/node_logs'))
-    ap.add_argument('--executors', nargs='+', default=list(EXECUTORS))
+    ap.add_argument('--executors', nargs='+', default=['single_threaded'])
+    ap.add_argument('--nodes', nargs='+', default=list(NODES), choices=NODES)
+    ap.add_argument('--short', action='store_true', help='quick look: 5 s windows, one repeat')
     args = ap.parse_args(argv)
-    print(table(run_all(args.rates, args.window, args.repeats, args.logs, args.executors)))
+    if args.short:
+        args.window, args.repeats = 5.0, 1
+    rows = run_all(args.rates, args.window, args.repeats, args.logs, args.executors, args.nodes)
+    print(table(rows))
+    print()
+    print(summary(rows))
     return 0
 
 

@@ -13,7 +13,7 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use('Agg')
-from benchmarks import node_loop, solver_cost, tracking  # noqa: E402
+from benchmarks import node_loop, solver_cost, tracking  # noqa: E402, I100
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
@@ -34,7 +34,7 @@ COLORS = {
 def cost_figure(rows: list, path: Path) -> None:
     """Median per-step cost with p99 whiskers, one group of bars per arm."""
     arms = list(dict.fromkeys(r.robot for r in rows))
-    methods = [m for m in dict.fromkeys(r.method for r in rows)]
+    methods = list(dict.fromkeys(r.method for r in rows))
     by = {(r.robot, r.method): r for r in rows}
     fig, ax = plt.subplots(figsize=(12, 4.5))
     width = 0.8 / len(arms)
@@ -109,13 +109,13 @@ def loop_figure(rows: list, path: Path) -> None:
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
     req = sorted({r.rate_hz for r in rows})
     a1.plot(req, req, 'k--', lw=1, label='requested')
-    for ex in sorted({r.executor for r in rows}):
-        sel = [r for r in rows if r.executor == ex]
+    for node, ex in sorted({(r.node, r.executor) for r in rows}):
+        sel = [r for r in rows if r.executor == ex and r.node == node]
         a1.plot(
             [r.rate_hz for r in sel],
             [r.achieved_hz for r in sel],
             'o',
-            label=f'achieved, {ex} (each run)',
+            label=f'achieved, {node}, {ex} (each run)',
         )
     a1.set_xlabel('rate_hz')
     a1.set_ylabel('commands per second')
@@ -123,7 +123,7 @@ def loop_figure(rows: list, path: Path) -> None:
     x = np.arange(len(rows))
     a2.bar(x - 0.2, [r.latency_median_ms for r in rows], 0.4, label='median')
     a2.bar(x + 0.2, [r.latency_p99_ms for r in rows], 0.4, label='p99')
-    a2.set_xticks(x, [f'{r.rate_hz:g} Hz\n{r.executor}' for r in rows], fontsize=7)
+    a2.set_xticks(x, [f'{r.rate_hz:g} Hz\n{r.node}\n{r.executor}' for r in rows], fontsize=7)
     a2.set_ylabel('twist → command latency [ms]')
     a2.legend()
     fig.tight_layout()
@@ -255,7 +255,8 @@ def write_report(
         '',
         *[f'- {x}' for x in cost_findings(cost_rows)],
         f'- Patched copy vs original, max |Δθ̇| along the PUMA path: {deviation}.',
-        '- Proposed speed-up for singular_filter/core/solver.py (not applied; measured on a copy):',
+        '- Proposed speed-up for singular_filter/core/solver.py '
+        '(not applied; measured on a copy):',
         *[f'  - `{old}` → `{new}`: {why}' for old, new, why in solver_cost.PATCHES],
         '',
         '![solver cost](solver_cost.png)',

@@ -182,7 +182,8 @@ class _Monitor:
 
         50 Hz slots, each delayed by a random 0-5 ms so that publications do not phase-lock
         to the filter's timer (a fixed-period publisher would see one fixed latency per
-        rate, not its distribution). Waiting stays inside rcl, so the monitor does not busy-poll a core.
+        rate, not its distribution). Waiting stays inside rcl, so the monitor does not
+        busy-poll a core.
         """
         now = time.monotonic()
         due = (math.floor(now * TWIST_HZ) + 1) / TWIST_HZ + self._rng.uniform(0.0, 0.005)

@@ -1,0 +1,398 @@
+"""
+Why the joint state looks stale under load: the simulator, DDS, or the filter not running.
+
+Processes, each its own: the simulator (joint_states at 250 Hz), the filter node (250 Hz),
+two independent observers and, in the loaded phases, two busy processes (``while True``),
+one pinned to each of the machine's cores. The observers subscribe ``joint_states`` (best
+effort), ``~/filter_state`` and ``commands``; the prioritised one also publishes a 50 Hz
+twist so the filter computes real commands. One observer runs at raised priority in every
+phase (SCHED_FIFO 20 on every thread), one at normal priority like the filter.
+
+What each figure tells apart (gaps are between consecutive messages):
+
+- *stamp* gaps (the JointState header stamps, as seen by the prioritised observer): when the
+  simulator published. A gap there is the source not publishing (not scheduled).
+- *arrival* gaps at the prioritised observer: stamp gaps plus DDS delivery to a process
+  that always gets a core. Transport delay = arrival wall time - stamp.
+- *arrival* gaps at the normal-priority observer: what any process at the filter's
+  priority can hear.
+- the filter's *ticks* (arrivals of its commands at the prioritised observer) and its
+  JOINT_STATE_STALE cycles (its ``~/filter_state`` status). A stale cycle while the
+  prioritised observer heard a state within the last ``joint_state_timeout`` is false:
+  the stream was there, the filter had not taken it.
+
+Phases (``--window`` s each, 20 by default): idle machine; two busy processes; two busy
+processes with the simulator at raised priority too (as a real driver runs). The last phase
+ends with a real stop: the simulator is frozen (SIGSTOP) and the time from the last state
+the prioritised observer heard to the first JOINT_STATE_STALE status it receives is
+reported (target: ``joint_state_timeout`` + two cycles). A fourth phase, *paused*, freezes
+the filter itself for 0.15 s once a second (SIGSTOP/SIGCONT) on an idle machine: the
+stream stays continuous and only the filter is not scheduled, the case the watchdog must
+not call a stale joint state. ``--busy-nice`` sets the busy processes' niceness (negative:
+they outrank the nodes, so the filter is not scheduled for longer).
+
+``python -m benchmarks.watchdog_load [--window S] [--phases idle load load_rt]`` (as root,
+for SCHED_FIFO). ``SINGULAR_FILTER_BENCH_DOMAIN`` sets the ROS domain (default 64).
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass
+import math
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import time
+
+from benchmarks.node_loop import _cpu_seconds, FILTER_MODULE, PUMA_JOINTS, REPO
+import numpy as np
+
+DOMAIN_ID = int(os.environ.get('SINGULAR_FILTER_BENCH_DOMAIN', '64'))
+SIM_HZ = 250.0
+FILTER_HZ = 250.0
+TIMEOUT = 0.1  # the filter's joint_state_timeout default [s]
+STALE = 12  # Status.JOINT_STATE_STALE
+RT_PRIORITY = 20
+PHASES = ('idle', 'load', 'load_rt', 'paused')
+PAUSE = 0.15  # [s] the filter is frozen this long once a second in the paused phase
+BUSY_NICE = 0  # niceness of the busy processes (negative: they outrank the nodes)
+
+
+def _env() -> dict:
+    env = dict(os.environ)
+    env.update(
+        ROS_DOMAIN_ID=str(DOMAIN_ID),
+        ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+        PYTHONPATH=str(REPO) + os.pathsep + env.get('PYTHONPATH', ''),
+        PYTHONUNBUFFERED='1',
+    )
+    return env
+
+
+def _spawn(args: list[str], log: Path) -> subprocess.Popen:
+    return subprocess.Popen(
+        args, cwd=REPO, env=_env(), stdout=log.open('w'), stderr=subprocess.STDOUT
+    )
+
+
+def _node(module: str, params: dict, log: Path) -> subprocess.Popen:
+    args = [sys.executable, '-m', module, '--ros-args']
+    for k, v in params.items():
+        args += ['-p', f'{k}:={v}']
+    return _spawn(args, log)
+
+
+def _stop(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGCONT)
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(5.0)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def set_realtime(pid: int, priority: int = RT_PRIORITY) -> int:
+    """Put every thread of process `pid` under SCHED_FIFO `priority`; return the count."""
+    tids = [int(t) for t in os.listdir(f'/proc/{pid}/task')]
+    for tid in tids:
+        os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+    return len(tids)
+
+
+# ----------------------------------------------------------------------------- observer
+def observe(out: Path, realtime: bool, twist: bool) -> None:
+    """Observer process: record joint_states, filter_state and commands until SIGINT."""
+    if realtime:  # before rclpy starts its threads, so that they all inherit the policy
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(RT_PRIORITY))
+    from geometry_msgs.msg import Twist
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rclpy.signals import SignalHandlerOptions
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    stop = []
+    signal.signal(signal.SIGINT, lambda *_: stop.append(1))
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node(f'observer_{os.getpid()}')
+    states, statuses, commands = [], [], []
+
+    def on_state(msg):
+        states.append(
+            (time.monotonic(), time.time(), msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+        )
+
+    def on_status(msg):
+        statuses.append((time.monotonic(), msg.data[-1] if len(msg.data) else math.nan))
+
+    def on_command(msg):
+        commands.append(time.monotonic())
+
+    best_effort = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
+    node.create_subscription(JointState, 'joint_states', on_state, best_effort)
+    node.create_subscription(Float64MultiArray, '/singular_filter/filter_state', on_status, 100)
+    node.create_subscription(Float64MultiArray, 'commands', on_command, 100)
+    if twist:
+        pub = node.create_publisher(Twist, 'cmd_vel', 10)
+        sign = [1.0]
+
+        def send():
+            sign[0] = -sign[0]
+            msg = Twist()
+            msg.linear.x = 0.02 * sign[0]
+            pub.publish(msg)
+
+        node.create_timer(0.02, send)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    while not stop:
+        executor.spin_once(timeout_sec=0.05)
+    np.savez(
+        out,
+        states=np.array(states).reshape(-1, 3),
+        statuses=np.array(statuses).reshape(-1, 2),
+        commands=np.array(commands),
+    )
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
+# ----------------------------------------------------------------------------- analysis
+@dataclass(frozen=True)
+class Gaps:
+    """Gap statistics of one stream of times [s]."""
+
+    count: int
+    median_ms: float
+    p99_ms: float
+    max_ms: float
+    over_timeout: int  # gaps longer than joint_state_timeout
+
+    @staticmethod
+    def of(times: np.ndarray) -> Gaps:
+        """Return the statistics of the gaps between consecutive `times`."""
+        g = np.diff(np.sort(times))
+        if len(g) == 0:
+            return Gaps(len(times), math.nan, math.nan, math.nan, 0)
+        return Gaps(
+            len(times),
+            float(np.median(g) * 1e3),
+            float(np.percentile(g, 99) * 1e3),
+            float(g.max() * 1e3),
+            int(np.sum(g > TIMEOUT)),
+        )
+
+    def row(self, observer: str) -> str:
+        """Return a Markdown table row."""
+        return (
+            f'| {observer} | {self.count} | {self.median_ms:.1f} | {self.p99_ms:.1f} | '
+            f'{self.max_ms:.1f} | {self.over_timeout} |'
+        )
+
+
+def false_stale(statuses: np.ndarray, heard: np.ndarray) -> tuple[int, int]:
+    """
+    Count stale cycles, and those while the stream was there.
+
+    A stale status received at t is false if a state reached the prioritised observer in
+    (t - joint_state_timeout, t]: the filter decided without a state it could have had.
+    """
+    stale_t = statuses[statuses[:, 1] == STALE, 0] if len(statuses) else np.array([])
+    heard = np.sort(heard)
+    idx = np.searchsorted(heard, stale_t, side='right') - 1
+    recent = (idx >= 0) & (stale_t - heard[np.maximum(idx, 0)] < TIMEOUT)
+    return len(stale_t), int(np.sum(recent))
+
+
+@dataclass
+class Phase:
+    """What one phase measured."""
+
+    name: str
+    window: float
+    stamps: Gaps
+    rt_arrivals: Gaps
+    normal_arrivals: Gaps
+    filter_ticks: Gaps
+    transport_p99_ms: float
+    transport_max_ms: float
+    stale: int
+    false_stale: int
+    cycles: int
+    filter_cpu_pct: float
+    stop_to_zero_ms: float = math.nan
+
+
+def _in(a: np.ndarray, t0: float, t1: float, col: int | None = 0) -> np.ndarray:
+    if len(a) == 0:
+        return a
+    t = a if col is None else a[:, col]
+    return a[(t >= t0) & (t <= t1)]
+
+
+def _busy(cpu: int, nice: int) -> subprocess.Popen:
+    loop = f'import os; os.nice({nice}) if {nice} else None\nwhile True: pass'
+    return subprocess.Popen(['taskset', '-c', str(cpu), sys.executable, '-c', loop])
+
+
+def _pause_filter(filt: subprocess.Popen, window: float) -> None:
+    """Freeze the filter for PAUSE s once a second: a node that is not scheduled."""
+    end = time.monotonic() + window
+    while time.monotonic() + 1.0 <= end:
+        time.sleep(1.0 - PAUSE)
+        filt.send_signal(signal.SIGSTOP)
+        time.sleep(PAUSE)
+        filt.send_signal(signal.SIGCONT)
+    time.sleep(max(end - time.monotonic(), 0.0))
+
+
+def run_phase(name: str, window: float, logdir: Path, busy_nice: int = BUSY_NICE) -> Phase:
+    """Start everything, run one phase, stop everything, return its figures."""
+    logdir.mkdir(parents=True, exist_ok=True)
+    loaded, rt = name in ('load', 'load_rt'), name == 'load_rt'
+    procs = []
+    try:
+        sim = _node(
+            'singular_filter.ros.simulator_node',
+            {'robot_model': 'puma560', 'rate_hz': SIM_HZ},
+            logdir / f'sim_{name}.log',
+        )
+        procs.append(sim)
+        filt = _node(
+            FILTER_MODULE,
+            {
+                'robot_model': 'puma560',
+                'rate_hz': FILTER_HZ,
+                'joint_names': '[' + ','.join(PUMA_JOINTS) + ']',
+                'joint_state_timeout': TIMEOUT,
+            },
+            logdir / f'filter_{name}.log',
+        )
+        procs.append(filt)
+        files = {k: logdir / f'obs_{k}_{name}.npz' for k in ('rt', 'normal')}
+        observers = {}
+        for kind, path in files.items():
+            path.unlink(missing_ok=True)
+            args = [sys.executable, '-m', 'benchmarks.watchdog_load', '--observe', str(path)]
+            if kind == 'rt':
+                args += ['--twist', '--realtime']
+            observers[kind] = _spawn(args, logdir / f'obs_{kind}_{name}.log')
+            procs.append(observers[kind])
+        time.sleep(6.0)  # start-up and discovery
+        if rt:
+            set_realtime(sim.pid)
+        busy = []
+        if loaded:
+            busy = [_busy(cpu, busy_nice) for cpu in range(2)]
+            procs += busy
+        t0, cpu0 = time.monotonic(), _cpu_seconds(filt.pid)
+        if name == 'paused':
+            _pause_filter(filt, window)
+        else:
+            time.sleep(window)
+        t1, cpu1 = time.monotonic(), _cpu_seconds(filt.pid)
+        t_stop = math.nan
+        if rt:
+            sim.send_signal(signal.SIGSTOP)  # a real stop of the source, still under load
+            t_stop = time.monotonic()
+            time.sleep(1.0)
+        for p in busy:
+            p.kill()
+            p.wait()
+        for p in observers.values():
+            p.send_signal(signal.SIGINT)
+            p.wait(10.0)
+    finally:
+        for p in reversed(procs):
+            _stop(p)
+    rt_obs, normal = (np.load(files[k]) for k in ('rt', 'normal'))
+    states = _in(rt_obs['states'], t0, t1)
+    statuses = _in(rt_obs['statuses'], t0, t1)
+    stale, false = false_stale(statuses, rt_obs['states'][:, 0])
+    transport = (states[:, 1] - states[:, 2]) * 1e3 if len(states) else np.array([math.nan])
+    stop_ms = math.nan
+    if rt:
+        before = rt_obs['states'][rt_obs['states'][:, 0] <= t_stop + 0.05, 0]
+        last = before.max() if len(before) else math.nan
+        after = rt_obs['statuses']
+        zero = after[(after[:, 0] > last) & (after[:, 1] == STALE), 0]
+        stop_ms = float((zero.min() - last) * 1e3) if len(zero) else math.inf
+    return Phase(
+        name=name,
+        window=t1 - t0,
+        stamps=Gaps.of(states[:, 2] if len(states) else states),
+        rt_arrivals=Gaps.of(states[:, 0] if len(states) else states),
+        normal_arrivals=Gaps.of(_in(normal['states'], t0, t1)[:, 0]),
+        filter_ticks=Gaps.of(_in(rt_obs['commands'], t0, t1, None)),
+        transport_p99_ms=float(np.percentile(transport, 99)),
+        transport_max_ms=float(np.max(transport)),
+        stale=stale,
+        false_stale=false,
+        cycles=len(statuses),
+        filter_cpu_pct=100.0 * (cpu1 - cpu0) / (t1 - t0),
+        stop_to_zero_ms=stop_ms,
+    )
+
+
+def report(phases: list[Phase]) -> str:
+    """Return the Markdown tables of the phases."""
+    out = []
+    for p in phases:
+        out += [
+            f'### {p.name} ({p.window:.1f} s; filter CPU {p.filter_cpu_pct:.0f} % of a core)',
+            '',
+            '| observer | messages | median gap ms | p99 gap ms | max gap ms | '
+            f'gaps > {TIMEOUT * 1e3:.0f} ms |',
+            '|---|---:|---:|---:|---:|---:|',
+            p.stamps.row('simulator stamps (when it published)'),
+            p.rt_arrivals.row('arrivals, prioritised observer'),
+            p.normal_arrivals.row('arrivals, normal-priority observer'),
+            p.filter_ticks.row("filter's commands (when it ran)"),
+            '',
+            f'- transport delay (arrival - stamp) at the prioritised observer: p99 '
+            f'{p.transport_p99_ms:.1f} ms, max {p.transport_max_ms:.1f} ms',
+            f'- filter JOINT_STATE_STALE cycles: {p.stale} of {p.cycles}, of which '
+            f'{p.false_stale} while the prioritised observer heard a state within '
+            f'{TIMEOUT * 1e3:.0f} ms',
+        ]
+        if not math.isnan(p.stop_to_zero_ms):
+            out.append(
+                f'- real stop (simulator frozen): last state heard -> first stale status '
+                f'{p.stop_to_zero_ms:.1f} ms (target <= {(TIMEOUT + 2 / FILTER_HZ) * 1e3:.0f} ms)'
+            )
+        out.append('')
+    return '\n'.join(out)
+
+
+def main(argv=None) -> int:
+    """Command line: see the module docstring."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[1])
+    ap.add_argument('--window', type=float, default=20.0)
+    ap.add_argument('--phases', nargs='+', default=list(PHASES), choices=PHASES)
+    ap.add_argument('--logs', type=Path, default=Path('results/bench/watchdog_logs'))
+    ap.add_argument(
+        '--busy-nice',
+        type=int,
+        default=BUSY_NICE,
+        help='niceness of the busy processes (negative: they outrank the nodes)',
+    )
+    ap.add_argument('--observe', type=Path, help=argparse.SUPPRESS)
+    ap.add_argument('--realtime', action='store_true', help=argparse.SUPPRESS)
+    ap.add_argument('--twist', action='store_true', help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.observe:
+        observe(args.observe, args.realtime, args.twist)
+        return 0
+    phases = [run_phase(name, args.window, args.logs, args.busy_nice) for name in args.phases]
+    print(report(phases))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -290,8 +290,9 @@ def send(messages: int, rate: float, param_sets: int, out: Path, seed: int = 0) 
                 rogue.publish(msg)
                 counts['rogue_joint_state'] += 1
             n_sent += 1
-        # parameter sets in the second half of the flood, up to 8 in flight (the service's request queue holds 10), so
-        # that the first half shows the command rate held at the configured rate_hz
+        # parameter sets from the second half of the flood on, so that the first half shows
+        # the rate held on messages alone; up to 8 in flight (the service's request queue
+        # holds 10, a request beyond it is dropped unanswered)
         pending = [f for f in pending if not f.done() or _tally(f, answers)]
         if n_sent >= messages // 2 and 'half_at' not in counts:
             counts['half_at'] = time.monotonic()

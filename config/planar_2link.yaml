@@ -11,7 +11,7 @@
     task_axes: "vx,vy"             # two joints: only the planar linear velocity
     formulation: filtered
     damping_law: joint_speed
-    qdot_max: 2.0                  # rad/m
+    max_joint_speed_ratio: 2.0                  # rad/m
     lambda_max: 0.0                # 0 = derive from eq. 10 (0.25 m/rad)
     alpha_law: joint_speed         # alpha from eq. 14 at the estimated sigma_min, as in the paper
     same_cycle_correction: true   # ours: keeps the joint-speed bound where the paper's

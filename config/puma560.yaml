@@ -10,7 +10,7 @@
     characteristic_length: 1.0     # m; the paper's unscaled Jacobian
     formulation: filtered
     damping_law: joint_speed
-    qdot_max: 6.25                 # rad/m; eq. 10 gives lambda_max = 1/(2*6.25) = 0.08 m/rad
+    max_joint_speed_ratio: 6.25                 # rad/m; eq. 10 gives lambda_max = 1/(2*6.25) = 0.08 m/rad
     lambda_max: 0.08               # m/rad, the paper's value (equal to the eq. 10 value)
     alpha_law: constant            # the paper's PUMA runs use a fixed filter gain
     same_cycle_correction: true   # ours: keeps the joint-speed bound where the paper's

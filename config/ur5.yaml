@@ -17,7 +17,7 @@
     characteristic_length: 0.2     # m; about the wrist-centre-to-tool distance of a UR5
     formulation: filtered
     damping_law: joint_speed
-    qdot_max: 6.25                 # rad/m; lambda_max = 0.08 m/rad from eq. 10
+    max_joint_speed_ratio: 6.25                 # rad/m; lambda_max = 0.08 m/rad from eq. 10
     rate_hz: 250.0                 # the UR driver's controller manager runs at 500 Hz
     velocity_limit_scale: 0.5      # half the URDF limits (3.15-3.2 rad/s) for first trials
     position_margin: 0.02          # rad

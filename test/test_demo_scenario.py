@@ -7,11 +7,11 @@ import pytest
 from singular_filter.core.errors import ConfigError
 from singular_filter.core.kinematics import ArmKinematics
 from singular_filter.core.solver import Solver, SolverConfig
-from singular_filter.ros.params import SPEC_BY_NAME
+from singular_filter.ros.filter_params import SPEC_BY_NAME
 from singular_filter.tools.demo_scenario import get_script, HOME_POSES, SCRIPTS, TwistSegment
 
 #: the filter node's default bound, so the check matches what the demo runs
-QDOT_MAX = SPEC_BY_NAME['qdot_max'].default
+QDOT_MAX = SPEC_BY_NAME['max_joint_speed_ratio'].default
 DT = 1.0 / 250.0
 
 

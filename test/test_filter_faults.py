@@ -15,7 +15,7 @@ import pytest
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from singular_filter.core.status import Status
-from singular_filter.ros import params
+from singular_filter.ros import filter_config, filter_params, param_schema, robot_params
 from test_filter_node import replay_matches, Rig, ros  # noqa: F401 (ros is a fixture)
 
 MOVE = ((0.05, -0.02, 0.03), (0.0, 0.1, 0.0))
@@ -46,7 +46,7 @@ def report_latency():
             print(
                 f'\nstale -> first zero command, beyond {name}: worst '
                 f'{1e3 * max(values):.1f} ms over {len(values)} dropouts '
-                f'(loop period {1e3 / params.SPEC_BY_NAME["rate_hz"].default:.1f} ms)'
+                f'(loop period {1e3 / filter_params.SPEC_BY_NAME["rate_hz"].default:.1f} ms)'
             )
 
 
@@ -122,9 +122,9 @@ def test_command_burst_at_ten_times_loop_rate(ros):
 # (name, value) candidates for the storm: valid, out of range, wrong type, and values whose
 # validity depends on what was set before them (cross-field rules).
 STORM = [
-    ('qdot_max', 3),
-    ('qdot_max', 8.0),
-    ('qdot_max', 1e-5),
+    ('max_joint_speed_ratio', 3),
+    ('max_joint_speed_ratio', 8.0),
+    ('max_joint_speed_ratio', 1e-5),
     ('lambda_max', 0.05),
     ('lambda_max', 0.3),
     ('lambda_max', 0),
@@ -146,7 +146,7 @@ STORM = [
     ('task_axes', 'bad'),
     ('alpha_max', 0.01),
     ('alpha_law', 'constant'),
-    ('qdot_max', 'fast'),
+    ('max_joint_speed_ratio', 'fast'),
     ('robot_model', 'planar_2link'),
     ('velocity_limit_scale', 0.5),
 ]
@@ -154,17 +154,17 @@ STORM = [
 
 def _predict(values, name, value):
     """What the node must decide for one set: accepted (and the new set) or refused."""
-    spec = params.SPEC_BY_NAME[name]
+    spec = filter_params.SPEC_BY_NAME[name]
     prospective = {**values, name: value}
-    if spec.read_only or params.validate(prospective):
+    if spec.read_only or filter_config.validate(prospective):
         return False, values
-    return True, {**values, name: params.coerce(spec, value)}
+    return True, {**values, name: param_schema.coerce(spec, value)}
 
 
 def test_parameter_storm_while_moving(ros):
     """
     Forty parameter sets fired without waiting while the arm moves: each is accepted or
-    refused exactly as params.validate decides in arrival order, the final configuration is
+    refused exactly as filter_config.validate decides in arrival order, the final configuration is
     the one those decisions imply, and every output stays safe.
     """
     rig = Rig(ros)
@@ -182,7 +182,9 @@ def test_parameter_storm_while_moving(ros):
         (result,) = future.result().results
         assert result.successful == accepted, (name, value, result.reason)
     assert rig.node.values == expected
-    assert rig.node.controller.config == params.build_config(expected, rig.node.kinematics.n)
+    assert rig.node.controller.config == filter_config.build_config(
+        expected, rig.node.kinematics.n
+    )
     ros.spin_for(0.1)
     assert_safe(rig)
 

@@ -24,7 +24,13 @@ from ros_helpers import ros_harness
 from sensor_msgs.msg import JointState
 from singular_filter.core.controller import TeleopController
 from singular_filter.core.status import Status
-from singular_filter.ros import filter_node, params
+from singular_filter.ros import (
+    filter_config,
+    filter_node,
+    filter_params,
+    param_schema,
+    robot_params,
+)
 from singular_filter.ros.filter_node import FILTER_STATE_FIELDS, FilterNode
 from std_msgs.msg import Float64MultiArray
 
@@ -155,8 +161,8 @@ class Rig:
 
     def reference(self):
         """A fresh TeleopController with the node's current model and configuration."""
-        kin = params.load_kinematics(self.node.values)
-        return TeleopController(kin, params.build_config(self.node.values, kin.n))
+        kin = robot_params.load_kinematics(self.node.values)
+        return TeleopController(kin, filter_config.build_config(self.node.values, kin.n))
 
 
 def replay_matches(events, controller):
@@ -217,8 +223,8 @@ def test_commands_are_ordered_as_joint_names(ros):
     rig.twist = ((0.05, 0.0, 0.02), (0.0, 0.0, 0.0))
     assert rig.moving()
     assert np.array_equal(rig.calls[-1][0], [Q_FREE[n] for n in order])
-    kin = params.load_kinematics({})  # chain order joint1..joint6
-    ref = TeleopController(kin, params.build_config({}, kin.n))
+    kin = robot_params.load_kinematics({})  # chain order joint1..joint6
+    ref = TeleopController(kin, filter_config.build_config({}, kin.n))
     perm = [kin.joint_names.index(n) for n in order]  # order[i] == kin.joint_names[perm[i]]
     for q, twist, frame, out, timing in rig.calls:
         q_chain = np.empty_like(q)
@@ -322,10 +328,12 @@ def test_parameter_service_changes_take_effect(ros):
     assert client.wait_for_services(5.0)
     rig.twist = ((0.05, 0.0, 0.0), (0.0, 0.0, 0.0))
     assert rig.moving()
-    (result,) = _set(ros, client, qdot_max=3)  # an integer, as `ros2 param set ... 3` sends
+    (result,) = _set(
+        ros, client, max_joint_speed_ratio=3
+    )  # an integer, as `ros2 param set ... 3` sends
     assert result.successful, result.reason
     assert rig.node.controller.config.solver.qdot_max == 3.0
-    got = ros.spin_future(client.get_parameters(['qdot_max'])).values[0]
+    got = ros.spin_future(client.get_parameters(['max_joint_speed_ratio'])).values[0]
     assert got.type == Parameter.Type.DOUBLE.value and got.double_value == 3.0
     (result,) = _set(ros, client, twist_scale_linear=0)
     assert result.successful, result.reason
@@ -359,12 +367,12 @@ def test_velocity_limits_set_as_integers_tighten_the_urdf(ros):
 def test_descriptors_come_from_the_table(ros):
     """Each declared parameter carries its spec's description, range and read-only flag."""
     node = ros.add(FilterNode(context=ros.context))
-    for spec in params.SPECS:
+    for spec in filter_params.SPECS:
         d = node.describe_parameter(spec.name)
         assert d.description.startswith(spec.description) and d.read_only == spec.read_only
-        if spec.range is not None:
+        if spec.bounds is not None:
             (r,) = d.floating_point_range
-            assert (r.from_value, r.to_value) == (spec.range.min, spec.range.max)
+            assert (r.from_value, r.to_value) == (spec.bounds.low, spec.bounds.high)
 
 
 @pytest.mark.parametrize(
@@ -373,7 +381,7 @@ def test_descriptors_come_from_the_table(ros):
         ({'lambda_max': 0.01}, 'lambda_max'),  # cross-field rule (eq. 10)
         ({'formulation': 'magic'}, 'formulation'),  # choices
         ({'stamp_max_age': 5.0}, 'stamp_max_age'),  # exceeds command_timeout
-        ({'qdot_max': 'fast'}, 'qdot_max'),  # not a number
+        ({'max_joint_speed_ratio': 'fast'}, 'max_joint_speed_ratio'),  # not a number
         ({'rate_hz': 5000.0}, 'rate_hz'),  # outside the FloatingPointRange
         ({'robot_model': 'planar_2link'}, 'read-only'),
     ],
@@ -387,7 +395,7 @@ def test_invalid_parameter_is_refused_with_reason(ros, values, needle):
     (result,) = _set(ros, client, **values)
     assert not result.successful and needle in result.reason
     assert rig.node.controller.config is before
-    assert rig.node.values == {**params.defaults(), **rig.node.values}
+    assert rig.node.values == {**param_schema.defaults(filter_params.SPECS), **rig.node.values}
 
 
 def test_zero_on_command_timeout(ros):

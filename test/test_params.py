@@ -10,7 +10,7 @@ import sysconfig
 import pytest
 from singular_filter.core.damping import lambda_max_from_qdot_max
 from singular_filter.core.errors import ConfigError, ModelError
-from singular_filter.ros import params
+from singular_filter.ros import filter_config, filter_params, param_schema, robot_params
 from singular_filter.tools import param_docs
 import yaml
 
@@ -29,33 +29,33 @@ UR5_URDF = (
 
 
 def _numeric(spec):
-    return spec.type in (params.DOUBLE, params.INTEGER)
+    return spec.kind in (param_schema.DOUBLE, param_schema.INTEGER)
 
 
 def test_names_are_unique():
     """Each parameter is declared exactly once."""
-    names = [s.name for s in params.SPECS]
+    names = [s.name for s in filter_params.SPECS]
     assert len(names) == len(set(names))
 
 
-@pytest.mark.parametrize('spec', params.SPECS, ids=lambda s: s.name)
+@pytest.mark.parametrize('spec', filter_params.SPECS, ids=lambda s: s.name)
 def test_default_passes_its_own_checks(spec):
     """Every default lies in its range and choices, so the node starts with no overrides."""
-    assert params.validate({spec.name: spec.default}) == []
-    if spec.range is not None:
-        assert spec.range.min <= spec.default <= spec.range.max
+    assert filter_config.validate({spec.name: spec.default}) == []
+    if spec.bounds is not None:
+        assert spec.bounds.low <= spec.default <= spec.bounds.high
     if spec.choices is not None:
         assert spec.default in spec.choices
 
 
 def test_defaults_form_a_valid_set():
     """The default set as a whole passes every cross-field rule."""
-    assert params.validate(params.defaults()) == []
+    assert filter_config.validate(param_schema.defaults(filter_params.SPECS)) == []
 
 
 @pytest.mark.parametrize(
     'spec',
-    [s for s in params.SPECS if s.type in (params.DOUBLE, params.DOUBLE_ARRAY)],
+    [s for s in filter_params.SPECS if s.kind in (param_schema.DOUBLE, param_schema.DOUBLE_ARRAY)],
     ids=lambda s: s.name,
 )
 def test_descriptions_state_units(spec):
@@ -63,7 +63,9 @@ def test_descriptions_state_units(spec):
     assert '[' in spec.description and ']' in spec.description
 
 
-@pytest.mark.parametrize('spec', [s for s in params.SPECS if s.choices], ids=lambda s: s.name)
+@pytest.mark.parametrize(
+    'spec', [s for s in filter_params.SPECS if s.choices], ids=lambda s: s.name
+)
 def test_descriptions_explain_every_choice(spec):
     """
     Each allowed string is explained in the description (catches a choice added in the core
@@ -74,51 +76,53 @@ def test_descriptions_explain_every_choice(spec):
 
 
 @pytest.mark.parametrize(
-    'spec', [s for s in params.SPECS if _numeric(s) and s.range], ids=lambda s: s.name
+    'spec', [s for s in filter_params.SPECS if _numeric(s) and s.bounds], ids=lambda s: s.name
 )
 def test_out_of_range_is_rejected_by_name(spec):
     """A value just outside the range is refused with a reason naming the parameter."""
-    span = spec.range.max - spec.range.min
-    for bad in (spec.range.min - 0.01 * span - 1e-3, spec.range.max + 0.01 * span + 1e-3):
-        reasons = params.validate({spec.name: bad})
+    span = spec.bounds.high - spec.bounds.low
+    for bad in (spec.bounds.low - 0.01 * span - 1e-3, spec.bounds.high + 0.01 * span + 1e-3):
+        reasons = filter_config.validate({spec.name: bad})
         assert reasons and all(spec.name in r for r in reasons)
 
 
-@pytest.mark.parametrize('spec', [s for s in params.SPECS if s.choices], ids=lambda s: s.name)
+@pytest.mark.parametrize(
+    'spec', [s for s in filter_params.SPECS if s.choices], ids=lambda s: s.name
+)
 def test_unknown_choice_is_rejected_listing_choices(spec):
     """A string outside the choices is refused and the reason lists what is allowed."""
-    (reason,) = params.validate({spec.name: 'no_such_choice'})
+    (reason,) = filter_config.validate({spec.name: 'no_such_choice'})
     assert spec.name in reason and all(c in reason for c in spec.choices)
 
 
 def test_integer_is_accepted_for_double_and_coerced():
     """An integer (what `ros2 param set node p 1` sends) is a valid double and becomes a float."""
-    assert params.validate({'qdot_max': 3, 'rate_hz': 100}) == []
-    value = params.coerce(params.SPEC_BY_NAME['qdot_max'], 3)
+    assert filter_config.validate({'max_joint_speed_ratio': 3, 'rate_hz': 100}) == []
+    value = param_schema.coerce(filter_params.SPEC_BY_NAME['max_joint_speed_ratio'], 3)
     assert isinstance(value, float) and value == 3.0
 
 
 @pytest.mark.parametrize(
     'name,value',
     [
-        ('qdot_max', True),
-        ('qdot_max', '3'),
+        ('max_joint_speed_ratio', True),
+        ('max_joint_speed_ratio', '3'),
         ('task_axes', 3),
         ('joint_names', ['a', 1]),
         ('velocity_limits', ['1.0']),
-        ('qdot_max', math.nan),
-        ('qdot_max', math.inf),
+        ('max_joint_speed_ratio', math.nan),
+        ('max_joint_speed_ratio', math.inf),
     ],
 )
 def test_wrong_type_or_non_finite_is_rejected_by_name(name, value):
     """Booleans, strings for numbers, mixed lists and non-finite numbers are refused by name."""
-    reasons = params.validate({name: value})
+    reasons = filter_config.validate({name: value})
     assert reasons and name in reasons[0]
 
 
 def test_unknown_parameter_is_rejected():
     """A misspelt name is reported rather than silently ignored."""
-    assert any('qdotmax' in r for r in params.validate({'qdotmax': 1.0}))
+    assert any('qdotmax' in r for r in filter_config.validate({'qdotmax': 1.0}))
 
 
 # Each cross-field rule: an update that breaks it, and the names its reason must mention.
@@ -132,7 +136,7 @@ CROSS_FIELD = [
     ({'task_axes': ''}, ['task_axes']),
     ({'velocity_limits': [1.0, 0.0, 2.0]}, ['velocity_limits']),
     ({'velocity_limits': [1.0, -2.0]}, ['velocity_limits']),
-    ({'qdot_max': 5.0, 'lambda_max': 0.05}, ['lambda_max', 'qdot_max']),
+    ({'max_joint_speed_ratio': 5.0, 'lambda_max': 0.05}, ['lambda_max', 'max_joint_speed_ratio']),
     ({'rate_hz': 5.0, 'joint_state_timeout': 0.1}, ['joint_state_timeout', 'rate_hz']),
     (
         {'rate_hz': 2.0, 'command_timeout': 0.4, 'stamp_max_age': 0.3, 'joint_state_timeout': 1.0},
@@ -145,7 +149,7 @@ CROSS_FIELD = [
 @pytest.mark.parametrize('update,names', CROSS_FIELD, ids=[str(c[0]) for c in CROSS_FIELD])
 def test_cross_field_rule_rejects_naming_the_parameters(update, names):
     """Each cross-field rule refuses its violation with one reason naming the parameters."""
-    reasons = params.validate(update)
+    reasons = filter_config.validate(update)
     assert len(reasons) == 1
     assert all(name in reasons[0] for name in names)
 
@@ -153,32 +157,32 @@ def test_cross_field_rule_rejects_naming_the_parameters(update, names):
 @pytest.mark.parametrize(
     'update',
     [
-        {'qdot_max': 5.0, 'lambda_max': 0.1},  # eq. 10 exactly
-        {'qdot_max': 5.0, 'lambda_max': 0.05, 'damping_law': 'residual'},
-        {'qdot_max': 5.0, 'lambda_max': 0.05, 'formulation': 'constant'},
+        {'max_joint_speed_ratio': 5.0, 'lambda_max': 0.1},  # eq. 10 exactly
+        {'max_joint_speed_ratio': 5.0, 'lambda_max': 0.05, 'damping_law': 'residual'},
+        {'max_joint_speed_ratio': 5.0, 'lambda_max': 0.05, 'formulation': 'constant'},
         {'rate_hz': 20.0, 'joint_state_timeout': 0.06},
         {'command_timeout': 0.3, 'stamp_max_age': 0.3},
     ],
 )
 def test_cross_field_rules_admit_their_boundary(update):
     """The rules reject only what they must: boundary and out-of-scope cases pass."""
-    assert params.validate(update) == []
+    assert filter_config.validate(update) == []
 
 
 def test_lambda_rule_is_eq10():
     """The lambda_max rule's threshold is eq. 10's 1/(2 qdot_max): at it passes, below fails."""
-    for qdot_max in (0.5, 2.0, 6.25, 40.0):
-        lam = lambda_max_from_qdot_max(qdot_max)
-        assert params.validate({'qdot_max': qdot_max, 'lambda_max': lam * (1 + 1e-9)}) == []
-        assert params.validate({'qdot_max': qdot_max, 'lambda_max': lam * (1 - 1e-6)})
+    for ratio in (0.5, 2.0, 6.25, 40.0):
+        lam = lambda_max_from_qdot_max(ratio)
+        assert filter_config.validate({'max_joint_speed_ratio': ratio, 'lambda_max': lam * (1 + 1e-9)}) == []
+        assert filter_config.validate({'max_joint_speed_ratio': ratio, 'lambda_max': lam * (1 - 1e-6)})
 
 
 def test_solver_config_derives_caps_from_zero():
     """lambda_max = alpha_max = 0 mean "derive": the cap in force is eq. 10's 1/(2 qdot_max)."""
-    cfg = params.solver_config({'qdot_max': 4.0})
+    cfg = filter_config.solver_config({'max_joint_speed_ratio': 4.0})
     assert cfg.lambda_max is None and cfg.alpha_max is None
     assert cfg.lambda_cap == pytest.approx(1.0 / 8.0) and cfg.alpha_cap == cfg.lambda_cap
-    cfg = params.solver_config({'qdot_max': 4.0, 'lambda_max': 0.2, 'alpha_max': 0.01})
+    cfg = filter_config.solver_config({'max_joint_speed_ratio': 4.0, 'lambda_max': 0.2, 'alpha_max': 0.01})
     assert (cfg.lambda_cap, cfg.alpha_cap) == (0.2, 0.01)
 
 
@@ -192,13 +196,13 @@ def test_build_config_carries_every_value():
         'velocity_limits': [1, 2, 3, 4, 5, 6],
         'velocity_limit_scale': 0.7,
         'position_margin': 0.05,
-        'max_linear_speed': 2.0,
-        'max_angular_speed': 3.0,
+        'linear_speed_reject_threshold': 2.0,
+        'angular_speed_reject_threshold': 3.0,
         'formulation': 'variable',
         'damping_law': 'residual',
         'residual_max': 0.1,
     }
-    cfg = params.build_config(values, 6)
+    cfg = filter_config.build_config(values, 6)
     assert cfg.task.axes == ('vx', 'vy', 'wz') and cfg.task.characteristic_length == 0.3
     assert (cfg.twist_scale_linear, cfg.twist_scale_angular) == (0.5, 2.0)
     assert cfg.velocity_limits == (1.0, 2.0, 3.0, 4.0, 5.0, 6.0)
@@ -209,7 +213,7 @@ def test_build_config_carries_every_value():
         'residual',
         0.1,
     )
-    assert params.build_config({}, 6).velocity_limits is None  # empty list: URDF limits
+    assert filter_config.build_config({}, 6).velocity_limits is None  # empty list: URDF limits
 
 
 @pytest.mark.parametrize(
@@ -217,34 +221,34 @@ def test_build_config_carries_every_value():
     [
         ({}, 2, 'task_axes'),  # 6 axes, 2 joints
         ({'velocity_limits': [1.0, 1.0]}, 6, 'velocity_limits'),
-        ({'qdot_max': 5.0, 'lambda_max': 0.05}, 6, 'lambda_max'),
+        ({'max_joint_speed_ratio': 5.0, 'lambda_max': 0.05}, 6, 'lambda_max'),
     ],
 )
 def test_build_config_rejects_naming_the_parameter(update, n, name):
     """Rules that need the joint count (and every validate rule) raise ConfigError by name."""
     with pytest.raises(ConfigError, match=name):
-        params.build_config(update, n)
+        filter_config.build_config(update, n)
 
 
 def test_model_source_prefers_robot_description():
     """robot_description (the URDF text) wins over robot_model when it is not empty."""
-    assert params.model_source({}) == 'puma560'
-    assert params.model_source({'robot_description': '<robot/>'}) == '<robot/>'
+    assert robot_params.model_source({}) == 'puma560'
+    assert robot_params.model_source({'robot_description': '<robot/>'}) == '<robot/>'
 
 
 def test_default_model_loads_with_default_config():
     """The defaults describe a usable arm: the PUMA 560 with six joints and a full 6-D task."""
-    kin = params.load_kinematics({})
+    kin = robot_params.load_kinematics({})
     assert kin.n == 6 and (kin.base_frame, kin.tip_frame) == ('base_link', 'tool')
-    params.build_config({}, kin.n)
+    filter_config.build_config({}, kin.n)
 
 
 def test_bad_model_names_the_parameter():
     """An unknown frame or model raises ModelError whose text says which parameter to fix."""
     with pytest.raises(ModelError, match='tip_frame'):
-        params.load_kinematics({'tip_frame': 'no_such_link'})
+        robot_params.load_kinematics({'tip_frame': 'no_such_link'})
     with pytest.raises(ModelError, match='robot_model'):
-        params.load_kinematics({'robot_model': '/no/such/file.urdf'})
+        robot_params.load_kinematics({'robot_model': '/no/such/file.urdf'})
 
 
 # ------------------------------------------------------------------ shipped YAML files
@@ -260,25 +264,25 @@ def _yaml_params(name):
 def test_builtin_config_files_are_valid(name):
     """The built-in robots' YAML files hold only known parameters and build a config."""
     values = _yaml_params(name)
-    assert set(values) <= set(params.SPEC_BY_NAME)
-    assert params.validate(values) == []
-    kin = params.load_kinematics(values)
-    params.build_config(values, kin.n)
+    assert set(values) <= set(filter_params.SPEC_BY_NAME)
+    assert filter_config.validate(values) == []
+    kin = robot_params.load_kinematics(values)
+    filter_config.build_config(values, kin.n)
 
 
 def test_ur5_config_needs_a_urdf_and_works_with_one():
     """ur5.yaml alone names the missing URDF; with the UR5 URDF it matches the UR joints."""
     values = _yaml_params('ur5.yaml')
-    assert set(values) <= set(params.SPEC_BY_NAME)
-    (reason,) = params.validate(values)
+    assert set(values) <= set(filter_params.SPEC_BY_NAME)
+    (reason,) = filter_config.validate(values)
     assert 'robot_description' in reason and 'robot_model' in reason
     if not UR5_URDF.is_file():
         pytest.skip(f'example-robot-data UR5 URDF not found at {UR5_URDF}')
     values['robot_model'] = str(UR5_URDF)
-    assert params.validate(values) == []
-    kin = params.load_kinematics(values)
+    assert filter_config.validate(values) == []
+    kin = robot_params.load_kinematics(values)
     assert list(kin.joint_names) == values['joint_names']
-    params.build_config(values, kin.n)
+    filter_config.build_config(values, kin.n)
 
 
 # ------------------------------------------------------------------ README table
@@ -287,7 +291,7 @@ def test_ur5_config_needs_a_urdf_and_works_with_one():
 def test_docs_table_has_one_row_per_parameter():
     """The generated table lists every parameter once, with its default."""
     rows = [r for r in param_docs.table().splitlines() if r.startswith('| `')]
-    assert [r.split('`')[1] for r in rows] == [s.name for s in params.SPECS]
+    assert [r.split('`')[1] for r in rows] == [s.name for s in filter_params.SPECS]
 
 
 def test_readme_table_extraction_round_trips():

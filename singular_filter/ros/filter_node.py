@@ -43,33 +43,22 @@ moved meanwhile), so the first cycle afterwards starts from an exact SVD.
 
 from __future__ import annotations
 
-import array
-from dataclasses import dataclass
 import math
-import signal
-import sys
 import time
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist, TwistStamped
 import numpy as np
-from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
-    ParameterDescriptor,
-    SetParametersResult,
-)
-import rclpy
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from singular_filter.core.controller import TeleopController
-from singular_filter.core.errors import ConfigError, InputError, ModelError, SingularFilterError
+from singular_filter.core.errors import ConfigError, InputError, SingularFilterError
 from singular_filter.core.status import describe, Status
 from singular_filter.core.validation import (
     check_stamp,
@@ -77,7 +66,23 @@ from singular_filter.core.validation import (
     map_joint_state,
     resolve_frame,
 )
-from singular_filter.ros import params
+from singular_filter.ros import filter_config, filter_params
+from singular_filter.ros.declare import (
+    coerce_integers,
+    declare,
+    declare_derived,
+    given,
+    plain,
+)
+from singular_filter.ros.diagnostics import (
+    Counters,
+    diagnostic_array,
+    diagnostic_status,
+    LEVELS,
+)
+from singular_filter.ros.param_schema import coerce
+from singular_filter.ros.robot_params import load_kinematics
+from singular_filter.ros.runner import main_exit, run
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 NODE_NAME = 'singular_filter'
@@ -93,24 +98,6 @@ FILTER_STATE_FIELDS = (
     'velocity_scale',
     'status',
 )
-
-_OK, _WARN, _ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
-
-#: diagnostic level of each status. An idle operator (COMMAND_STALE) is normal operation,
-#: damping near a singularity is worth a look, losing the joint state is an error.
-LEVELS = {
-    Status.NO_WARNING: _OK,
-    Status.VELOCITY_LIMITED: _OK,
-    Status.COMMAND_STALE: _OK,
-    Status.DECELERATE_FOR_APPROACHING_SINGULARITY: _WARN,
-    Status.HALT_FOR_SINGULARITY: _WARN,
-    Status.DECELERATE_FOR_LEAVING_SINGULARITY: _WARN,
-    Status.JOINT_BOUND: _WARN,
-    Status.INPUT_REJECTED: _WARN,
-    Status.WAITING_FOR_JOINT_STATE: _WARN,
-    Status.JOINT_STATE_STALE: _ERROR,
-    Status.NON_FINITE_OUTPUT: _ERROR,
-}
 
 _THROTTLE_S = 2.0  # seconds between repeats of one warning
 
@@ -136,80 +123,9 @@ class Tick(NamedTuple):
     state: tuple[float, ...]  # FILTER_STATE_FIELDS without status
 
 
-@dataclass
-class Counters:
-    """Event counts since start-up, reported on /diagnostics."""
-
-    cycles: int = 0
-    late_cycles: int = 0  # cycles that started more than 1.5 periods after the previous one
-    twist_received: int = 0
-    twist_rejected: int = 0
-    unknown_frame: int = 0
-    stamp_rejected: int = 0
-    joint_state_received: int = 0
-    joint_state_rejected: int = 0
-    stale_command_cycles: int = 0
-    stale_joint_state_cycles: int = 0
-    core_errors: int = 0
-    parameter_updates: int = 0
-    parameter_rejections: int = 0
-
-    def as_dict(self) -> dict[str, int]:
-        return dict(self.__dict__)
-
-
 _NAN_STATE = (math.nan,) * (len(FILTER_STATE_FIELDS) - 1)
 _ZERO_TWIST = np.zeros(6)
 _ZERO_TWIST.setflags(write=False)
-
-
-def descriptor_for(spec: params.ParamSpec) -> ParameterDescriptor:
-    """
-    The ParameterDescriptor of a spec.
-
-    Doubles (and double arrays) are dynamically typed so that an integer, as
-    ``ros2 param set node p 1`` or ``-p p:=1`` sends it, is accepted; a pre-set callback
-    turns it into a double before rclpy checks the FloatingPointRange, and the on-set
-    callback rejects anything that is not a number.
-    """
-    text = spec.description
-    if spec.choices:
-        text += ' Choices: ' + ', '.join(spec.choices) + '.'
-    d = ParameterDescriptor(description=text, read_only=spec.read_only)
-    if spec.choices:
-        d.additional_constraints = 'one of: ' + ', '.join(spec.choices)
-    if spec.type in (params.DOUBLE, params.DOUBLE_ARRAY):
-        d.dynamic_typing = True
-    if spec.range is not None and spec.type == params.DOUBLE:
-        d.floating_point_range = [
-            FloatingPointRange(
-                from_value=float(spec.range.min),
-                to_value=float(spec.range.max),
-                step=float(spec.range.step),
-            )
-        ]
-    elif spec.range is not None and spec.type == params.INTEGER:
-        d.integer_range = [
-            IntegerRange(
-                from_value=int(spec.range.min),
-                to_value=int(spec.range.max),
-                step=int(spec.range.step),
-            )
-        ]
-    return d
-
-
-_STATIC_TYPES = {
-    params.STRING_ARRAY: Parameter.Type.STRING_ARRAY,
-    params.DOUBLE_ARRAY: Parameter.Type.DOUBLE_ARRAY,
-}
-
-
-def _plain(value: Any) -> Any:
-    """A parameter value as plain Python (rclpy returns arrays as array.array)."""
-    if isinstance(value, (array.array, tuple)):
-        return list(value)
-    return value
 
 
 class FilterNode(Node):
@@ -229,15 +145,23 @@ class FilterNode(Node):
     # ------------------------------------------------------------------ set-up
     def _setup(self) -> None:
         self.counters = Counters()
-        for spec in params.SPECS:
-            self._declare(spec)
-        values = self._read_all()
-        reasons = params.validate(values)
+        table = filter_params.SPEC_BY_NAME
+        values = declare(self, filter_params.SPECS)
+        derived = [spec for spec in filter_params.SPECS if spec.derived]
+        values.update({spec.name: given(self, spec) or [] for spec in derived})
+        reasons = filter_config.validate(values)
         if reasons:
             raise ConfigError('; '.join(reasons))
-        values = {k: params.coerce(params.SPEC_BY_NAME[k], x) for k, x in values.items()}
-        self.kinematics = params.load_kinematics(values)
-        config = params.build_config(values, self.kinematics.n)
+        values = {k: coerce(table[k], x) for k, x in values.items()}
+        self.kinematics = load_kinematics(values)
+        # declared with what is in force, so a dump shows it and loads back unchanged
+        values['joint_names'] = declare_derived(
+            self, table['joint_names'], list(self.kinematics.joint_names)
+        )
+        values['velocity_limits'] = declare_derived(
+            self, table['velocity_limits'], self.kinematics.velocity_limits.tolist()
+        )
+        config = filter_config.build_config(values, self.kinematics.n)
         self.controller = TeleopController(self.kinematics, config)
         self.values = values
         self.joint_names = tuple(self.kinematics.joint_names)
@@ -274,7 +198,7 @@ class FilterNode(Node):
             values['diagnostics_period'], self._publish_diagnostics
         )
 
-        self.add_pre_set_parameters_callback(self._coerce_numbers)
+        self.add_pre_set_parameters_callback(coerce_integers(filter_params.SPEC_BY_NAME))
         self.add_on_set_parameters_callback(self._check_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self.get_logger().info(
@@ -282,66 +206,27 @@ class FilterNode(Node):
             f'{list(self.joint_names)}, {config.solver.formulation} at {values["rate_hz"]:g} Hz'
         )
 
-    def _declare(self, spec: params.ParamSpec) -> None:
-        descriptor = descriptor_for(spec)
-        empty_array = spec.type in _STATIC_TYPES and not spec.default
-        if empty_array and descriptor.dynamic_typing:
-            # an empty list would be typed as a byte array: declare it unset instead
-            self.declare_parameter(spec.name, None, descriptor)
-        elif empty_array:
-            self.declare_parameter(spec.name, _STATIC_TYPES[spec.type], descriptor)
-        else:
-            self.declare_parameter(spec.name, spec.default, descriptor)
-
-    def _read_all(self) -> dict[str, Any]:
-        values = {}
-        for spec in params.SPECS:
-            p = self.get_parameter_or(spec.name)  # unset (empty-list default) -> NOT_SET
-            values[spec.name] = (
-                spec.default if p.type_ == Parameter.Type.NOT_SET else _plain(p.value)
-            )
-        return values
-
     # ------------------------------------------------------------------ parameters
-    def _coerce_numbers(self, parameters: list[Parameter]) -> list[Parameter]:
-        """Pre-set: integers sent to a double (array) parameter become doubles."""
-        out = []
-        for p in parameters:
-            spec = params.SPEC_BY_NAME.get(p.name)
-            if (
-                spec is not None
-                and spec.type == params.DOUBLE
-                and p.type_ == Parameter.Type.INTEGER
-            ):
-                p = Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
-            elif (
-                spec is not None
-                and spec.type == params.DOUBLE_ARRAY
-                and p.type_ == Parameter.Type.INTEGER_ARRAY
-            ):
-                p = Parameter(p.name, Parameter.Type.DOUBLE_ARRAY, [float(x) for x in p.value])
-            out.append(p)
-        return out
-
     def _check_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
         """On-set: validate the whole prospective set and build its config (nothing applied)."""
         self._pending = None
         updates = {}
         for p in parameters:
-            if p.name not in params.SPEC_BY_NAME:
+            if p.name not in filter_params.SPEC_BY_NAME:
                 continue  # e.g. use_sim_time: not ours to judge
             if p.type_ == Parameter.Type.NOT_SET:
                 return self._refuse(f'{p.name} cannot be unset')
-            updates[p.name] = _plain(p.value)
+            updates[p.name] = plain(p.value)
         if not updates:
             return SetParametersResult(successful=True)
         prospective = {**self.values, **updates}
-        reasons = params.validate(prospective)
+        reasons = filter_config.validate(prospective)
         if reasons:
             return self._refuse('; '.join(reasons))
-        prospective = {k: params.coerce(params.SPEC_BY_NAME[k], x) for k, x in prospective.items()}
+        table = filter_params.SPEC_BY_NAME
+        prospective = {k: coerce(table[k], x) for k, x in prospective.items()}
         try:
-            config = params.build_config(prospective, self.kinematics.n)
+            config = filter_config.build_config(prospective, self.kinematics.n)
         except ConfigError as exc:
             return self._refuse(str(exc))
         self._pending = (prospective, config)
@@ -386,7 +271,12 @@ class FilterNode(Node):
     def _store_twist(self, linear, angular, frame: str, now: float) -> None:
         v = self.values
         try:
-            twist = check_twist(linear, angular, v['max_linear_speed'], v['max_angular_speed'])
+            twist = check_twist(
+                linear,
+                angular,
+                v['linear_speed_reject_threshold'],
+                v['angular_speed_reject_threshold'],
+            )
         except SingularFilterError as exc:
             self._reject_twist(str(exc), now)
             return
@@ -486,7 +376,7 @@ class FilterNode(Node):
             # the speeds act for one period, computed from a joint state `age` old
             out = self.controller.update(self._joint.q, twist, frame, 1.0 / v['rate_hz'], age)
         except InputError as exc:
-            # e.g. max_linear_speed lowered below a twist accepted earlier: the input is
+            # e.g. linear_speed_reject_threshold lowered below a twist accepted earlier: the input is
             # what is refused, not the computation
             self._warn('input', f'input refused by the core, holding still: {exc}')
             status = Status.INPUT_REJECTED
@@ -536,42 +426,26 @@ class FilterNode(Node):
         tick = self.last_tick
         worst = self._period_worst or tick
         self._period_worst = None
-        status = DiagnosticStatus(
-            name=f'{self.get_name()}: filter',
-            hardware_id=f'{self.kinematics.base_frame}->{self.kinematics.tip_frame}',
-        )
-        if tick is None:
-            status.level, status.message = _WARN, 'no cycle yet'
-        else:
-            status.level = LEVELS[worst.status]
-            status.message = worst.message
-        values = {
-            'status': '' if tick is None else tick.status.name,
-            'status_code': '' if tick is None else str(int(tick.status)),
-        }
-        if tick is not None:
-            values.update(
-                {name: repr(float(x)) for name, x in zip(FILTER_STATE_FIELDS[:-1], tick.state)}
-            )
-        values.update({k: str(c) for k, c in self.counters.as_dict().items()})
-        values['formulation'] = self.values['formulation']
-        values['rate_hz'] = repr(float(self.values['rate_hz']))
         # the rate the loop really ran at since the last report, by the monotonic clock
         now, cycles = time.monotonic(), self.counters.cycles
         last_time, last_cycles = self._last_diag
         self._last_diag = (now, cycles)
         achieved = (cycles - last_cycles) / (now - last_time) if now > last_time else math.nan
-        values['achieved_rate_hz'] = repr(float(achieved))
-        if tick is not None and status.level == _OK and achieved < 0.9 * self.values['rate_hz']:
-            status.level = _WARN
-            status.message = (
-                f'loop running at {achieved:.0f} Hz of {self.values["rate_hz"]:g} '
-                f'Hz requested (CPU overloaded?)'
-            )
-        status.values = [KeyValue(key=k, value=x) for k, x in values.items()]
-        msg = DiagnosticArray(status=[status])
-        msg.header.stamp = self.get_clock().now().to_msg()
-        self._diag_pub.publish(msg)
+        status = diagnostic_status(
+            name=f'{self.get_name()}: filter',
+            hardware_id=f'{self.kinematics.base_frame}->{self.kinematics.tip_frame}',
+            latest=tick,
+            worst=worst,
+            state_fields=FILTER_STATE_FIELDS[:-1],
+            counters=self.counters,
+            settings={
+                'formulation': self.values['formulation'],
+                'rate_hz': repr(float(self.values['rate_hz'])),
+            },
+            achieved_rate_hz=achieved,
+            rate_hz=self.values['rate_hz'],
+        )
+        self._diag_pub.publish(diagnostic_array(status, self.get_clock().now().to_msg()))
 
     # ------------------------------------------------------------------ shutdown
     def publish_zeros(self) -> None:
@@ -594,13 +468,14 @@ def _xyz(vector) -> tuple[float, float, float]:
     return (vector.x, vector.y, vector.z)
 
 
-def _interrupt(signum, frame):
-    raise KeyboardInterrupt
+def make_executor(node: FilterNode):
+    """
+    Build the executor the node's ``executor`` parameter names (filter_params: measured cost).
 
-
-def _make_executor(kind: str):
-    """The executor named by the ``executor`` parameter (see params.py for the measured cost)."""
-    if kind == 'events':
+    The runner drives it with ``spin_once``: the EventsExecutor of rclpy 7.1.6 (Jazzy) never
+    fired timers from ``spin()`` in our test, but does from ``spin_once``.
+    """
+    if node.values['executor'] == 'events':
         from rclpy.experimental import EventsExecutor
 
         return EventsExecutor()
@@ -609,42 +484,12 @@ def _make_executor(kind: str):
 
 def main(args=None) -> None:
     """
-    Console entry point ``filter_node``; exits with status 2 on a bad configuration.
+    Console entry point ``filter_node``.
 
-    The Jazzy pattern, with one change: rclpy's own signal handler shuts the context down
-    before ``finally`` runs, after which nothing can be published, so the zero command on
-    Ctrl-C (SIGINT) or ``kill``/launch (SIGTERM) would be lost. Python's handlers are used
-    instead (both raise KeyboardInterrupt), the zeros go out, then the context is shut down.
+    Exits with status 0 on SIGINT / SIGTERM after publishing zeros, 2 on a bad
+    configuration (one FATAL line); see :mod:`singular_filter.ros.runner`.
     """
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    node = None
-    code = 0
-    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        node = FilterNode()
-        # Both installed explicitly: a process started in the background by a
-        # non-interactive shell inherits SIGINT as ignored, and would never stop on Ctrl-C.
-        for sig in previous:
-            signal.signal(sig, _interrupt)
-        executor = _make_executor(node.values['executor'])
-        executor.add_node(node)
-        # spin_once in a loop, not executor.spin(): the EventsExecutor of rclpy 7.1.6 (Jazzy)
-        # never fired timers from spin() in our test, but does from spin_once.
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ConfigError, ModelError) as exc:
-        rclpy.logging.get_logger(NODE_NAME).fatal(f'cannot start: {exc}')
-        code = 2
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-        if node is not None:
-            node.destroy_node()  # publishes zeros first
-        rclpy.try_shutdown()
-    if code:
-        sys.exit(code)
+    main_exit(run(FilterNode, NODE_NAME, args=args, make_executor=make_executor))
 
 
 if __name__ == '__main__':

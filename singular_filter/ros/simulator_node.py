@@ -15,33 +15,28 @@ clamps at the URDF position limits (the clamped joint reports speed 0; a throttl
 and the counter ``clamp_events`` report it), and rejects non-finite or wrong-length commands
 with a throttled warning (counter ``rejected_commands``), never integrating them.
 
-Parameters (read at start-up): ``robot_description`` (URDF XML), ``robot_model`` (built-in
-name or URDF path, used when robot_description is empty; default puma560), ``base_frame``,
-``tip_frame``, ``joint_names`` (same meaning as for the filter node, so both nodes agree on
-the joint order), ``initial_positions`` [rad] (empty: the built-in model's home pose of
-:data:`singular_filter.core.models.HOME_POSES`, else 0 clipped into the limits),
-``rate_hz`` [Hz], ``command_timeout`` [s].
+Parameters: :mod:`singular_filter.ros.simulator_params` (read at start-up).
 """
 
 from __future__ import annotations
 
-import sys
 import time
 
 import numpy as np
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
-from singular_filter.core.errors import SingularFilterError
+from singular_filter.core.errors import ConfigError, SingularFilterError
 from singular_filter.core.joint_integrator import JointIntegrator
-from singular_filter.core.kinematics import ArmKinematics
 from singular_filter.core.models import HOME_POSES
+from singular_filter.ros import simulator_params
+from singular_filter.ros.declare import declare, declare_derived, given
+from singular_filter.ros.param_schema import coerce
 from singular_filter.ros.publish import publish_unless_shutting_down
+from singular_filter.ros.robot_params import load_kinematics
+from singular_filter.ros.runner import main_exit, run
 from std_msgs.msg import Float64MultiArray
 
+NODE_NAME = 'joint_simulator'
 _WARN_PERIOD = 1.0  # s between repeated warnings of one kind
 
 
@@ -58,72 +53,29 @@ class JointSimulator(Node):
     """The simulator node; see the module docstring for topics and parameters."""
 
     def __init__(self, **kwargs) -> None:
-        super().__init__('joint_simulator', **kwargs)
-        ro = {'read_only': True}
-        desc = self.declare_parameter(
-            'robot_description',
-            '',
-            ParameterDescriptor(description='URDF XML; empty: use robot_model', **ro),
-        ).value
-        model = self.declare_parameter(
-            'robot_model',
-            'puma560',
-            ParameterDescriptor(description='built-in model name or URDF file path', **ro),
-        ).value
-        base = self.declare_parameter(
-            'base_frame', '', ParameterDescriptor(description='chain root; empty: URDF root', **ro)
-        ).value
-        tip = self.declare_parameter(
-            'tip_frame',
-            '',
-            ParameterDescriptor(description='chain tip; empty: deepest link', **ro),
-        ).value
-        names = self.declare_parameter(
-            'joint_names',
-            Parameter.Type.STRING_ARRAY,
-            ParameterDescriptor(
-                description='joint order of commands and joint_states; unset: chain order', **ro
-            ),
-        ).value
-        q0 = self.declare_parameter(
-            'initial_positions',
-            Parameter.Type.DOUBLE_ARRAY,
-            ParameterDescriptor(
-                description='initial joint positions [rad], joint_names order; unset: home '
-                'pose of the built-in model, else 0 clipped into the limits',
-                **ro,
-            ),
-        ).value
-        rate = self.declare_parameter(
-            'rate_hz',
-            250.0,
-            ParameterDescriptor(
-                description='joint_states publication rate [Hz] (integration is exact at '
-                'any rate)',
-                floating_point_range=[FloatingPointRange(from_value=1.0, to_value=2000.0)],
-                **ro,
-            ),
-        ).value
-        timeout = self.declare_parameter(
-            'command_timeout',
-            0.1,
-            ParameterDescriptor(
-                description='joints stop when no valid command arrived for this long [s]',
-                floating_point_range=[FloatingPointRange(from_value=1e-3, to_value=10.0)],
-                **ro,
-            ),
-        ).value
+        super().__init__(NODE_NAME, **kwargs)
+        try:
+            self._setup()
+        except BaseException:
+            super().destroy_node()
+            raise
 
-        source = desc if desc else model
-        self.kinematics = ArmKinematics.load(
-            source,
-            base_frame=base or None,
-            tip_frame=tip or None,
-            joint_names=list(names) if names else None,
-        )
-        k = self.kinematics
-        if q0 is None or len(q0) == 0:
-            q0 = default_initial_positions(model, k.lower, k.upper, bool(desc))
+    def _setup(self) -> None:
+        table = simulator_params.SPEC_BY_NAME
+        values = declare(self, simulator_params.SPECS)
+        for spec in simulator_params.SPECS:
+            if spec.derived:
+                values[spec.name] = given(self, spec) or []
+        reasons = simulator_params.validate(values)
+        if reasons:
+            raise ConfigError('; '.join(reasons))
+        values = {k: coerce(table[k], x) for k, x in values.items()}
+        self.kinematics = k = load_kinematics(values)
+        values['joint_names'] = declare_derived(self, table['joint_names'], list(k.joint_names))
+        from_description = bool(values['robot_description'].strip())
+        home = default_initial_positions(values['robot_model'], k.lower, k.upper, from_description)
+        q0 = declare_derived(self, table['initial_positions'], home.tolist())
+        rate, timeout = values['rate_hz'], values['command_timeout']
         self.integrator = JointIntegrator(k.lower, k.upper, list(q0), float(timeout))
         self.rejected_commands = 0
 
@@ -176,24 +128,15 @@ class JointSimulator(Node):
         return self.integrator.clamp_events
 
 
-def main(args=None) -> int:
-    """Entry point of ``ros2 run singular_filter simulator_node``; returns the exit status."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = JointSimulator()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except SingularFilterError as exc:  # bad model or parameters: say why, no traceback
-        print(f'joint_simulator: {exc}', file=sys.stderr)
-        return 1
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+def main(args=None) -> None:
+    """
+    Console entry point ``simulator_node``.
+
+    Exits with status 0 on SIGINT / SIGTERM, 2 on a bad model or parameters (one FATAL
+    line); see :mod:`singular_filter.ros.runner`.
+    """
+    main_exit(run(JointSimulator, NODE_NAME, args=args))
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    main()

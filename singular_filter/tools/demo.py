@@ -117,7 +117,7 @@ def parse_args(argv=None) -> argparse.Namespace:
         action='append',
         default=[],
         metavar='NAME:=VALUE',
-        help='extra parameter for the filter node, e.g. qdot_max:=10 (repeatable)',
+        help='extra parameter for the filter node, e.g. max_joint_speed_ratio:=10 (repeatable)',
     )
     p.add_argument('--no-plot', action='store_true', help='skip the PNG')
     p.add_argument(

@@ -1,5 +1,5 @@
 """
-The README's parameter table, generated from :data:`singular_filter.ros.params.SPECS`.
+The README's parameter table, generated from :data:`singular_filter.ros.filter_params.SPECS`.
 
 ``python -m singular_filter.tools.param_docs`` prints the Markdown table that belongs between the
 ``<!-- params:begin -->`` and ``<!-- params:end -->`` markers of README.md;
@@ -13,13 +13,16 @@ import argparse
 from pathlib import Path
 import sys
 
-from singular_filter.ros.params import ParamSpec, SPECS
+from singular_filter.ros.filter_params import SPECS
+from singular_filter.ros.param_schema import ParamSpec
 
 BEGIN = '<!-- params:begin -->'
 END = '<!-- params:end -->'
 
 
 def _default(spec: ParamSpec) -> str:
+    if spec.derived:
+        return 'from the model'
     value = spec.default
     if isinstance(value, str):
         return f'`"{value}"`'
@@ -31,9 +34,9 @@ def _default(spec: ParamSpec) -> str:
 def _allowed(spec: ParamSpec) -> str:
     if spec.choices:
         return ', '.join(f'`{c}`' for c in spec.choices)
-    if spec.range is not None:
-        text = f'[{spec.range.min:g}, {spec.range.max:g}]'
-        return text + (f' step {spec.range.step:g}' if spec.range.step else '')
+    if spec.bounds is not None:
+        text = f'[{spec.bounds.low:g}, {spec.bounds.high:g}]'
+        return text + (f' step {spec.bounds.step:g}' if spec.bounds.step else '')
     return ''
 
 
@@ -53,7 +56,7 @@ def table() -> str:
             + ' | '.join(
                 (
                     f'`{s.name}`',
-                    s.type,
+                    s.kind,
                     _default(s),
                     _allowed(s),
                     'yes' if s.read_only else '',
@@ -67,8 +70,9 @@ def table() -> str:
 
 def readme_table(text: str) -> str | None:
     """
-    What ``text`` holds between the markers (stripped of surrounding blank lines), or
-    None when the markers are absent.
+    Return what ``text`` holds between the markers, or None when they are absent.
+
+    Surrounding blank lines are stripped.
     """
     start, stop = text.find(BEGIN), text.find(END)
     if start < 0 or stop < start:
@@ -76,15 +80,37 @@ def readme_table(text: str) -> str | None:
     return text[start + len(BEGIN) : stop].strip('\n') + '\n'
 
 
+def write_table(path: Path) -> bool:
+    """Replace the table between the markers of ``path``; return False if it has none."""
+    text = path.read_text(encoding='utf-8')
+    start, stop = text.find(BEGIN), text.find(END)
+    if start < 0 or stop < start:
+        return False
+    path.write_text(
+        text[: start + len(BEGIN)] + '\n' + table() + '\n' + text[stop:], encoding='utf-8'
+    )
+    return True
+
+
 def main(argv: list[str] | None = None) -> int:
+    """Print the table, check it against a README (``--check``) or rewrite it (``--write``)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument(
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument(
         '--check',
         metavar='README',
         type=Path,
         help='compare with the table in this file instead of printing',
     )
+    group.add_argument(
+        '--write', metavar='README', type=Path, help='replace the table in this file'
+    )
     args = parser.parse_args(argv)
+    if args.write is not None:
+        if write_table(args.write):
+            return 0
+        print(f'{args.write}: no {BEGIN} ... {END} markers', file=sys.stderr)
+        return 1
     if args.check is None:
         sys.stdout.write(table())
         return 0
@@ -95,7 +121,7 @@ def main(argv: list[str] | None = None) -> int:
     if current != table():
         print(
             f'{args.check}: parameter table is out of date; regenerate it with '
-            'python -m singular_filter.tools.param_docs',
+            'python -m singular_filter.tools.param_docs --write README.md',
             file=sys.stderr,
         )
         return 1

@@ -1,0 +1,135 @@
+"""
+Checking a set of filter-node parameter values, and turning it into the core's configuration.
+
+:func:`validate` gives every reason a set is unusable (per-field and cross-field) in one
+place, so a rejected ``ros2 param set`` names all of them and leaves the old set in force;
+:func:`build_config` gives the :class:`~singular_filter.core.controller.ControllerConfig`.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+from singular_filter.core.controller import ControllerConfig
+from singular_filter.core.damping import lambda_max_from_qdot_max
+from singular_filter.core.errors import ConfigError
+from singular_filter.core.solver import SolverConfig
+from singular_filter.core.task_space import TaskSpace
+from singular_filter.ros.filter_params import SPECS
+from singular_filter.ros.param_schema import check_fields, defaults
+from singular_filter.ros.robot_params import robot_reasons
+
+
+def _cross_field_reasons(v: Mapping[str, Any]) -> list[str]:
+    """Rules that involve several parameters; ``v`` has passed the per-field checks."""
+    reasons = robot_reasons(v)
+    try:
+        TaskSpace.parse(v['task_axes'], float(v['characteristic_length']))
+    except ConfigError as exc:
+        reasons.append(f'task_axes={v["task_axes"]!r}: {exc}')
+    bad_limits = [x for x in v['velocity_limits'] if not (float(x) > 0.0)]
+    if bad_limits:
+        reasons.append(
+            f'velocity_limits={list(v["velocity_limits"])} must all be > 0 '
+            f"(got {bad_limits}); leave it out to use the URDF's limits"
+        )
+    if (
+        v['damping_law'] == 'joint_speed'
+        and v['formulation'] not in ('pseudoinverse', 'constant')
+        and v['lambda_max'] > 0.0
+    ):
+        ratio = float(v['max_joint_speed_ratio'])
+        needed = lambda_max_from_qdot_max(ratio)
+        if v['lambda_max'] < needed:
+            reasons.append(
+                f'lambda_max={v["lambda_max"]:g} is below 1/(2*max_joint_speed_ratio)='
+                f'{needed:g} (eq. 10): the joint-speed bound max_joint_speed_ratio={ratio:g} '
+                f'would not hold near a singularity; raise lambda_max to >= {needed:g} or '
+                'set 0 to derive it'
+            )
+    period = 1.0 / float(v['rate_hz'])
+    for name in ('command_timeout', 'joint_state_timeout'):
+        if v[name] <= period:
+            reasons.append(
+                f'{name}={v[name]:g} s must exceed one loop period 1/rate_hz='
+                f'{period:g} s, or every input looks stale between two cycles; '
+                f'raise {name} or rate_hz'
+            )
+    if v['stamp_max_age'] > v['command_timeout']:
+        reasons.append(
+            f'stamp_max_age={v["stamp_max_age"]:g} s exceeds command_timeout='
+            f'{v["command_timeout"]:g} s: a command already older than the '
+            'timeout would be accepted; lower stamp_max_age'
+        )
+    return reasons
+
+
+def validate(values: Mapping[str, Any]) -> list[str]:
+    """
+    Give the reasons why ``values`` is not a usable parameter set (empty list: it is).
+
+    Names absent from ``values`` take their default, so a partial update can be checked by
+    passing the current set updated with the new values. Unknown names, wrong types, values
+    outside their range or choices, and the cross-field rules each give one reason that
+    names the parameter and its value.
+    """
+    reasons = check_fields(SPECS, values)
+    if reasons:  # cross-field rules assume well-typed fields
+        return reasons
+    return _cross_field_reasons({**defaults(SPECS), **values})
+
+
+def _complete(values: Mapping[str, Any]) -> dict[str, Any]:
+    reasons = validate(values)
+    if reasons:
+        raise ConfigError('; '.join(reasons))
+    return {**defaults(SPECS), **values}
+
+
+def solver_config(values: Mapping[str, Any]) -> SolverConfig:
+    """Return the :class:`SolverConfig` of a parameter set (0 -> None for the derived caps)."""
+    v = _complete(values)
+    return SolverConfig(
+        formulation=v['formulation'],
+        damping_law=v['damping_law'],
+        qdot_max=float(v['max_joint_speed_ratio']),
+        lambda_max=float(v['lambda_max']) or None,
+        alpha_law=v['alpha_law'],
+        alpha_max=float(v['alpha_max']) or None,
+        residual_max=float(v['residual_max']),
+        kappa_max=float(v['kappa_max']),
+        estimator=v['estimator'],
+        same_cycle_correction=bool(v['same_cycle_correction']),
+    ).validate()
+
+
+def build_config(values: Mapping[str, Any], n: int) -> ControllerConfig:
+    """
+    Build the core's :class:`ControllerConfig` for an arm of ``n`` joints.
+
+    Raises ConfigError whose message lists every reason (the same reasons as
+    :func:`validate`, plus those that need ``n``: more task axes than joints, a
+    ``velocity_limits`` list of the wrong length, and any rule of ``ControllerConfig.validate``).
+    """
+    v = _complete(values)
+    task = TaskSpace.parse(v['task_axes'], float(v['characteristic_length']))
+    task.validate_for(n)
+    limits = [float(x) for x in v['velocity_limits']]
+    if limits and len(limits) != n:
+        raise ConfigError(
+            f'velocity_limits has {len(limits)} entries but the arm has {n} '
+            'joints: give one limit per joint in joint_names order, or none'
+        )
+    config = ControllerConfig(
+        solver=solver_config(v),
+        task=task,
+        twist_scale_linear=float(v['twist_scale_linear']),
+        twist_scale_angular=float(v['twist_scale_angular']),
+        velocity_limits=tuple(limits) if limits else None,
+        velocity_limit_scale=float(v['velocity_limit_scale']),
+        position_margin=float(v['position_margin']),
+        max_linear_speed=float(v['linear_speed_reject_threshold']),
+        max_angular_speed=float(v['angular_speed_reject_threshold']),
+    )
+    config.validate(n)
+    return config

@@ -1,0 +1,300 @@
+"""
+The filter node's parameters, declared once: type, default, units, range, read-only flag.
+
+The table is the one source of truth: :mod:`.declare` turns it into ``ParameterDescriptor``
+objects, :mod:`singular_filter.tools.param_docs` into the README table, and
+:mod:`.filter_config` checks a set of values and turns it into the core's configuration.
+The solver's defaults are read from :class:`~singular_filter.core.solver.SolverConfig`, so
+the library and the node cannot drift apart. A value of ``0`` for ``lambda_max`` /
+``alpha_max`` means "derive it" (from eq. 10), because ROS parameters have no ``None``.
+
+Task units: the solver works on the scaled task vector of
+:mod:`singular_filter.core.task_space` (angular rows times the characteristic length L), so
+singular values and lambda are in m/rad and ``max_joint_speed_ratio`` is in rad/m: the
+joint-speed norm [rad/s] allowed per 1 m/s of commanded task speed (the paper's
+``qdot_max``).
+"""
+
+from __future__ import annotations
+
+from singular_filter.core.damping import DAMPING_LAWS
+from singular_filter.core.solver import ALPHA_LAWS, ESTIMATORS, FORMULATIONS, SolverConfig
+from singular_filter.core.task_space import AXES
+from singular_filter.ros.param_schema import (
+    BOOL,
+    by_name,
+    DOUBLE,
+    DOUBLE_ARRAY,
+    ParamRange,
+    ParamSpec,
+    STRING,
+)
+from singular_filter.ros.robot_params import ROBOT_SPECS
+
+EXECUTORS = ('events', 'single_threaded')
+
+_SOLVER = SolverConfig()  # the library's defaults are the node's defaults
+
+#: The table. Order is the README order: model, task, solver, loop, input, limits, output.
+SPECS: tuple[ParamSpec, ...] = ROBOT_SPECS + (
+    # --- task space ---
+    ParamSpec(
+        'task_axes',
+        STRING,
+        'vx,vy,vz,wx,wy,wz',
+        'Commanded twist components, comma separated, among ' + ','.join(AXES) + '; at '
+        'most as many as joints (e.g. vx,vy for a planar arm). Other components of the '
+        'command are ignored. Default: the full 6-D twist.',
+    ),
+    ParamSpec(
+        'characteristic_length',
+        DOUBLE,
+        1.0,
+        'L [m]: one radian of tool rotation counts like L metres of travel, so singular '
+        "values of the scaled Jacobian are in m/rad. Default 1.0 reproduces the paper's "
+        'unscaled Jacobian; the tool length (0.1-0.3 m) protects orientation less.',
+        ParamRange(1e-3, 100.0),
+    ),
+    # --- solver (Maciejewski & Klein 1988) ---
+    ParamSpec(
+        'formulation',
+        STRING,
+        _SOLVER.formulation,
+        'Solver: filtered = numerical filtering, eq. 27 (damps only the estimated '
+        'singular direction); variable = damped least squares with a damping law; '
+        'constant = fixed lambda_max; pseudoinverse = undamped baseline; *_exact = the '
+        'same with an exact SVD (reference, slower).',
+        choices=FORMULATIONS,
+    ),
+    ParamSpec(
+        'damping_law',
+        STRING,
+        _SOLVER.damping_law,
+        'How lambda follows the singular value: joint_speed = eq. 14 (bounds the '
+        'joint-speed norm by max_joint_speed_ratio), residual = eq. 16 (bounds the added tracking '
+        'error by residual_max), condition = eq. 18 (bounds the condition number by '
+        'kappa_max). Always capped by lambda_max. Only joint_speed bounds the joint speed: '
+        'residual and condition give little or no damping at a singularity.',
+        choices=DAMPING_LAWS,
+    ),
+    ParamSpec(
+        'max_joint_speed_ratio',
+        DOUBLE,
+        6.25,
+        'Bound on the joint-speed norm per unit task speed [rad/m, i.e. rad/s per m/s] '
+        'that eqs. 10 and 14 enforce. Default 6.25 gives lambda_max = 1/(2*6.25) = 0.08 '
+        "m/rad from eq. 10, the paper's PUMA value; damping starts below sigma = "
+        '1/max_joint_speed_ratio = 0.16 m/rad.',
+        ParamRange(1e-2, 1e4),
+    ),
+    ParamSpec(
+        'lambda_max',
+        DOUBLE,
+        _SOLVER.lambda_max or 0.0,
+        'Cap on the damping factor lambda [m/rad]. 0: derive from eq. 10, 1/(2*max_joint_speed_ratio), '
+        'which alone bounds the joint-speed norm by max_joint_speed_ratio per unit command.',
+        ParamRange(0.0, 100.0),
+    ),
+    ParamSpec(
+        'alpha_law',
+        STRING,
+        _SOLVER.alpha_law,
+        'Filter gain alpha of eq. 27: joint_speed = eq. 14 evaluated at the estimated '
+        "minimum singular value (the paper's 2-link runs); constant = alpha_max always "
+        '(its PUMA runs); command = beyond the paper, eq. 14 with the joint-speed budget '
+        'of the whole command given to its singular component, so a command with a small '
+        "singular part is damped less. Default command: on the paper's 2-link internal "
+        'singularity it cuts the error integral from 10.1 cm to 0.5 cm within the bound '
+        '(docs/reproduction.md).',
+        choices=ALPHA_LAWS,
+    ),
+    ParamSpec(
+        'alpha_max',
+        DOUBLE,
+        _SOLVER.alpha_max or 0.0,
+        'Cap (or constant value) of the filter gain alpha [m/rad]. 0: equal to the '
+        'lambda_max in force. Used by the filtered formulations only.',
+        ParamRange(0.0, 100.0),
+    ),
+    ParamSpec(
+        'same_cycle_correction',
+        BOOL,
+        _SOLVER.same_cycle_correction,
+        "Beyond the paper: when this cycle's estimate of sigma_min needs more damping than "
+        "the previous cycle's estimate gave, factor once more with it, so the joint-speed "
+        "bound holds in this very cycle. Default true: without it the paper's scheme "
+        'exceeded the bound 5.9x where two small singular values cross '
+        '(docs/reproduction.md, modified trajectory C). Costs a second Cholesky only in '
+        'the cycles that need it.',
+    ),
+    ParamSpec(
+        'estimator',
+        STRING,
+        _SOLVER.estimator,
+        "Estimate of sigma_min from u' = A^-1 u: norm = eq. 25 (1/||u'||), rayleigh = the "
+        "Rayleigh quotient u.u'/||u'||^2, never larger (so never less damping).",
+        choices=ESTIMATORS,
+    ),
+    ParamSpec(
+        'residual_max',
+        DOUBLE,
+        _SOLVER.residual_max,
+        'Delta R_max of eq. 16: largest relative tracking error the residual law may add '
+        '[1]. Default 0.05 (5 %). Used by damping_law=residual only.',
+        ParamRange(1e-3, 0.999),
+    ),
+    ParamSpec(
+        'kappa_max',
+        DOUBLE,
+        _SOLVER.kappa_max,
+        'kappa_max of eq. 18: largest condition number of J J^T + lambda^2 I [1]. Default '
+        '1e4 keeps about 12 significant digits of a double. Used by damping_law=condition '
+        'only.',
+        ParamRange(1.001, 1e12),
+    ),
+    # --- loop and timeouts ---
+    ParamSpec(
+        'executor',
+        STRING,
+        'single_threaded',
+        'rclpy executor that runs the node (read at start-up by the filter_node '
+        "executable): single_threaded = rclpy's SingleThreadedExecutor; events = "
+        'rclpy.experimental.EventsExecutor, which costs less CPU per cycle (benchmarks: '
+        'node loop table) but is experimental in Jazzy (its spin() fired no timers in our '
+        'test; the node drives it with spin_once). Default single_threaded, the '
+        'well-trodden path for a node that commands motors.',
+        read_only=True,
+        choices=EXECUTORS,
+    ),
+    ParamSpec(
+        'rate_hz',
+        DOUBLE,
+        250.0,
+        'Control loop rate [Hz]; commands and filter_state are published every cycle. '
+        'Default 250: about ten times the teleop input rate (key repeat 11-33 Hz, '
+        'teleop_twist_joy 20 Hz), so motion is smooth and a timeout is acted on within 4 '
+        'ms; at or below common ros2_control update rates (100-1000 Hz; the velocity '
+        'controller holds the last value in between); about 0.4 of a core in Python (a '
+        'cycle costs about 0.2 ms, mostly the core). At 1000 Hz it measured 92-96 % of '
+        'the rate at about 0.9 of a core on a 2-core machine shared with the simulator '
+        '(README, Benchmarks).',
+        ParamRange(1.0, 1000.0),
+    ),
+    ParamSpec(
+        'command_timeout',
+        DOUBLE,
+        0.75,
+        'A twist older than this [s, by arrival time] counts as released: the command '
+        'becomes zero and the arm stops. Default 0.75: teleop_twist_keyboard publishes '
+        'one message per character the terminal delivers, and while a key is held the '
+        'longest gap is the key-repeat delay (X11 default 660 ms, console 250 ms, then '
+        '25-33 Hz), so a shorter timeout would stutter after every key press. After '
+        'releasing a key the arm coasts up to this long; any unbound key (e.g. k) stops '
+        'it at once. Use 0.1-0.2 with a joystick (teleop_twist_joy repeats at 20 Hz).',
+        ParamRange(1e-3, 10.0),
+    ),
+    ParamSpec(
+        'joint_state_timeout',
+        DOUBLE,
+        0.1,
+        'Joint state older than this [s, by arrival time] is stale: zero command and '
+        'status JOINT_STATE_STALE. Default 0.1: 5-100 missed messages of a '
+        'joint_state_broadcaster at 50-1000 Hz, while a Jacobian that old is off by at '
+        'most 0.1 s of joint motion.',
+        ParamRange(1e-3, 10.0),
+    ),
+    ParamSpec(
+        'stamp_max_age',
+        DOUBLE,
+        0.5,
+        'cmd_vel_stamped whose header stamp is older than this [s] is rejected; a zero '
+        'stamp means unstamped and is accepted. Must not exceed command_timeout, or a '
+        'command already older than the timeout could restart motion.',
+        ParamRange(1e-3, 10.0),
+    ),
+    ParamSpec(
+        'stamp_max_future',
+        DOUBLE,
+        0.05,
+        'cmd_vel_stamped whose stamp lies further ahead than this [s] is rejected (clock '
+        'mismatch, e.g. use_sim_time on one side only). Default 0.05 allows ordinary NTP '
+        'offsets between machines.',
+        ParamRange(0.0, 10.0),
+    ),
+    # --- input handling ---
+    ParamSpec(
+        'twist_scale_linear',
+        DOUBLE,
+        1.0,
+        'Factor applied to the commanded linear velocity [1] (1 m/s in -> this many m/s).',
+        ParamRange(0.0, 100.0),
+    ),
+    ParamSpec(
+        'twist_scale_angular',
+        DOUBLE,
+        1.0,
+        'Factor applied to the commanded angular velocity [1].',
+        ParamRange(0.0, 100.0),
+    ),
+    ParamSpec(
+        'linear_speed_reject_threshold',
+        DOUBLE,
+        5.0,
+        'Absurd-magnitude threshold on an incoming linear velocity norm [m/s]: larger '
+        'commands are rejected (not scaled), since they are unit mix-ups or garbage. '
+        "Default 5 m/s is ten times teleop_twist_keyboard's default speed.",
+        ParamRange(1e-3, 1e3),
+    ),
+    ParamSpec(
+        'angular_speed_reject_threshold',
+        DOUBLE,
+        10.0,
+        'Absurd-magnitude threshold on an incoming angular velocity norm [rad/s]. '
+        "Default 10 rad/s is ten times teleop_twist_keyboard's default turn rate.",
+        ParamRange(1e-3, 1e3),
+    ),
+    # --- joint limits ---
+    ParamSpec(
+        'velocity_limits',
+        DOUBLE_ARRAY,
+        [],
+        'Per-joint speed limits [rad/s or m/s], in joint_names order; they can only '
+        "tighten the URDF's limit velocity attribute (the smaller of the two is used). "
+        "Not given: the URDF's, and the parameter then holds them. All joint speeds are "
+        'scaled by one common factor to respect them, so the tool keeps its direction.',
+        derived=True,
+    ),
+    ParamSpec(
+        'velocity_limit_scale',
+        DOUBLE,
+        1.0,
+        'Fraction of the velocity limits actually used [1], e.g. 0.5 for a first test on '
+        'hardware.',
+        ParamRange(1e-3, 1.0),
+    ),
+    ParamSpec(
+        'position_margin',
+        DOUBLE,
+        0.02,
+        'Band inside each position limit [rad or m] in which a joint may only move away '
+        'from the limit; approaching it, joints are slowed so that they cannot enter the '
+        'band within one cycle, counting the commands sent since the joint state was '
+        'measured. Default 0.02: more than one cycle of travel at 3 rad/s and 250 Hz '
+        '(0.012 rad).',
+        ParamRange(0.0, 1.0),
+    ),
+    # --- output ---
+    ParamSpec(
+        'diagnostics_period',
+        DOUBLE,
+        1.0,
+        'Period of /diagnostics [s]. Default 1 s, the rate diagnostic_aggregator and '
+        'rqt_robot_monitor expect; per-cycle numbers are on ~/filter_state.',
+        ParamRange(0.01, 60.0),
+    ),
+)
+
+SPEC_BY_NAME: dict[str, ParamSpec] = by_name(SPECS)
+
+#: parameters whose change needs a restart (the model and the joint order)
+READ_ONLY: frozenset[str] = frozenset(s.name for s in SPECS if s.read_only)

@@ -47,7 +47,7 @@ import numpy as np
 
 DOMAIN_ID = int(os.environ.get('SINGULAR_FILTER_BENCH_DOMAIN', '65'))
 NODE = 'singular_filter'
-PARAMS_MODULE = 'singular_filter.ros.params'
+PARAMS_MODULE = 'singular_filter.ros.filter_params'
 
 _SPECIALS = (
     math.nan,
@@ -196,16 +196,16 @@ def parameter_sets(specs, rng: np.random.Generator) -> list[list]:
     sets = [[Parameter(n, t, v)] for n in names for t, v in typed]
     for s in specs:  # the valid ones, and out-of-range ones of the right type
         valid = [s.default]
-        if s.range is not None:
-            lo, hi = s.range.min, s.range.max
+        if s.bounds is not None:
+            lo, hi = s.bounds.low, s.bounds.high
             valid += [lo, hi, float(rng.uniform(lo, hi))]
             valid += [lo - 1.0, hi * 10.0 + 1.0]  # invalid, right type
         if s.choices:
             valid += list(s.choices) + ['not_a_choice']
         for v in valid:
-            if isinstance(s.default, float) or s.type == 'double':
+            if isinstance(s.default, float) or s.kind == 'double':
                 v = float(v) if not isinstance(v, str) else v
-            elif s.type == 'integer' and not isinstance(v, str):
+            elif s.kind == 'integer' and not isinstance(v, str):
                 v = int(v)
             try:
                 sets.append([Parameter(s.name, value=v)])
@@ -396,7 +396,7 @@ def _restore_defaults(node, executor, specs) -> tuple[int, int]:
     client.wait_for_services(5.0)
     plist = []
     for s in specs:
-        if s.read_only:
+        if s.read_only or s.derived:
             continue
         if isinstance(s.default, list) and not s.default:
             continue  # an empty-list default cannot be typed; the flood never set one valid

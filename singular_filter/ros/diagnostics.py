@@ -53,6 +53,7 @@ class Counters:
     joint_state_rejected: int = 0
     stale_command_cycles: int = 0
     stale_joint_state_cycles: int = 0
+    deferred_cycles: int = 0  # ticks that waited for a queued joint state (node paused)
     core_errors: int = 0
     parameter_updates: int = 0
     parameter_rejections: int = 0

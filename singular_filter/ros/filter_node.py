@@ -18,8 +18,10 @@ name                       type                                dir.   rate
 ``/diagnostics``           diagnostic_msgs/DiagnosticArray     out    every diagnostics_period
 =========================  ==================================  =====  ==========================
 
-Every cycle: no joint state yet, or one older than ``joint_state_timeout`` -> zero command
-(status WAITING_FOR_JOINT_STATE / JOINT_STATE_STALE); a command older than
+Every cycle: no joint state yet, or none for ``joint_state_timeout`` of this node running
+(:mod:`singular_filter.core.watchdog`: time the node was not scheduled does not count; a
+late cycle waits once for the state queued meanwhile) -> zero command (status
+WAITING_FOR_JOINT_STATE / JOINT_STATE_STALE); a command older than
 ``command_timeout`` or the last command rejected -> the solver runs on a zero twist, which
 gives exactly zero joint speeds (status COMMAND_STALE / INPUT_REJECTED); otherwise the core's
 output. ``commands`` holds one entry per joint in ``joint_names`` order, for a ros2_control
@@ -66,6 +68,7 @@ from singular_filter.core.validation import (
     map_joint_state,
     resolve_frame,
 )
+from singular_filter.core.watchdog import Freshness, JointStateWatchdog
 from singular_filter.ros import filter_config, filter_params
 from singular_filter.ros.declare import (
     coerce_integers,
@@ -130,8 +133,10 @@ _ZERO_TWIST.setflags(write=False)
 
 class FilterNode(Node):
     """
-    The filter node; ``node_kwargs`` go to ``rclpy.node.Node`` (e.g. ``context=``,
-    ``parameter_overrides=``). Raises ConfigError / ModelError on a bad configuration.
+    The filter node.
+
+    ``node_kwargs`` go to ``rclpy.node.Node`` (e.g. ``context=``, ``parameter_overrides=``).
+    Raises ConfigError / ModelError on a bad configuration.
     """
 
     def __init__(self, **node_kwargs) -> None:
@@ -171,6 +176,8 @@ class FilterNode(Node):
         self._last_warn: dict[str, float] = {}
         self._period_worst: Tick | None = None
         self._blind = False  # True after a stale joint state, until the next computed cycle
+        self._watch = JointStateWatchdog(values['joint_state_timeout'], 1.0 / values['rate_hz'])
+        self._deferred = False  # a cycle waits for the joint state queued behind it
         self.last_tick: Tick | None = None
         self._last_tick_start = -math.inf
         self._last_diag = (time.monotonic(), 0)
@@ -249,6 +256,7 @@ class FilterNode(Node):
         self.counters.parameter_updates += 1
         changed = ', '.join(f'{k}={values[k]!r}' for k in values if values[k] != old[k])
         self.get_logger().info(f'parameters applied from the next cycle: {changed}')
+        self._watch.configure(values['joint_state_timeout'], 1.0 / values['rate_hz'])
         if values['rate_hz'] != old['rate_hz']:
             self._timer.timer_period_ns = int(round(1e9 / values['rate_hz']))
         if values['diagnostics_period'] != old['diagnostics_period']:
@@ -260,8 +268,9 @@ class FilterNode(Node):
 
     def _warn(self, key: str, text: str) -> None:
         """
-        A warning at most every _THROTTLE_S [s, node clock] per key; a clock that jumps
-        back (simulation restarted) re-arms it.
+        Log a warning at most every _THROTTLE_S [s, node clock] per key.
+
+        A clock that jumps back (simulation restarted) re-arms it.
         """
         now = self._now()
         if now - self._last_warn.get(key, -math.inf) >= _THROTTLE_S or now < self._last_warn[key]:
@@ -323,9 +332,11 @@ class FilterNode(Node):
 
     def _on_joint_state(self, msg: JointState) -> None:
         """
-        Keep the latest usable joint state. A rejected message is dropped without stopping:
-        several publishers often share /joint_states (arm, gripper) and a message without our
-        joints is normal; the timeout still stops the arm if no usable message comes.
+        Keep the latest usable joint state.
+
+        A rejected message is dropped without stopping: several publishers often share
+        /joint_states (arm, gripper) and a message without our joints is normal; the timeout
+        still stops the arm if no usable message comes.
         """
         self.counters.joint_state_received += 1
         try:
@@ -334,26 +345,43 @@ class FilterNode(Node):
             self.counters.joint_state_rejected += 1
             self._warn('joint_state', f'joint state ignored: {exc}')
             return
-        self._joint = _Joint(sample.q, self._now())
+        now = self._now()
+        self._joint = _Joint(sample.q, now)
+        self._watch.heard(now, msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+        if self._deferred:  # the cycle that waited for this state runs now
+            self._deferred = False
+            self._run_cycle(now)
 
     # ------------------------------------------------------------------ the cycle
-    def compute(self, now: float) -> Tick:
-        """One cycle on the stored inputs at node time ``now`` [s] (no publishing)."""
+    def compute(self, now: float) -> Tick | None:
+        """
+        One cycle on the stored inputs at node time ``now`` [s] (no publishing).
+
+        None when the cycle waits for a joint state (see :mod:`singular_filter.core.watchdog`:
+        the stored one is old because this node was not running, and a newer one is queued).
+        """
         v = self.values
         zero = np.zeros(len(self.joint_names))
         if self._joint is None:
             status = Status.WAITING_FOR_JOINT_STATE
             topic = self.resolve_topic_name('joint_states')
             return Tick(zero, status, describe(status, detail=f'none on {topic} yet'), _NAN_STATE)
-        age = now - self._joint.time
-        # A negative age means the clock jumped back (use_sim_time reset, NTP step): the
-        # stored state is of unknown age, so it counts as stale too.
-        if not 0.0 <= age <= v['joint_state_timeout']:
+        # Stale by listening time, not by age: a cycle that runs late (this node was not
+        # scheduled) has not yet taken the states queued meanwhile. A negative age (the
+        # clock jumped back: use_sim_time reset, NTP step) is stale too.
+        verdict = self._watch.judge(now, self._joint.time)
+        age = verdict.age
+        if verdict.freshness is Freshness.DEFER:
+            self.counters.deferred_cycles += 1
+            return None
+        if verdict.freshness is Freshness.STALE:
             self.counters.stale_joint_state_cycles += 1
             self._blind = True
             status = Status.JOINT_STATE_STALE
+            missed = f', about {verdict.missed} missed' if verdict.missed >= 0 else ''
             detail = (
-                f'last one {age:.3f} s ago, joint_state_timeout {v["joint_state_timeout"]:g} s'
+                f'none for {verdict.unheard:.3f} s of this node running{missed}, last one '
+                f'{age:.3f} s ago; joint_state_timeout {v["joint_state_timeout"]:g} s'
             )
             self._warn('joint_state_stale', f'joint state stale, sending zeros: {detail}')
             return Tick(zero, status, describe(status, detail=detail), _NAN_STATE)
@@ -376,8 +404,8 @@ class FilterNode(Node):
             # the speeds act for one period, computed from a joint state `age` old
             out = self.controller.update(self._joint.q, twist, frame, 1.0 / v['rate_hz'], age)
         except InputError as exc:
-            # e.g. linear_speed_reject_threshold lowered below a twist accepted earlier: the input is
-            # what is refused, not the computation
+            # e.g. linear_speed_reject_threshold lowered below a twist accepted earlier: the
+            # input is what is refused, not the computation
             self._warn('input', f'input refused by the core, holding still: {exc}')
             status = Status.INPUT_REJECTED
             return Tick(zero, status, describe(status, detail=str(exc)), _NAN_STATE)
@@ -407,7 +435,15 @@ class FilterNode(Node):
         if started - self._last_tick_start > 1.5 / self.values['rate_hz']:
             self.counters.late_cycles += int(self.counters.cycles > 0)
         self._last_tick_start = started
-        tick = self.compute(self._now())
+        self._deferred = False
+        self._run_cycle(self._now())
+
+    def _run_cycle(self, now: float) -> None:
+        """Compute and publish one cycle, or mark it deferred to the next joint state."""
+        tick = self.compute(now)
+        if tick is None:
+            self._deferred = True
+            return
         self.counters.cycles += 1
         self.last_tick = tick
         # the worst level of the period is reported; among equals the latest, being current

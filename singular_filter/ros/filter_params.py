@@ -91,8 +91,9 @@ SPECS: tuple[ParamSpec, ...] = ROBOT_SPECS + (
         'lambda_max',
         DOUBLE,
         _SOLVER.lambda_max or 0.0,
-        'Cap on the damping factor lambda [m/rad]. 0: derive from eq. 10, 1/(2*max_joint_speed_ratio), '
-        'which alone bounds the joint-speed norm by max_joint_speed_ratio per unit command.',
+        'Cap on the damping factor lambda [m/rad]. 0: derive from eq. 10, '
+        '1/(2*max_joint_speed_ratio), which alone bounds the joint-speed norm by '
+        'max_joint_speed_ratio per unit command.',
         ParamRange(0.0, 100.0),
     ),
     ParamSpec(
@@ -197,8 +198,10 @@ SPECS: tuple[ParamSpec, ...] = ROBOT_SPECS + (
         'joint_state_timeout',
         DOUBLE,
         0.1,
-        'Joint state older than this [s, by arrival time] is stale: zero command and '
-        'status JOINT_STATE_STALE. Default 0.1: 5-100 missed messages of a '
+        'No usable joint state for this long [s] while the node was running its cycle '
+        'means the source stopped: zero command and status JOINT_STATE_STALE. Time the '
+        'node itself was not scheduled does not count (a late cycle waits for the state '
+        'queued meanwhile, once). Default 0.1: 5-100 missed messages of a '
         'joint_state_broadcaster at 50-1000 Hz, while a Jacobian that old is off by at '
         'most 0.1 s of joint motion.',
         ParamRange(1e-3, 10.0),

@@ -17,9 +17,10 @@ What each figure tells apart (gaps are between consecutive messages):
 - *arrival* gaps at the normal-priority observer: what any process at the filter's
   priority can hear.
 - the filter's *ticks* (arrivals of its commands at the prioritised observer) and its
-  JOINT_STATE_STALE cycles (its ``~/filter_state`` status). A stale cycle while the
-  prioritised observer heard a state within the last ``joint_state_timeout`` is false:
-  the stream was there, the filter had not taken it.
+  JOINT_STATE_STALE cycles (its ``~/filter_state`` status). A stale cycle is false when
+  the prioritised observer heard the stream without a gap longer than
+  ``joint_state_timeout`` over the two timeouts before it: the stream was there, the
+  filter had not taken it.
 
 Phases (``--window`` s each, 20 by default): idle machine; two busy processes; two busy
 processes with the simulator at raised priority too (as a real driver runs). The last phase
@@ -198,16 +199,21 @@ class Gaps:
 
 def false_stale(statuses: np.ndarray, heard: np.ndarray) -> tuple[int, int]:
     """
-    Count stale cycles, and those while the stream was there.
+    Count stale cycles, and those while the stream was continuous.
 
-    A stale status received at t is false if a state reached the prioritised observer in
-    (t - joint_state_timeout, t]: the filter decided without a state it could have had.
+    A stale status received at t is false if the prioritised observer heard the stream
+    without a gap longer than joint_state_timeout over (t - 2 joint_state_timeout, t]: the
+    source was publishing and DDS delivering; the filter decided without states it could have
+    had. (A stall of the source itself shows as such a gap, and its stale cycles are right.)
     """
     stale_t = statuses[statuses[:, 1] == STALE, 0] if len(statuses) else np.array([])
     heard = np.sort(heard)
-    idx = np.searchsorted(heard, stale_t, side='right') - 1
-    recent = (idx >= 0) & (stale_t - heard[np.maximum(idx, 0)] < TIMEOUT)
-    return len(stale_t), int(np.sum(recent))
+    false = 0
+    for t in stale_t:
+        window = heard[(heard > t - 2 * TIMEOUT) & (heard <= t)]
+        edges = np.concatenate(([t - 2 * TIMEOUT], window, [t]))
+        false += int(np.max(np.diff(edges)) <= TIMEOUT)
+    return len(stale_t), false
 
 
 @dataclass
@@ -358,8 +364,8 @@ def report(phases: list[Phase]) -> str:
             f'- transport delay (arrival - stamp) at the prioritised observer: p99 '
             f'{p.transport_p99_ms:.1f} ms, max {p.transport_max_ms:.1f} ms',
             f'- filter JOINT_STATE_STALE cycles: {p.stale} of {p.cycles}, of which '
-            f'{p.false_stale} while the prioritised observer heard a state within '
-            f'{TIMEOUT * 1e3:.0f} ms',
+            f'{p.false_stale} false (the prioritised observer heard the stream without a gap '
+            f'> {TIMEOUT * 1e3:.0f} ms over the {2 * TIMEOUT * 1e3:.0f} ms before)',
         ]
         if not math.isnan(p.stop_to_zero_ms):
             out.append(

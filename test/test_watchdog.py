@@ -104,12 +104,33 @@ def test_a_stop_during_a_pause_is_stale_at_the_next_tick():
     assert w.judge(0.5 + PERIOD, 0.0).freshness is Freshness.STALE
 
 
-def test_listening_time_is_credited_at_most_max_credit_periods_per_check():
-    """A long gap between checks adds max_credit periods, a short one its own length."""
-    w = JointStateWatchdog(TIMEOUT, PERIOD, max_credit=2.0)
+@pytest.mark.parametrize('credit', [None, 2 * PERIOD])
+def test_listening_time_is_credited_at_most_max_credit_per_check(credit):
+    """A long gap between checks adds max_credit (default half the timeout), a short one all."""
+    w = JointStateWatchdog(TIMEOUT, PERIOD, max_credit=credit)
+    cap = TIMEOUT / 2 if credit is None else credit
     w.heard(0.0)
     assert w.judge(0.003, 0.0).unheard == pytest.approx(0.003)
-    assert w.judge(1.0, 0.0).unheard == pytest.approx(0.003 + 2 * PERIOD)
+    assert w.judge(1.0, 0.0).unheard == pytest.approx(0.003 + cap)
+
+
+@settings(max_examples=50, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_late_cycles_under_load_still_stop_one_cycle_after_the_timeout(seed):
+    """
+    Go stale right after the timeout on a loaded machine, where cycles come 1-10 periods late.
+
+    Every interval is credited in full (each is below half the timeout), so the first STALE
+    comes at the first cycle after `timeout` of silence.
+    """
+    rng = np.random.default_rng(seed)
+    ticks = np.cumsum(rng.uniform(PERIOD, 10 * PERIOD, 400))
+    events = _states(0.0, 1.0) + [('tick', float(t)) for t in ticks]
+    verdicts = _run(events)
+    stale = [t for t, v in verdicts if v.freshness is Freshness.STALE]
+    last_state = max(t for kind, t in events if kind == 'state')
+    first_after = min(t for t, _ in verdicts if t - last_state > TIMEOUT + 1e-9)
+    assert stale and stale[0] == first_after
 
 
 def test_a_clock_jumping_back_makes_the_state_stale():
@@ -144,7 +165,8 @@ def test_without_stamps_missed_is_unknown():
 
 
 @pytest.mark.parametrize(
-    'timeout, period, credit', [(0.0, PERIOD, 2.0), (TIMEOUT, -1.0, 2.0), (TIMEOUT, PERIOD, 0.5)]
+    'timeout, period, credit',
+    [(0.0, PERIOD, None), (TIMEOUT, -1.0, None), (TIMEOUT, PERIOD, PERIOD / 2)],
 )
 def test_bad_settings_are_refused(timeout, period, credit):
     """Timeout and period must be > 0 and a check must credit at least one period."""

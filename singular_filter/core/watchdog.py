@@ -11,8 +11,11 @@ measures both).
 
 So the watchdog counts *listening time*: the time since the last state during which the node
 was demonstrably running its cycle. Each check credits the time since the previous check (or
-the last state), but at most ``max_credit`` periods: a longer interval means the node itself
-was not running, and the states of that interval have not been taken yet. The verdict:
+the last state), but at most ``max_credit`` seconds: a longer interval means the node itself
+was not running, and the states of that interval have not been taken yet. The default,
+``max(2 periods, timeout / 2)``, credits in full the late cycles of a loaded machine (so a
+real stop still gives zeros one cycle after the timeout), and cannot by itself make a
+continuous stream look stale: that would take half a timeout of real silence before it.
 
 - STALE when the node has listened for longer than ``timeout`` without a new state (the
   source stopped: with the node on time, zeros follow within ``timeout`` plus one cycle), or
@@ -61,11 +64,11 @@ class JointStateWatchdog:
     Listening time without a joint state, and the verdict on the stored one.
 
     ``timeout`` [s]: listening time without a state after which it is stale. ``period`` [s]:
-    the node's cycle period. ``max_credit`` [periods]: the most one check may add to the
-    listening time.
+    the node's cycle period. ``max_credit`` [s]: the most one check may add to the listening
+    time (None: ``max(2 period, timeout / 2)``).
     """
 
-    def __init__(self, timeout: float, period: float, max_credit: float = 2.0) -> None:
+    def __init__(self, timeout: float, period: float, max_credit: float | None = None) -> None:
         self.configure(timeout, period, max_credit)
         self._unheard = 0.0
         self._deferred = False
@@ -74,12 +77,16 @@ class JointStateWatchdog:
         self._source_period = math.nan
         self.source_gaps = 0
 
-    def configure(self, timeout: float, period: float, max_credit: float = 2.0) -> None:
+    def configure(self, timeout: float, period: float, max_credit: float | None = None) -> None:
         """Change the timeout and the period (the listening time so far is kept)."""
-        if not (timeout > 0.0 and period > 0.0 and max_credit >= 1.0):
+        if max_credit is None and timeout > 0.0 and period > 0.0:
+            max_credit = max(2.0 * period, 0.5 * timeout)
+        if not (
+            timeout > 0.0 and period > 0.0 and max_credit is not None and max_credit >= period
+        ):
             raise ValueError(
                 f'timeout={timeout!r}, period={period!r} must be > 0, '
-                f'max_credit={max_credit!r} >= 1'
+                f'max_credit={max_credit!r} at least one period'
             )
         self.timeout = float(timeout)
         self.period = float(period)
@@ -108,7 +115,7 @@ class JointStateWatchdog:
     def judge(self, now: float, arrival: float) -> Verdict:
         """Credit the listening time up to ``now`` and judge the state that arrived then."""
         if self._mark is not None and now >= self._mark:
-            self._unheard += min(now - self._mark, self.max_credit * self.period)
+            self._unheard += min(now - self._mark, self.max_credit)
         if self._mark is None or now >= self._mark:
             self._mark = now
         age = now - arrival

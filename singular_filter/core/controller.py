@@ -35,9 +35,10 @@ import math
 import numpy as np
 from singular_filter.core.errors import ConfigError, InputError, ShapeError
 from singular_filter.core.limits import (
+    blocked_checked,
+    caps_checked,
     guard_position_limits,
-    scale_to_velocity_limits,
-    travel_speed_caps,
+    scale_checked,
 )
 from singular_filter.core.solver import Solver, SolverConfig, StepResult
 from singular_filter.core.status import classify, describe, Status
@@ -147,6 +148,18 @@ class TeleopController:
         self._kin = kinematics
         self._config = config.validate(kinematics.n)
         self._limits = self._effective_limits(config)
+        # the model's constant arrays, checked once here instead of in every cycle
+        guard_position_limits(
+            np.zeros(kinematics.n),
+            np.zeros(kinematics.n),
+            kinematics.lower,
+            kinematics.upper,
+            config.position_margin,
+            kinematics.continuous,
+        )
+        self._lower = np.array(kinematics.lower, dtype=float)
+        self._upper = np.array(kinematics.upper, dtype=float)
+        self._continuous = np.array(kinematics.continuous, dtype=bool)
         # speeds sent recently, for the joint travel still in flight when q arrives late
         self._sent: deque = deque(maxlen=256)
         self._solver = Solver(config.solver)
@@ -291,28 +304,25 @@ class TeleopController:
         if not np.isfinite(qdot).all():
             return self.zero_output(Status.NON_FINITE_OUTPUT, 'solver returned non-finite speeds')
         q_lim = q + in_flight  # where the joints are by the time this command acts
-        guard = guard_position_limits(
-            q_lim, qdot, kin.lower, kin.upper, cfg.position_margin, kin.continuous
-        )
-        blocked = guard.blocked
-        if guard.any:
+        # q is checked by the kinematics, qdot just above, the limits at configuration time
+        lo, hi, cont, margin = self._lower, self._upper, self._continuous, cfg.position_margin
+        blocked = blocked_checked(q_lim, qdot, lo, hi, margin, cont)
+        if blocked.any():
             step, qdot = self._resolve_without(J, x, blocked)
             if not np.isfinite(qdot).all():
                 return self.zero_output(
                     Status.NON_FINITE_OUTPUT, 're-solve returned non-finite speeds'
                 )
             # The re-solve may push another joint into its limit: stop that one outright.
-            again = guard_position_limits(
-                q_lim, qdot, kin.lower, kin.upper, cfg.position_margin, kin.continuous
-            ).blocked
+            again = blocked_checked(q_lim, qdot, lo, hi, margin, cont)
             blocked = blocked | again
             qdot[blocked] = 0.0
         else:
             self._reduced_mask = None
-        caps = travel_speed_caps(
-            q_lim, qdot, kin.lower, kin.upper, cfg.position_margin, period, kin.continuous
-        )
-        scaling = scale_to_velocity_limits(qdot, np.minimum(self._limits, caps))
+        if not (math.isfinite(period) and period > 0.0):
+            raise ConfigError(f'horizon must be a finite time > 0 s, got {period}')
+        caps = caps_checked(q_lim, qdot, lo, hi, margin, period, cont)
+        scaling = scale_checked(qdot, np.minimum(self._limits, caps))
         qdot = scaling.qdot
         x_norm = float(np.linalg.norm(x))
         error = float(np.linalg.norm(x - J @ qdot)) / x_norm if x_norm > 0.0 else 0.0

@@ -52,7 +52,7 @@ class PositionGuard:
     blocked: np.ndarray
 
     @property
-    def any(self) -> bool:
+    def any(self) -> bool:  # noqa: A003  (reads as guard.any, like ndarray.any)
         """True when at least one joint is blocked."""
         return bool(self.blocked.any())
 
@@ -83,6 +83,16 @@ def scale_to_velocity_limits(qdot, limits) -> VelocityScaling:
         )
     if not np.isfinite(q).all():
         raise InputError(f'qdot must be finite before velocity scaling, got {q.tolist()}')
+    return scale_checked(q, lim)
+
+
+def scale_checked(q: np.ndarray, lim: np.ndarray) -> VelocityScaling:
+    """
+    Compute :func:`scale_to_velocity_limits` on arrays the caller has already checked.
+
+    ``q`` finite float (n,), ``lim`` float (n,) > 0: the per-cycle path of the controller,
+    whose limits are checked once at configuration time.
+    """
     speed = np.abs(q)
     moving = speed > 0.0
     scale = 1.0
@@ -114,6 +124,11 @@ def travel_speed_caps(
     cont = np.zeros(qv.shape, dtype=bool) if continuous is None else np.asarray(continuous, bool)
     if not (np.isfinite(horizon) and horizon > 0.0):
         raise ConfigError(f'horizon must be a finite time > 0 s, got {horizon}')
+    return caps_checked(qv, v, lo, hi, margin, horizon, cont)
+
+
+def caps_checked(qv, v, lo, hi, margin: float, horizon: float, cont) -> np.ndarray:
+    """Compute :func:`travel_speed_caps` on float / bool (n,) arrays already checked."""
     caps = np.full(qv.shape, np.inf)
     with np.errstate(invalid='ignore'):  # inf - inf for unlimited joints: masked below
         up = (v > 0.0) & np.isfinite(hi) & ~cont
@@ -163,8 +178,12 @@ def guard_position_limits(q, qdot, lower, upper, margin: float, continuous=None)
         )
     if not (np.isfinite(qv).all() and np.isfinite(v).all()):
         raise InputError(f'q and qdot must be finite, got q={qv.tolist()}, qdot={v.tolist()}')
+    return PositionGuard(blocked=blocked_checked(qv, v, lo, hi, margin, cont))
+
+
+def blocked_checked(qv, v, lo, hi, margin: float, cont) -> np.ndarray:
+    """Compute :func:`guard_position_limits`'s mask on finite (n,) arrays already checked."""
     # inf - margin stays inf, so a joint without a finite limit never enters the band.
     into_upper = (qv >= hi - margin) & (v > 0.0)
     into_lower = (qv <= lo + margin) & (v < 0.0)
-    blocked = (into_upper | into_lower) & ~cont
-    return PositionGuard(blocked=blocked)
+    return (into_upper | into_lower) & ~cont

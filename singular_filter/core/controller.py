@@ -141,6 +141,44 @@ class ControlOutput:
     task_command: np.ndarray
 
 
+#: commands kept for the in-flight travel: 256 periods, 1 s at 250 Hz
+_IN_FLIGHT_HISTORY = 256
+
+
+class _RecentSums:
+    """
+    The last ``size`` vectors appended, kept as running sums: the sum of the last n is O(1).
+
+    ``sums[k]`` is the sum of everything appended before the k-th kept entry, so the sum of
+    the last n is ``sums[-1] - sums[-1 - n]``. The sums are re-based every ``size`` appends
+    so that they stay of the size of the window and the difference loses no precision.
+    """
+
+    def __init__(self, n: int, size: int) -> None:
+        self._size = size
+        self._sums: deque = deque([np.zeros(n)], maxlen=size + 1)
+        self._appended = 0
+
+    def __len__(self) -> int:
+        return len(self._sums) - 1
+
+    def append(self, v: np.ndarray) -> None:
+        self._sums.append(self._sums[-1] + v)
+        self._appended += 1
+        if self._appended % self._size == 0:
+            base = self._sums[0]
+            self._sums = deque((x - base for x in self._sums), maxlen=self._size + 1)
+
+    def last(self, n: int) -> np.ndarray:
+        """Return the sum of the last ``min(n, len)`` vectors (zeros for none)."""
+        n = min(max(n, 0), len(self))
+        return self._sums[-1] - self._sums[-1 - n]
+
+    def clear(self) -> None:
+        self._sums = deque([np.zeros_like(self._sums[0])], maxlen=self._size + 1)
+        self._appended = 0
+
+
 class TeleopController:
     """One arm, one configuration, one call of :meth:`update` per control tick."""
 
@@ -160,8 +198,9 @@ class TeleopController:
         self._lower = np.array(kinematics.lower, dtype=float)
         self._upper = np.array(kinematics.upper, dtype=float)
         self._continuous = np.array(kinematics.continuous, dtype=bool)
-        # speeds sent recently, for the joint travel still in flight when q arrives late
-        self._sent: deque = deque(maxlen=256)
+        # speeds sent recently, for the joint travel still in flight when q arrives late:
+        # running sums of the commands sent, so that the last n of them sum in O(1)
+        self._sent = _RecentSums(kinematics.n, _IN_FLIGHT_HISTORY)
         self._solver = Solver(config.solver)
         self._reduced = Solver(config.solver)
         self._reduced_mask: np.ndarray | None = None
@@ -289,10 +328,8 @@ class TeleopController:
 
     def _in_flight(self, period: float, age: float) -> np.ndarray:
         """Joint travel commanded since the joint state was measured (``age`` ago)."""
-        n = min(int(math.ceil(max(age, 0.0) / period - 1e-9)), len(self._sent))
-        if n == 0:
-            return np.zeros(self._kin.n)
-        return period * np.sum([self._sent[-k] for k in range(1, n + 1)], axis=0)
+        n = int(math.ceil(max(age, 0.0) / period - 1e-9))
+        return period * self._sent.last(n)
 
     def _solve(
         self, q: np.ndarray, J: np.ndarray, x: np.ndarray, period: float, in_flight: np.ndarray
@@ -340,7 +377,7 @@ class TeleopController:
         self._prev_status = status
         names = [kin.joint_names[i] for i in np.flatnonzero(blocked)]
         message = describe(status, step, velocity_scale=scaling.scale, blocked_names=names)
-        self._sent.append(qdot.copy())
+        self._sent.append(qdot)
         return ControlOutput(
             qdot=qdot,
             step=step,

@@ -91,6 +91,8 @@ def joint_states(draw):
 
 def check_cycle(node):
     tick = node.compute(node._now())
+    if tick is None:  # deferred to the next joint state (a slow example): nothing published
+        return
     limits = node.controller.velocity_limits
     ok = (
         tick.qdot.shape == limits.shape

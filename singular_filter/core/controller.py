@@ -124,11 +124,13 @@ class ControlOutput:
         None for :meth:`TeleopController.zero_output`.
     velocity_scale: uniform factor in [0, 1] applied for the velocity limits (see VelocityScaling).
     blocked: (n,) bool, joints held at a position limit.
-    status, message: the :class:`~singular_filter.core.status.Status` and a readable line.
+    status, message: the :class:`~singular_filter.core.status.Status` and a readable line
+        (built when read, from the fields: a cycle whose text nobody reads builds none).
     tracking_error: eq. 37 for what is actually sent, ``||x - J_task qdot|| / ||x||`` with x
         the task command (0 for a zero command); it includes the effect of blocking and of
         velocity scaling, unlike ``step.tracking_error``.
     task_command: the task vector x (m,) [m/s] the solver was asked for.
+    blocked_names, detail: the blocked joints' names and any extra text, for the message.
     """
 
     qdot: np.ndarray
@@ -136,9 +138,21 @@ class ControlOutput:
     velocity_scale: float
     blocked: np.ndarray
     status: Status
-    message: str
     tracking_error: float
     task_command: np.ndarray
+    blocked_names: tuple[str, ...] = ()
+    detail: str = ''
+
+    @property
+    def message(self) -> str:
+        """Return the readable line of :func:`~singular_filter.core.status.describe`."""
+        return describe(
+            self.status,
+            self.step,
+            velocity_scale=self.velocity_scale,
+            blocked_names=self.blocked_names,
+            detail=self.detail,
+        )
 
 
 #: commands kept for the in-flight travel: 256 periods, 1 s at 250 Hz
@@ -277,9 +291,9 @@ class TeleopController:
             velocity_scale=1.0,
             blocked=np.zeros(n, dtype=bool),
             status=Status(status),
-            message=describe(status, detail=detail),
             tracking_error=0.0,
             task_command=np.zeros(self._config.task.m),
+            detail=detail,
         )
 
     def update(
@@ -375,8 +389,7 @@ class TeleopController:
         if math.isfinite(main.sigma_min):
             self._prev_sigma = float(main.sigma_min)
         self._prev_status = status
-        names = [kin.joint_names[i] for i in np.flatnonzero(blocked)]
-        message = describe(status, step, velocity_scale=scaling.scale, blocked_names=names)
+        names = tuple(kin.joint_names[i] for i in np.flatnonzero(blocked)) if blocked.any() else ()
         self._sent.append(qdot)
         return ControlOutput(
             qdot=qdot,
@@ -384,9 +397,9 @@ class TeleopController:
             velocity_scale=scaling.scale,
             blocked=blocked,
             status=status,
-            message=message,
             tracking_error=error,
             task_command=x,
+            blocked_names=names,
         )
 
     def _resolve_without(self, J: np.ndarray, x: np.ndarray, blocked: np.ndarray):

@@ -45,9 +45,10 @@ moved meanwhile), so the first cycle afterwards starts from an exact SVD.
 
 from __future__ import annotations
 
+from functools import partial
 import math
 import time
-from typing import NamedTuple
+from typing import Callable, NamedTuple
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist, TwistStamped
@@ -118,12 +119,22 @@ class _Command(NamedTuple):
 
 
 class Tick(NamedTuple):
-    """What one cycle published: the command, the status and the core's numbers (NaN = none)."""
+    """
+    What one cycle published: the command, the status and the core's numbers (NaN = none).
+
+    ``text`` is the readable line or a function that builds it: most cycles' text is never
+    read (diagnostics report one cycle per period), so it is built only for :attr:`message`.
+    """
 
     qdot: np.ndarray
     status: Status
-    message: str
+    text: str | Callable[[], str]
     state: tuple[float, ...]  # FILTER_STATE_FIELDS without status
+
+    @property
+    def message(self) -> str:
+        """Return the readable line."""
+        return self.text() if callable(self.text) else self.text
 
 
 _NAN_STATE = (math.nan,) * (len(FILTER_STATE_FIELDS) - 1)
@@ -427,8 +438,8 @@ class FilterNode(Node):
             float(x) for x in (*solver, out.tracking_error, qdot_norm, out.velocity_scale)
         )
         if override is None:
-            return Tick(qdot, Status(out.status), out.message, state)
-        return Tick(qdot, override, describe(override, detail=detail), state)
+            return Tick(qdot, out.status, partial(getattr, out, 'message'), state)
+        return Tick(qdot, override, partial(describe, override, detail=detail), state)
 
     def _on_tick(self) -> None:
         started = time.monotonic()

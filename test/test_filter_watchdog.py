@@ -98,3 +98,20 @@ def test_changing_the_timeout_reaches_the_watchdog(node):
     results = node.set_parameters([Parameter('joint_state_timeout', value=0.02)])
     assert results[0].successful
     assert node._watch.timeout == pytest.approx(0.02)
+
+
+def test_lowering_the_reject_threshold_rejects_the_stored_twist(node):
+    """A twist accepted earlier is judged again when the threshold drops below it: zeros."""
+    from rclpy.parameter import Parameter
+
+    node._on_joint_state(_state(node))
+    node._on_twist(Twist(linear=Vector3(x=0.5)))
+    node._run_cycle(node._now())
+    assert np.any(node.last_tick.qdot != 0.0)
+    before = node.counters.twist_rejected
+    results = node.set_parameters([Parameter('linear_speed_reject_threshold', value=0.1)])
+    assert results[0].successful
+    node._run_cycle(node._now())
+    assert node.last_tick.status is Status.INPUT_REJECTED
+    assert not np.any(node.last_tick.qdot)
+    assert node.counters.twist_rejected == before + 1

@@ -297,7 +297,13 @@ class TeleopController:
         )
 
     def update(
-        self, q, twist6, frame: str = 'base', period: float = 0.01, age: float = 0.0
+        self,
+        q,
+        twist6,
+        frame: str = 'base',
+        period: float = 0.01,
+        age: float = 0.0,
+        twist_checked: bool = False,
     ) -> ControlOutput:
         """
         Joint speeds for the commanded tip twist ``twist6 = [v; w]`` (m/s, rad/s).
@@ -312,7 +318,10 @@ class TeleopController:
         are rotated into base axes). Raises InputError / ShapeError for an unusable ``q``,
         twist or frame (nothing is executed; the caller sends :meth:`zero_output`). A
         numerical failure inside the cycle does not raise: it returns zeros with status
-        NON_FINITE_OUTPUT.
+        NON_FINITE_OUTPUT. ``twist_checked=True`` skips the twist's magnitude check: the
+        caller has checked it with :func:`~singular_filter.core.validation.check_twist`
+        against this configuration's thresholds (the node does so on arrival, and again for
+        the stored twist when the thresholds change).
         """
         cfg = self._config
         try:
@@ -323,7 +332,8 @@ class TeleopController:
             raise ShapeError(f'twist must have shape (6,) [vx vy vz wx wy wz], got {twist.shape}')
         if frame not in FRAMES:
             raise InputError(f'frame={frame!r}: the twist must be given in one of {FRAMES}')
-        twist = check_twist(twist[:3], twist[3:], cfg.max_linear_speed, cfg.max_angular_speed)
+        if not twist_checked:
+            twist = check_twist(twist[:3], twist[3:], cfg.max_linear_speed, cfg.max_angular_speed)
         q = np.asarray(q, dtype=float)
         R, _p, J6 = self._kin.forward_and_jacobian(q, 'base')  # checks q: ShapeError/InputError
         v = cfg.twist_scale_linear * twist[:3]
@@ -375,8 +385,11 @@ class TeleopController:
         caps = caps_checked(q_lim, qdot, lo, hi, margin, period, cont)
         scaling = scale_checked(qdot, np.minimum(self._limits, caps))
         qdot = scaling.qdot
-        x_norm = float(np.linalg.norm(x))
-        error = float(np.linalg.norm(x - J @ qdot)) / x_norm if x_norm > 0.0 else 0.0
+        if step is main and scaling.scale == 1.0:
+            error = main.tracking_error  # what is sent is the solver's own answer
+        else:
+            x_norm = float(np.linalg.norm(x))
+            error = float(np.linalg.norm(x - J @ qdot)) / x_norm if x_norm > 0.0 else 0.0
         if not (np.isfinite(qdot).all() and math.isfinite(error)):
             return self.zero_output(Status.NON_FINITE_OUTPUT, 'non-finite result')
         status = classify(

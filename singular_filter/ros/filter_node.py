@@ -268,6 +268,9 @@ class FilterNode(Node):
         changed = ', '.join(f'{k}={values[k]!r}' for k in values if values[k] != old[k])
         self.get_logger().info(f'parameters applied from the next cycle: {changed}')
         self._watch.configure(values['joint_state_timeout'], 1.0 / values['rate_hz'])
+        thresholds = ('linear_speed_reject_threshold', 'angular_speed_reject_threshold')
+        if any(values[k] != old[k] for k in thresholds):
+            self._recheck_twist()
         if values['rate_hz'] != old['rate_hz']:
             self._timer.timer_period_ns = int(round(1e9 / values['rate_hz']))
         if values['diagnostics_period'] != old['diagnostics_period']:
@@ -301,6 +304,27 @@ class FilterNode(Node):
             self._reject_twist(str(exc), now)
             return
         self._cmd = _Command(twist, frame, now, '')
+
+    def _recheck_twist(self) -> None:
+        """
+        Check the stored twist against thresholds just changed.
+
+        The cycle trusts the stored twist (checked once, on arrival), so a twist accepted
+        before the thresholds were lowered must be judged again.
+        """
+        cmd = self._cmd
+        if cmd is None or cmd.rejected:
+            return
+        v = self.values
+        try:
+            check_twist(
+                cmd.twist[:3],
+                cmd.twist[3:],
+                v['linear_speed_reject_threshold'],
+                v['angular_speed_reject_threshold'],
+            )
+        except SingularFilterError as exc:
+            self._reject_twist(str(exc), cmd.time)
 
     def _reject_twist(self, reason: str, now: float) -> None:
         """Drop the message and stop: the operator's device is sending something unusable."""
@@ -413,7 +437,10 @@ class FilterNode(Node):
             twist, frame = cmd.twist, cmd.frame
         try:
             # the speeds act for one period, computed from a joint state `age` old
-            out = self.controller.update(self._joint.q, twist, frame, 1.0 / v['rate_hz'], age)
+            # the twist was checked on arrival (and again if the thresholds changed since)
+            out = self.controller.update(
+                self._joint.q, twist, frame, 1.0 / v['rate_hz'], age, twist_checked=True
+            )
         except InputError as exc:
             # e.g. linear_speed_reject_threshold lowered below a twist accepted earlier: the
             # input is what is refused, not the computation

@@ -49,8 +49,10 @@ def _positive(name: str, value: float) -> float:
 
 def float_vector(field: str, value, length: int | None = None) -> np.ndarray:
     """
-    Convert ``value`` to a 1-D float array, raising InputError (not numeric) or ShapeError
-    (not 1-D, or not ``length`` long); used for message fields and for the limits' inputs.
+    Convert ``value`` to a 1-D float array.
+
+    Raises InputError (not numeric) or ShapeError (not 1-D, or not ``length`` long); used
+    for message fields and for the limits' inputs.
     """
     try:
         arr = np.asarray(value, dtype=float)
@@ -155,6 +157,55 @@ def map_joint_state(
         if not np.isfinite(qdot).all():
             qdot = None
     return JointStateSample(q=q, qdot=qdot)
+
+
+class JointStateMapper:
+    """
+    :func:`map_joint_state` for a stream: the name order of the last message is kept.
+
+    A broadcaster sends the same names in the same order in every message, so the index of
+    the required joints is built once; a message with other names (another publisher on the
+    topic) or anything unusual takes the full :func:`map_joint_state`, which raises its
+    errors. Results are identical to :func:`map_joint_state` on every message.
+    """
+
+    def __init__(self, required_names: Sequence[str]) -> None:
+        self._required = list(required_names)
+        self._names: list[str] | None = None
+        self._order: np.ndarray | None = None
+
+    def sample(self, names: Sequence[str], positions, velocities) -> JointStateSample:
+        """Return the sample of one message (see :func:`map_joint_state`)."""
+        if self._names is not None and names == self._names:
+            sample = self._fast(positions, velocities)
+            if sample is not None:
+                return sample
+        sample = map_joint_state(names, positions, velocities, self._required)
+        names = [str(name) for name in names]
+        index = {name: i for i, name in enumerate(names)}
+        self._names = names
+        self._order = np.array([index[name] for name in self._required], dtype=int)
+        return sample
+
+    def _fast(self, positions, velocities) -> JointStateSample | None:
+        """Map with the kept order; None for anything the full check must judge."""
+        n = len(self._names)
+        try:
+            pos = np.asarray(positions, dtype=float)
+            vel = np.asarray(velocities, dtype=float)
+        except (TypeError, ValueError):
+            return None
+        if pos.shape != (n,) or vel.shape not in ((0,), (n,)):
+            return None
+        q = pos[self._order]
+        if not np.isfinite(q).all():
+            return None
+        qdot = None
+        if vel.shape[0]:
+            qdot = vel[self._order]
+            if not np.isfinite(qdot).all():
+                qdot = None
+        return JointStateSample(q=q, qdot=qdot)
 
 
 def check_stamp(

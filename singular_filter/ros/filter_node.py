@@ -66,7 +66,7 @@ from singular_filter.core.status import describe, Status
 from singular_filter.core.validation import (
     check_stamp,
     check_twist,
-    map_joint_state,
+    JointStateMapper,
     resolve_frame,
 )
 from singular_filter.core.watchdog import Freshness, JointStateWatchdog
@@ -187,6 +187,7 @@ class FilterNode(Node):
         self._last_warn: dict[str, float] = {}
         self._period_worst: Tick | None = None
         self._blind = False  # True after a stale joint state, until the next computed cycle
+        self._mapper = JointStateMapper(self.joint_names)
         self._watch = JointStateWatchdog(values['joint_state_timeout'], 1.0 / values['rate_hz'])
         self._deferred = False  # a cycle waits for the joint state queued behind it
         self.last_tick: Tick | None = None
@@ -375,7 +376,7 @@ class FilterNode(Node):
         """
         self.counters.joint_state_received += 1
         try:
-            sample = map_joint_state(msg.name, msg.position, msg.velocity, self.joint_names)
+            sample = self._mapper.sample(msg.name, msg.position, msg.velocity)
         except SingularFilterError as exc:
             self.counters.joint_state_rejected += 1
             self._warn('joint_state', f'joint state ignored: {exc}')

@@ -45,6 +45,7 @@ moved meanwhile), so the first cycle afterwards starts from an exact SVD.
 
 from __future__ import annotations
 
+import array
 from functools import partial
 import math
 import time
@@ -193,8 +194,16 @@ class FilterNode(Node):
         self.last_tick: Tick | None = None
         self._last_tick_start = -math.inf
         self._last_diag = (time.monotonic(), 0)
+        n = len(self.joint_names)
+        self._zero = np.zeros(n)
+        self._zero.setflags(write=False)
         self._cmd_msg = Float64MultiArray()
+        self._cmd_buf = array.array('d', bytes(8 * n))
+        self._cmd_view = np.frombuffer(self._cmd_buf, dtype=float)
         self._state_msg = Float64MultiArray()
+        self._state_buf = array.array('d', bytes(8 * len(FILTER_STATE_FIELDS)))
+        self._state_view = np.frombuffer(self._state_buf, dtype=float)
+        self._clock_handle = self.get_clock().handle
         self._state_msg.layout.dim = [
             MultiArrayDimension(
                 label=','.join(FILTER_STATE_FIELDS),
@@ -279,7 +288,9 @@ class FilterNode(Node):
 
     # ------------------------------------------------------------------ inputs
     def _now(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
+        handle = self._clock_handle  # the node's clock, without building a Time per call
+        with handle:
+            return handle.get_now().nanoseconds * 1e-9
 
     def _warn(self, key: str, text: str) -> None:
         """
@@ -397,7 +408,7 @@ class FilterNode(Node):
         the stored one is old because this node was not running, and a newer one is queued).
         """
         v = self.values
-        zero = np.zeros(len(self.joint_names))
+        zero = self._zero
         if self._joint is None:
             status = Status.WAITING_FOR_JOINT_STATE
             topic = self.resolve_topic_name('joint_states')
@@ -454,16 +465,19 @@ class FilterNode(Node):
             status = Status.NON_FINITE_OUTPUT
             return Tick(zero, status, describe(status, detail=str(exc)), _NAN_STATE)
         qdot = np.asarray(out.qdot, dtype=float)
-        if qdot.shape != zero.shape or not np.all(np.isfinite(qdot)):
+        if qdot.shape != zero.shape or not np.isfinite(qdot).all():
             # last line of defence: the velocity controller would drop it and hold the old value
             self.counters.core_errors += 1
             status = Status.NON_FINITE_OUTPUT
             return Tick(zero, status, describe(status, detail=f'core returned {qdot}'), _NAN_STATE)
         s = out.step
         solver = (s.sigma_min, s.lam, s.alpha, s.sigma_eff) if s is not None else _NAN_STATE[:4]
-        qdot_norm = float(np.linalg.norm(qdot))  # what is sent, after limits and blocking
-        state = tuple(
-            float(x) for x in (*solver, out.tracking_error, qdot_norm, out.velocity_scale)
+        qdot_norm = math.sqrt(float(qdot @ qdot))  # what is sent, after limits and blocking
+        state = (
+            *(float(x) for x in solver),
+            float(out.tracking_error),
+            qdot_norm,
+            float(out.velocity_scale),
         )
         if override is None:
             return Tick(qdot, out.status, partial(getattr, out, 'message'), state)
@@ -490,11 +504,17 @@ class FilterNode(Node):
         if worst is None or LEVELS[tick.status] >= LEVELS[worst.status]:
             self._period_worst = tick
         self._publish_command(tick.qdot)
-        self._state_msg.data = [*tick.state, float(int(tick.status))]
+        view = self._state_view
+        view[:-1] = tick.state
+        view[-1] = int(tick.status)
+        self._state_msg.data = self._state_buf  # an array.array('d') is taken as it is
         self._state_pub.publish(self._state_msg)
 
     def _publish_command(self, qdot) -> None:
-        self._cmd_msg.data = qdot.tolist()
+        # preallocated: the message keeps an array.array('d'), which rosidl takes without
+        # checking each element (a list is type- and range-checked entry by entry)
+        self._cmd_view[:] = qdot
+        self._cmd_msg.data = self._cmd_buf
         self._cmd_pub.publish(self._cmd_msg)
 
     def _publish_diagnostics(self) -> None:

@@ -17,10 +17,12 @@ this node is its own work. ``python -m benchmarks.floor_node --ros-args -p rate_
 
 from __future__ import annotations
 
+import array
 import signal
 import sys
 
 from geometry_msgs.msg import Twist
+import numpy as np
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -47,8 +49,13 @@ class FloorNode(Node):
         self.create_subscription(JointState, 'joint_states', self._on_joint, best_effort)
         self._cmd_pub = self.create_publisher(Float64MultiArray, 'commands', 10)
         self._state_pub = self.create_publisher(Float64MultiArray, '~/filter_state', 10)
+        # preallocated array.array('d') data, which rosidl takes without per-element checks:
+        # the cheapest publish rclpy offers, as the filter node does it
         self._cmd_msg = Float64MultiArray()
+        self._cmd_buf = array.array('d', bytes(8 * self.n))
+        self._cmd_view = np.frombuffer(self._cmd_buf, dtype=float)
         self._state_msg = Float64MultiArray()
+        self._state_buf = array.array('d', bytes(8 * STATE_SIZE))
         self.create_timer(1.0 / rate, self._on_tick)
 
     def _on_twist(self, msg: Twist) -> None:
@@ -58,9 +65,10 @@ class FloorNode(Node):
         self._joint = msg
 
     def _on_tick(self) -> None:
-        self._cmd_msg.data = [self._twist.linear.x] * self.n
+        self._cmd_view[:] = self._twist.linear.x
+        self._cmd_msg.data = self._cmd_buf
         self._cmd_pub.publish(self._cmd_msg)
-        self._state_msg.data = [0.0] * STATE_SIZE
+        self._state_msg.data = self._state_buf
         self._state_pub.publish(self._state_msg)
 
 

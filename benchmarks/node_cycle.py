@@ -5,9 +5,10 @@ A FilterNode (PUMA 560, defaults) is built in a private rclpy context; its callb
 called directly in the pattern of the node loop (per cycle: one joint state, one tick, and a
 twist every fifth cycle, as 250 Hz joint states and 50 Hz twists give at 250 Hz). The
 publishers are real, with no subscriber, so a publish costs its serialisation and no
-transport. CPU time per cycle (``time.process_time``) is the median of ``--chunks`` chunks of
-``--cycles`` cycles; the joint state advances along a slow wrist motion so the solver does
-real work.
+transport. CPU time per cycle (``time.process_time``) is taken over ``--chunks`` chunks of
+``--cycles`` cycles; the least chunk over all repeats is the figure least disturbed by the
+other users of the machine (the medians are printed beside it); the joint state advances
+along a slow wrist motion so the solver does real work.
 
 ``--trees NAME=PATH ...`` runs the same measurement on other source trees (e.g. git
 worktrees of earlier commits), each in its own process, interleaved ``--repeats`` times,
@@ -85,6 +86,7 @@ def measure(cycles: int, chunks: int) -> dict:
     status = node.last_tick.status.name if node.last_tick is not None else ''
     return {
         'cycle_us': float(np.median(per_cycle[1:])),
+        'cycle_min_us': float(np.min(per_cycle[1:])),
         'tick_us': float(np.median(per_tick[1:])),
         'joint_state_us': float(np.median(per_js[1:])),
         'last_status': status,
@@ -114,15 +116,17 @@ def profile(cycles: int) -> None:
 
 def _run_tree(path: Path, cycles: int, chunks: int) -> dict:
     env = dict(os.environ)
-    env['PYTHONPATH'] = str(path) + os.pathsep + str(REPO)
+    env['PYTHONPATH'] = str(path)
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    # this file's measure(), the tree's singular_filter
     code = (
-        'import json, sys; sys.path.insert(0, sys.argv[1]); '
-        'from benchmarks.node_cycle import measure; '
-        'print(json.dumps(measure(int(sys.argv[2]), int(sys.argv[3]))))'
+        'import importlib.util, json, sys; sys.path.insert(0, sys.argv[1]); '
+        "spec = importlib.util.spec_from_file_location('node_cycle', sys.argv[4]); "
+        'm = importlib.util.module_from_spec(spec); spec.loader.exec_module(m); '
+        'print(json.dumps(m.measure(int(sys.argv[2]), int(sys.argv[3]))))'
     )
     out = subprocess.run(
-        [sys.executable, '-c', code, str(path), str(cycles), str(chunks)],
+        [sys.executable, '-c', code, str(path), str(cycles), str(chunks), __file__],
         cwd=path,
         env=env,
         capture_output=True,
@@ -151,16 +155,19 @@ def main(argv=None) -> int:
     for _ in range(args.repeats):
         for name, path in trees:
             results[name].append(_run_tree(path, args.cycles, args.chunks))
-    base = np.median([r['cycle_us'] for r in results[trees[0][0]]])
-    print('| tree | CPU per cycle µs (each repeat) | tick µs | joint state µs | vs this tree |')
-    print('|---|---|---:|---:|---:|')
+    base = min(r['cycle_min_us'] for r in results[trees[0][0]])
+    print(
+        '| tree | CPU per cycle µs, least chunk | median chunk (each repeat) | '
+        'tick µs | joint state µs | least / this tree |'
+    )
+    print('|---|---:|---|---:|---:|---:|')
     for name, rows in results.items():
-        cyc = [r['cycle_us'] for r in rows]
+        least = min(r['cycle_min_us'] for r in rows)
+        medians = ', '.join(f'{r["cycle_us"]:.0f}' for r in rows)
         print(
-            f'| {name} | {", ".join(f"{x:.0f}" for x in cyc)} | '
+            f'| {name} | {least:.0f} | {medians} | '
             f'{np.median([r["tick_us"] for r in rows]):.0f} | '
-            f'{np.median([r["joint_state_us"] for r in rows]):.0f} | '
-            f'{np.median(cyc) / base:.2f} |'
+            f'{np.median([r["joint_state_us"] for r in rows]):.0f} | {least / base:.2f} |'
         )
     return 0
 

@@ -97,12 +97,12 @@ class LoopRow:
         return 1e4 * self.cpu_pct / self.achieved_hz if self.achieved_hz > 0 else math.nan
 
 
-def _env() -> dict:
+def _env(tree: Path = REPO) -> dict:
     env = dict(os.environ)
     env.update(
         ROS_DOMAIN_ID=str(DOMAIN_ID),
         ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-        PYTHONPATH=str(REPO) + os.pathsep + env.get('PYTHONPATH', ''),
+        PYTHONPATH=str(tree) + os.pathsep + env.get('PYTHONPATH', ''),
         PYTHONUNBUFFERED='1',
     )
     return env
@@ -116,12 +116,12 @@ def _cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
-def _start(module: str, params: dict, log: Path) -> subprocess.Popen:
+def _start(module: str, params: dict, log: Path, tree: Path = REPO) -> subprocess.Popen:
     args = [sys.executable, '-m', module, '--ros-args']
     for k, v in params.items():
         args += ['-p', f'{k}:={v}']
     return subprocess.Popen(
-        args, cwd=REPO, env=_env(), stdout=log.open('w'), stderr=subprocess.STDOUT
+        args, cwd=tree, env=_env(tree), stdout=log.open('w'), stderr=subprocess.STDOUT
     )
 
 
@@ -212,8 +212,15 @@ def _spin_until(executor, deadline: float, predicate=lambda: False) -> bool:
     return False
 
 
+#: other source trees of the filter, by name (``--trees NAME=PATH``): node ``filter@NAME``
+TREES: dict[str, Path] = {}
+
+
 def _node_under_test(node: str, rate_hz: float, executor: str, logdir: Path):
-    """Start the node under test: the filter, or the floor of the same shape."""
+    """Start the node under test: the filter (of this tree or another), or the floor."""
+    tree = REPO
+    if node.startswith('filter@'):
+        tree = TREES[node.split('@', 1)[1]]
     if node == 'floor':
         return _start(
             FLOOR_MODULE,
@@ -230,7 +237,8 @@ def _node_under_test(node: str, rate_hz: float, executor: str, logdir: Path):
             'joint_names': '[' + ','.join(PUMA_JOINTS) + ']',
             'executor': executor,
         },
-        logdir / f'filter_{rate_hz:g}_{executor}.log',
+        logdir / f'{node}_{rate_hz:g}_{executor}.log',
+        tree,
     )
 
 
@@ -403,11 +411,12 @@ def summary(rows: list[LoopRow]) -> str:
     out = []
     for r in rows:
         f = floor_of(r, rows)
-        if r.node != 'filter' or f is None:
+        if not r.node.startswith('filter') or f is None:
             continue
         period_ms = 1e3 / r.rate_hz
         out.append(
-            f'{r.rate_hz:g} Hz ({r.executor}): rate {r.achieved_hz / f.achieved_hz:.3f}x floor, '
+            f'{r.rate_hz:g} Hz, {r.node} ({r.executor}): '
+            f'rate {r.achieved_hz / f.achieved_hz:.3f}x floor, '
             f'late {100 * r.late_share:.2f} % (floor {100 * f.late_share:.2f} %), '
             f'CPU {r.cpu_pct / f.cpu_pct:.2f}x floor (per cycle '
             f'{r.cpu_per_cycle_us / f.cpu_per_cycle_us:.2f}x), latency p99 '
@@ -425,11 +434,15 @@ def main(argv=None) -> int:
     ap.add_argument('--rates', type=float, nargs='+', default=[250.0, 1000.0])
     ap.add_argument('--logs', type=Path, default=Path('results/bench/node_logs'))
     ap.add_argument('--executors', nargs='+', default=['single_threaded'])
-    ap.add_argument('--nodes', nargs='+', default=list(NODES), choices=NODES)
+    ap.add_argument('--nodes', nargs='+', default=list(NODES), help='floor, filter, filter@NAME')
+    ap.add_argument(
+        '--trees', nargs='*', default=[], help='NAME=PATH: another source tree of the filter'
+    )
     ap.add_argument('--short', action='store_true', help='quick look: 5 s windows, one repeat')
     args = ap.parse_args(argv)
     if args.short:
         args.window, args.repeats = 5.0, 1
+    TREES.update({t.split('=', 1)[0]: Path(t.split('=', 1)[1]) for t in args.trees})
     rows = run_all(args.rates, args.window, args.repeats, args.logs, args.executors, args.nodes)
     print(table(rows))
     print()

@@ -62,28 +62,28 @@ PAUSE = 0.15  # [s] the filter is frozen this long once a second in the paused p
 BUSY_NICE = 0  # niceness of the busy processes (negative: they outrank the nodes)
 
 
-def _env() -> dict:
+def _env(tree: Path = REPO) -> dict:
     env = dict(os.environ)
     env.update(
         ROS_DOMAIN_ID=str(DOMAIN_ID),
         ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-        PYTHONPATH=str(REPO) + os.pathsep + env.get('PYTHONPATH', ''),
+        PYTHONPATH=str(tree) + os.pathsep + env.get('PYTHONPATH', ''),
         PYTHONUNBUFFERED='1',
     )
     return env
 
 
-def _spawn(args: list[str], log: Path) -> subprocess.Popen:
+def _spawn(args: list[str], log: Path, tree: Path = REPO) -> subprocess.Popen:
     return subprocess.Popen(
-        args, cwd=REPO, env=_env(), stdout=log.open('w'), stderr=subprocess.STDOUT
+        args, cwd=tree, env=_env(tree), stdout=log.open('w'), stderr=subprocess.STDOUT
     )
 
 
-def _node(module: str, params: dict, log: Path) -> subprocess.Popen:
+def _node(module: str, params: dict, log: Path, tree: Path = REPO) -> subprocess.Popen:
     args = [sys.executable, '-m', module, '--ros-args']
     for k, v in params.items():
         args += ['-p', f'{k}:={v}']
-    return _spawn(args, log)
+    return _spawn(args, log, tree)
 
 
 def _stop(proc: subprocess.Popen) -> None:
@@ -258,8 +258,13 @@ def _pause_filter(filt: subprocess.Popen, window: float) -> None:
     time.sleep(max(end - time.monotonic(), 0.0))
 
 
-def run_phase(name: str, window: float, logdir: Path, busy_nice: int = BUSY_NICE) -> Phase:
-    """Start everything, run one phase, stop everything, return its figures."""
+def run_phase(
+    name: str, window: float, logdir: Path, busy_nice: int = BUSY_NICE, tree: Path = REPO
+) -> Phase:
+    """Start everything, run one phase, stop everything, return its figures.
+
+    ``tree``: the source tree the filter node runs from (default this one).
+    """
     logdir.mkdir(parents=True, exist_ok=True)
     loaded, rt = name in ('load', 'load_rt'), name == 'load_rt'
     procs = []
@@ -279,6 +284,7 @@ def run_phase(name: str, window: float, logdir: Path, busy_nice: int = BUSY_NICE
                 'joint_state_timeout': TIMEOUT,
             },
             logdir / f'filter_{name}.log',
+            tree,
         )
         procs.append(filt)
         files = {k: logdir / f'obs_{k}_{name}.npz' for k in ('rt', 'normal')}
@@ -388,6 +394,9 @@ def main(argv=None) -> int:
         default=BUSY_NICE,
         help='niceness of the busy processes (negative: they outrank the nodes)',
     )
+    ap.add_argument(
+        '--trees', nargs='*', default=[], help='NAME=PATH: also run the filter of this tree'
+    )
     ap.add_argument('--observe', type=Path, help=argparse.SUPPRESS)
     ap.add_argument('--realtime', action='store_true', help=argparse.SUPPRESS)
     ap.add_argument('--twist', action='store_true', help=argparse.SUPPRESS)
@@ -395,7 +404,17 @@ def main(argv=None) -> int:
     if args.observe:
         observe(args.observe, args.realtime, args.twist)
         return 0
-    phases = [run_phase(name, args.window, args.logs, args.busy_nice) for name in args.phases]
+    trees = [('this tree', REPO)] + [
+        (t.split('=', 1)[0], Path(t.split('=', 1)[1])) for t in args.trees
+    ]
+    phases = []
+    for name in args.phases:  # the trees interleaved, phase by phase
+        for label, tree in trees:
+            phase = run_phase(
+                name, args.window, args.logs / label.replace(' ', '_'), args.busy_nice, tree
+            )
+            phase.name = f'{name}, filter of {label}'
+            phases.append(phase)
     print(report(phases))
     return 0
 

@@ -12,7 +12,10 @@ It has what the filter node cannot do without and nothing else:
 
 The executor and the spin loop are the filter node's (``executor`` parameter:
 single_threaded or events; ``spin_once`` in a loop), so what the filter costs beyond
-this node is its own work. ``python -m benchmarks.floor_node --ros-args -p rate_hz:=250.0``
+this node is its own work. ``shape:=filter`` adds the filter node's other entities, idle
+(a ``cmd_vel_stamped`` subscription, a ``/diagnostics`` publisher, a 1 s timer), so the
+cost of the executor waiting on more entities can be told from the filter's own work.
+``python -m benchmarks.floor_node --ros-args -p rate_hz:=250.0``
 """
 
 from __future__ import annotations
@@ -21,7 +24,8 @@ import array
 import signal
 import sys
 
-from geometry_msgs.msg import Twist
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Twist, TwistStamped
 import numpy as np
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -57,6 +61,12 @@ class FloorNode(Node):
         self._state_msg = Float64MultiArray()
         self._state_buf = array.array('d', bytes(8 * STATE_SIZE))
         self.create_timer(1.0 / rate, self._on_tick)
+        if self.declare_parameter('shape', 'minimal').value == 'filter':
+            # the filter node's other entities, idle: a cmd_vel_stamped subscription, a
+            # /diagnostics publisher and a 1 s timer (what the executor must also wait on)
+            self.create_subscription(TwistStamped, 'cmd_vel_stamped', self._on_twist, best_effort)
+            self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+            self.create_timer(1.0, lambda: self._diag_pub.publish(DiagnosticArray()))
 
     def _on_twist(self, msg: Twist) -> None:
         self._twist = msg

@@ -50,8 +50,13 @@ def _setup():
     return node, js, tw, context
 
 
-def measure(cycles: int, chunks: int) -> dict:
-    """Return per-cycle CPU [µs] of the callbacks of one cycle, median over chunks."""
+def measure(cycles: int, chunks: int, sleep_s: float = 0.0) -> dict:
+    """
+    Return per-cycle CPU [µs] of the callbacks of one cycle, median over chunks.
+
+    ``sleep_s`` > 0 sleeps that long between cycles, as the node does between ticks: the
+    caches go cold (other processes run meanwhile), which is the cost the node really pays.
+    """
     import rclpy
 
     node, js, tw, context = _setup()
@@ -77,6 +82,8 @@ def measure(cycles: int, chunks: int) -> dict:
                 node._on_tick()
                 t_js += b - a
                 t_tick += time.perf_counter() - c
+                if sleep_s:
+                    time.sleep(sleep_s)
             per_cycle.append((time.process_time() - c0) / cycles * 1e6)
             per_tick.append(t_tick / cycles * 1e6)
             per_js.append(t_js / cycles * 1e6)
@@ -114,7 +121,7 @@ def profile(cycles: int) -> None:
     pstats.Stats(prof).sort_stats('tottime').print_stats(25)
 
 
-def _run_tree(path: Path, cycles: int, chunks: int) -> dict:
+def _run_tree(path: Path, cycles: int, chunks: int, sleep_s: float = 0.0) -> dict:
     env = dict(os.environ)
     env['PYTHONPATH'] = str(path)
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
@@ -123,10 +130,10 @@ def _run_tree(path: Path, cycles: int, chunks: int) -> dict:
         'import importlib.util, json, sys; sys.path.insert(0, sys.argv[1]); '
         "spec = importlib.util.spec_from_file_location('node_cycle', sys.argv[4]); "
         'm = importlib.util.module_from_spec(spec); spec.loader.exec_module(m); '
-        'print(json.dumps(m.measure(int(sys.argv[2]), int(sys.argv[3]))))'
+        'print(json.dumps(m.measure(int(sys.argv[2]), int(sys.argv[3]), float(sys.argv[5]))))'
     )
     out = subprocess.run(
-        [sys.executable, '-c', code, str(path), str(cycles), str(chunks), __file__],
+        [sys.executable, '-c', code, str(path), str(cycles), str(chunks), __file__, str(sleep_s)],
         cwd=path,
         env=env,
         capture_output=True,
@@ -144,6 +151,9 @@ def main(argv=None) -> int:
     ap.add_argument('--repeats', type=int, default=3)
     ap.add_argument('--trees', nargs='*', default=[], help='NAME=PATH of other source trees')
     ap.add_argument('--profile', action='store_true')
+    ap.add_argument(
+        '--sleep-ms', type=float, default=0.0, help='sleep between cycles (4: a 250 Hz node)'
+    )
     args = ap.parse_args(argv)
     if args.profile:
         profile(args.cycles)
@@ -154,7 +164,7 @@ def main(argv=None) -> int:
     results: dict[str, list[dict]] = {name: [] for name, _ in trees}
     for _ in range(args.repeats):
         for name, path in trees:
-            results[name].append(_run_tree(path, args.cycles, args.chunks))
+            results[name].append(_run_tree(path, args.cycles, args.chunks, args.sleep_ms * 1e-3))
     base = min(r['cycle_min_us'] for r in results[trees[0][0]])
     print(
         '| tree | CPU per cycle µs, least chunk | median chunk (each repeat) | '

@@ -221,11 +221,17 @@ def _node_under_test(node: str, rate_hz: float, executor: str, logdir: Path):
     tree = REPO
     if node.startswith('filter@'):
         tree = TREES[node.split('@', 1)[1]]
-    if node == 'floor':
+    if node in ('floor', 'floor_shaped'):
+        shape = 'filter' if node == 'floor_shaped' else 'minimal'
         return _start(
             FLOOR_MODULE,
-            {'rate_hz': float(rate_hz), 'joints': len(PUMA_JOINTS), 'executor': executor},
-            logdir / f'floor_{rate_hz:g}_{executor}.log',
+            {
+                'rate_hz': float(rate_hz),
+                'joints': len(PUMA_JOINTS),
+                'executor': executor,
+                'shape': shape,
+            },
+            logdir / f'{node}_{rate_hz:g}_{executor}.log',
         )
     # joint_names given explicitly, so both nodes agree on the order whatever the defaults
     # (an early filter_node failed to start with the empty default).
@@ -434,7 +440,12 @@ def main(argv=None) -> int:
     ap.add_argument('--rates', type=float, nargs='+', default=[250.0, 1000.0])
     ap.add_argument('--logs', type=Path, default=Path('results/bench/node_logs'))
     ap.add_argument('--executors', nargs='+', default=['single_threaded'])
-    ap.add_argument('--nodes', nargs='+', default=list(NODES), help='floor, filter, filter@NAME')
+    ap.add_argument(
+        '--nodes',
+        nargs='+',
+        default=list(NODES),
+        help="floor, floor_shaped (with the filter node's other entities), filter, filter@NAME",
+    )
     ap.add_argument(
         '--trees', nargs='*', default=[], help='NAME=PATH: another source tree of the filter'
     )

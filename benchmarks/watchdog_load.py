@@ -24,10 +24,10 @@ What each figure tells apart (gaps are between consecutive messages):
 
 Phases (``--window`` s each, 20 by default): idle machine; two busy processes; two busy
 processes with the simulator at raised priority too (as a real driver runs). The last phase
-ends with a real stop: the simulator is frozen (SIGSTOP) and the time from the last state
-the prioritised observer heard to the first JOINT_STATE_STALE status it receives is
-reported (target: ``joint_state_timeout`` + two cycles). A fourth phase, *paused*, freezes
-the filter itself for 0.15 s once a second (SIGSTOP/SIGCONT) on an idle machine: the
+ends with five real stops: the simulator is frozen (SIGSTOP) for 0.6 s, then resumed, and the
+time from the last state the prioritised observer heard to the first JOINT_STATE_STALE
+status it receives is reported for each (target: ``joint_state_timeout`` + two cycles).
+A fourth phase, *paused*, freezes the filter itself for 0.15 s once a second (SIGSTOP/SIGCONT) on an idle machine: the
 stream stays continuous and only the filter is not scheduled, the case the watchdog must
 not call a stale joint state. ``--busy-nice`` sets the busy processes' niceness (negative:
 they outrank the nodes, so the filter is not scheduled for longer).
@@ -57,6 +57,7 @@ FILTER_HZ = 250.0
 TIMEOUT = 0.1  # the filter's joint_state_timeout default [s]
 STALE = 12  # Status.JOINT_STATE_STALE
 RT_PRIORITY = 20
+STOPS = 5  # real stops of the source at the end of the load_rt phase
 PHASES = ('idle', 'load', 'load_rt', 'paused')
 PAUSE = 0.15  # [s] the filter is frozen this long once a second in the paused phase
 BUSY_NICE = 0  # niceness of the busy processes (negative: they outrank the nodes)
@@ -232,7 +233,7 @@ class Phase:
     false_stale: int
     cycles: int
     filter_cpu_pct: float
-    stop_to_zero_ms: float = math.nan
+    stop_to_zero_ms: tuple[float, ...] = ()
 
 
 def _in(a: np.ndarray, t0: float, t1: float, col: int | None = 0) -> np.ndarray:
@@ -309,10 +310,12 @@ def run_phase(
         else:
             time.sleep(window)
         t1, cpu1 = time.monotonic(), _cpu_seconds(filt.pid)
-        t_stop = math.nan
-        if rt:
-            sim.send_signal(signal.SIGSTOP)  # a real stop of the source, still under load
-            t_stop = time.monotonic()
+        stops = []
+        for _ in range(STOPS if rt else 0):  # real stops of the source, still under load
+            sim.send_signal(signal.SIGSTOP)
+            stops.append(time.monotonic())
+            time.sleep(0.6)
+            sim.send_signal(signal.SIGCONT)
             time.sleep(1.0)
         for p in busy:
             p.kill()
@@ -328,13 +331,13 @@ def run_phase(
     statuses = _in(rt_obs['statuses'], t0, t1)
     stale, false = false_stale(statuses, rt_obs['states'][:, 0])
     transport = (states[:, 1] - states[:, 2]) * 1e3 if len(states) else np.array([math.nan])
-    stop_ms = math.nan
-    if rt:
+    delays = []
+    for t_stop in stops:
         before = rt_obs['states'][rt_obs['states'][:, 0] <= t_stop + 0.05, 0]
         last = before.max() if len(before) else math.nan
         after = rt_obs['statuses']
         zero = after[(after[:, 0] > last) & (after[:, 1] == STALE), 0]
-        stop_ms = float((zero.min() - last) * 1e3) if len(zero) else math.inf
+        delays.append(float((zero.min() - last) * 1e3) if len(zero) else math.inf)
     return Phase(
         name=name,
         window=t1 - t0,
@@ -348,7 +351,7 @@ def run_phase(
         false_stale=false,
         cycles=len(statuses),
         filter_cpu_pct=100.0 * (cpu1 - cpu0) / (t1 - t0),
-        stop_to_zero_ms=stop_ms,
+        stop_to_zero_ms=tuple(delays),
     )
 
 
@@ -373,10 +376,12 @@ def report(phases: list[Phase]) -> str:
             f'{p.false_stale} false (the prioritised observer heard the stream without a gap '
             f'> {TIMEOUT * 1e3:.0f} ms over the {2 * TIMEOUT * 1e3:.0f} ms before)',
         ]
-        if not math.isnan(p.stop_to_zero_ms):
+        if p.stop_to_zero_ms:
+            d = sorted(p.stop_to_zero_ms)
             out.append(
                 f'- real stop (simulator frozen): last state heard -> first stale status '
-                f'{p.stop_to_zero_ms:.1f} ms (target <= {(TIMEOUT + 2 / FILTER_HZ) * 1e3:.0f} ms)'
+                f'{", ".join(f"{x:.1f}" for x in d)} ms over {len(d)} stops, median '
+                f'{d[len(d) // 2]:.1f} (target <= {(TIMEOUT + 2 / FILTER_HZ) * 1e3:.0f} ms)'
             )
         out.append('')
     return '\n'.join(out)

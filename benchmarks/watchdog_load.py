@@ -27,9 +27,9 @@ processes with the simulator at raised priority too (as a real driver runs). The
 ends with five real stops: the simulator is frozen (SIGSTOP) for 0.6 s, then resumed, and the
 time from the last state the prioritised observer heard to the first JOINT_STATE_STALE
 status it receives is reported for each (target: ``joint_state_timeout`` + two cycles).
-A fourth phase, *paused*, freezes the filter itself for 0.15 s once a second (SIGSTOP/SIGCONT) on an idle machine: the
-stream stays continuous and only the filter is not scheduled, the case the watchdog must
-not call a stale joint state. ``--busy-nice`` sets the busy processes' niceness (negative:
+A fourth phase, *paused*, freezes the filter itself for 0.15 s once a second
+(SIGSTOP/SIGCONT) on an idle machine: the stream stays continuous and only the filter is
+not scheduled, the case the watchdog must not call a stale joint state. ``--busy-nice`` sets the busy processes' niceness (negative:
 they outrank the nodes, so the filter is not scheduled for longer).
 
 ``python -m benchmarks.watchdog_load [--window S] [--phases idle load load_rt]`` (as root,

@@ -29,8 +29,9 @@ time from the last state the prioritised observer heard to the first JOINT_STATE
 status it receives is reported for each (target: ``joint_state_timeout`` + two cycles).
 A fourth phase, *paused*, freezes the filter itself for 0.15 s once a second
 (SIGSTOP/SIGCONT) on an idle machine: the stream stays continuous and only the filter is
-not scheduled, the case the watchdog must not call a stale joint state. ``--busy-nice`` sets the busy processes' niceness (negative:
-they outrank the nodes, so the filter is not scheduled for longer).
+not scheduled, the case the watchdog must not call a stale joint state. ``--busy-nice``
+sets the busy processes' niceness (negative: they outrank the nodes, so the filter is not
+scheduled for longer).
 
 ``python -m benchmarks.watchdog_load [--window S] [--phases idle load load_rt]`` (as root,
 for SCHED_FIFO). ``SINGULAR_FILTER_BENCH_DOMAIN`` sets the ROS domain (default 64).

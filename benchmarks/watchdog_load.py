@@ -27,7 +27,9 @@ processes with the simulator at raised priority too (as a real driver runs). The
 ends with five real stops: the simulator is frozen (SIGSTOP) for 0.6 s, then resumed, and the
 time from the last state the prioritised observer heard to the first JOINT_STATE_STALE
 status it receives is reported for each (target: ``joint_state_timeout`` + two cycles).
-A fourth phase, *paused*, freezes the filter itself for 0.15 s once a second
+Phase *load_rt_filter* raises the filter too (SCHED_FIFO 19), which tells the watchdog's
+own delay from the filter's scheduling; the idle phase ends with the same five stops.
+Phase *paused* freezes the filter itself for 0.15 s once a second
 (SIGSTOP/SIGCONT) on an idle machine: the stream stays continuous and only the filter is
 not scheduled, the case the watchdog must not call a stale joint state. ``--busy-nice``
 sets the busy processes' niceness (negative: they outrank the nodes, so the filter is not
@@ -59,7 +61,7 @@ TIMEOUT = 0.1  # the filter's joint_state_timeout default [s]
 STALE = 12  # Status.JOINT_STATE_STALE
 RT_PRIORITY = 20
 STOPS = 5  # real stops of the source at the end of the load_rt phase
-PHASES = ('idle', 'load', 'load_rt', 'paused')
+PHASES = ('idle', 'load', 'load_rt', 'load_rt_filter', 'paused')
 PAUSE = 0.15  # [s] the filter is frozen this long once a second in the paused phase
 BUSY_NICE = 0  # niceness of the busy processes (negative: they outrank the nodes)
 
@@ -268,7 +270,8 @@ def run_phase(
     ``tree``: the source tree the filter node runs from (default this one).
     """
     logdir.mkdir(parents=True, exist_ok=True)
-    loaded, rt = name in ('load', 'load_rt'), name == 'load_rt'
+    loaded = name in ('load', 'load_rt', 'load_rt_filter')
+    rt = name in ('load_rt', 'load_rt_filter')
     procs = []
     try:
         sim = _node(
@@ -301,6 +304,8 @@ def run_phase(
         time.sleep(6.0)  # start-up and discovery
         if rt:
             set_realtime(sim.pid)
+        if name == 'load_rt_filter':
+            set_realtime(filt.pid, RT_PRIORITY - 1)
         busy = []
         if loaded:
             busy = [_busy(cpu, busy_nice) for cpu in range(2)]
@@ -312,7 +317,7 @@ def run_phase(
             time.sleep(window)
         t1, cpu1 = time.monotonic(), _cpu_seconds(filt.pid)
         stops = []
-        for _ in range(STOPS if rt else 0):  # real stops of the source, still under load
+        for _ in range(STOPS if rt or name == 'idle' else 0):  # real stops of the source
             sim.send_signal(signal.SIGSTOP)
             stops.append(time.monotonic())
             time.sleep(0.6)

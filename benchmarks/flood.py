@@ -477,6 +477,12 @@ def run(messages: int, rate: float, param_sets: int, logdir: Path) -> dict:
             'command_rate_first_half_hz': len(first) / max(half - start, 1e-9),
             'command_rate_second_half_hz': len(second) / max(flood_end - half, 1e-9),
             'longest_command_gap_ms': float(gaps.max() * 1e3) if len(gaps) else math.nan,
+            # wall-clock start of that gap, to find it in the node's log
+            'longest_gap_wall': (
+                float(times[int(np.argmax(gaps))] + time.time() - time.monotonic())
+                if len(gaps)
+                else math.nan
+            ),
             'flood_seconds': t1 - t0,
             'alive_after': alive and filt.poll() is None,
             'defaults_restored': restored,
@@ -511,7 +517,8 @@ def report(r: dict) -> str:
             f'first half of the message flood (messages only), '
             f'{r["command_rate_second_half_hz"]:.1f} Hz in the second (messages and parameter '
             f'sets, rate_hz among them), {r["command_rate_during_flood_hz"]:.1f} Hz from start '
-            f'to the last parameter set; longest gap {r["longest_command_gap_ms"]:.1f} ms',
+            f'to the last parameter set; longest gap {r["longest_command_gap_ms"]:.1f} ms '
+            f'(from {r["longest_gap_wall"]:.3f}, wall clock, to find in the node log)',
             f'- node alive afterwards: {r["alive_after"]}; defaults restored '
             f'(accepted, refused): {r["defaults_restored"]}; responds to a good twist '
             f'(+x then -x give non-zero, opposite commands): {r["responds_to_good_twist"]}',

@@ -8,6 +8,11 @@
 # (so the console scripts filter_node, simulator_node, scripted_teleop,
 # singular_filter_demo, reproduce_paper land on the venv's PATH and follow the source tree).
 #
+# When ../shared/ros2-tools exists beside the repository (developer machines and CI), it also
+# installs the upstream ros2 command line, launch and teleop_twist_keyboard from there, and
+# colcon, so that the tests that drive the package with the real tools run (test/conftest.py
+# then gives the tests the environment of ros2-tools/env.sh). Without it those tests skip.
+#
 # Environment: PYTHON (interpreter to build the venv from; default python3.11, else python3),
 # SINGULAR_FILTER_VENV (venv path). On a machine with a ROS 2 installation you do not need
 # this script: use rosdep + colcon build instead.
@@ -24,6 +29,8 @@ REQUIREMENTS=(
     numpy scipy pin matplotlib
     pytest hypothesis example-robot-data
 )
+ROS2_TOOLS="$REPO/../shared/ros2-tools"
+TOOLS_REQUIREMENTS=(colcon-common-extensions)
 
 # pip run quietly; drop the per-location "is ignored" notices some pip configurations print.
 quiet_pip() {
@@ -40,9 +47,26 @@ fi
 # Skip pip entirely when nothing that decides the install has changed since the last run.
 stamp="$VENV/.singular_filter_stamp"
 want="$( { printf '%s\n' "${REQUIREMENTS[@]}"; cat "$REPO/setup.py" "$REPO/setup.cfg" \
-    "$REPO/package.xml"; } | sha256sum | cut -d' ' -f1)"
+    "$REPO/package.xml"; if [[ -f "$ROS2_TOOLS/install.sh" ]]; then
+        printf '%s\n' "${TOOLS_REQUIREMENTS[@]}"; cat "$ROS2_TOOLS/install.sh"; fi; } \
+    | sha256sum | cut -d' ' -f1)"
+# The ros2 tools bundle, when there is one: its install.sh is idempotent (a second run only
+# compares its own stamp, well under a second), so it runs every time and picks up a new bundle.
+install_ros2_tools() {
+    [[ -f "$ROS2_TOOLS/install.sh" ]] || return 0
+    local out
+    if ! out="$(bash "$ROS2_TOOLS/install.sh" "$VENV" 2>&1)"; then
+        grep -v -e 'is ignored' <<<"$out" >&2 || true
+        echo "setup_env: $ROS2_TOOLS/install.sh failed" >&2
+        exit 1
+    fi
+    if [[ "$out" != *"already installed"* ]]; then
+        grep -v -e 'is ignored' <<<"$out" >&2 || true
+    fi
+}
 if [[ -f "$stamp" && "$(cat "$stamp")" == "$want" ]] \
         && "$VENV/bin/python" -c 'import rclpy, pinocchio, singular_filter' >/dev/null 2>&1; then
+    install_ros2_tools
     exit 0
 fi
 
@@ -51,5 +75,9 @@ quiet_pip install "${REQUIREMENTS[@]}"
 quiet_pip install -e "$REPO"
 "$VENV/bin/python" -c 'import rclpy, pinocchio, singular_filter' \
     || { echo "setup_env: the venv at $VENV cannot import rclpy/pinocchio/singular_filter" >&2; exit 1; }
+install_ros2_tools
+if [[ -f "$ROS2_TOOLS/install.sh" ]]; then
+    quiet_pip install "${TOOLS_REQUIREMENTS[@]}"  # colcon, for the colcon build the tests do
+fi
 echo "$want" > "$stamp"
 echo "setup_env: ready: $VENV (activate with: source $VENV/bin/activate)" >&2

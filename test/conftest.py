@@ -9,6 +9,7 @@ runs on one machine, or a real robot on the same network, never hear these tests
 import os
 from pathlib import Path
 import random
+import shutil
 import sys
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -24,3 +25,20 @@ from hypothesis import settings  # noqa: E402
 settings.register_profile('ci', derandomize=True, print_blob=True)
 if os.environ.get('CI'):
     settings.load_profile('ci')
+
+# The real ros2 tools for test_ros2_cli.py and test_launch.py: when ../shared/ros2-tools is
+# installed in this venv (scripts/setup_env.sh does that), the environment its env.sh sets.
+import pytest  # noqa: E402
+import ros2_cli  # noqa: E402
+
+ros2_cli.use_ros2_tools_of(sys.prefix)
+
+
+@pytest.fixture(scope='session')
+def colcon_overlay(tmp_path_factory):
+    """Return the environment of a colcon workspace holding this package (one per session)."""
+    if shutil.which('ros2') is None:
+        pytest.skip(ros2_cli.MISSING_ROS2)
+    if shutil.which('colcon') is None:
+        pytest.skip(ros2_cli.MISSING_COLCON)
+    return ros2_cli.build_overlay(tmp_path_factory.mktemp('colcon_ws'), dict(os.environ))

@@ -1,0 +1,89 @@
+"""
+Launch the singular_filter node alone, for a real arm driven through ros2_control.
+
+    ros2 launch singular_filter filter.launch.py \
+        params_file:=$(ros2 pkg prefix singular_filter)/share/singular_filter/config/ur5.yaml \
+        robot_description:="$(xacro my_robot.urdf.xacro)" \
+        controller:=forward_velocity_controller
+
+The filter subscribes ``cmd_vel`` (teleop) and ``joint_states`` (the joint_state_broadcaster)
+and publishes its joint speeds on ``/<controller>/commands``, the topic of a
+JointGroupVelocityController whose ``joints`` are the filter's ``joint_names``. On Ctrl-C it
+sends a zero command before it exits (that controller holds its last command forever).
+``ros2 launch singular_filter filter.launch.py --show-args`` lists the arguments.
+"""
+
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+from launch_ros.parameter_descriptions import ParameterValue
+
+PACKAGE = 'singular_filter'
+
+
+def launch_filter(context):
+    """Resolve the arguments and return the filter node."""
+    description = LaunchConfiguration('robot_description').perform(context)
+    model = LaunchConfiguration('robot_model').perform(context)
+    params_file = LaunchConfiguration('params_file').perform(context)
+    controller = LaunchConfiguration('controller').perform(context).strip('/')
+    parameters = [params_file] if params_file else []
+    # only what is given: an empty argument leaves the params file's value in force;
+    # strings wrapped in ParameterValue, which launch would otherwise parse as YAML
+    overrides = {
+        name: ParameterValue(value, value_type=str)
+        for name, value in (('robot_description', description), ('robot_model', model))
+        if value
+    }
+    if overrides:
+        parameters.append(overrides)
+    return [
+        Node(
+            package=PACKAGE,
+            executable='filter_node',
+            name='singular_filter',
+            output='screen',
+            parameters=parameters,
+            remappings=[('commands', f'/{controller}/commands')],
+            ros_arguments=['--log-level', LaunchConfiguration('log_level').perform(context)],
+        )
+    ]
+
+
+def generate_launch_description():
+    """Return the launch description: the arguments, then the filter node."""
+    return LaunchDescription(
+        [
+            DeclareLaunchArgument(
+                'robot_description',
+                default_value='',
+                description='URDF XML of the robot (as given to robot_state_publisher). '
+                'Empty: robot_model is used.',
+            ),
+            DeclareLaunchArgument(
+                'robot_model',
+                default_value='',
+                description='Built-in model name or URDF file path, used when '
+                'robot_description is empty. Empty: the value in params_file.',
+            ),
+            DeclareLaunchArgument(
+                'params_file',
+                default_value='',
+                description='Parameter file of the filter node, e.g. config/ur5.yaml of the '
+                'package. Empty: the node defaults.',
+            ),
+            DeclareLaunchArgument(
+                'controller',
+                default_value='forward_velocity_controller',
+                description='Name of the JointGroupVelocityController: the joint speeds are '
+                'published on /<controller>/commands.',
+            ),
+            DeclareLaunchArgument(
+                'log_level',
+                default_value='info',
+                description='Log level of the node (debug, info, warn, error, fatal).',
+            ),
+            OpaqueFunction(function=launch_filter),
+        ]
+    )

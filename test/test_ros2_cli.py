@@ -1,0 +1,413 @@
+"""
+The package through the real ros2 command line, after a colcon build, as a ROS user meets it.
+
+The nodes run as ``ros2 run singular_filter ...`` from a colcon workspace (the session
+fixture ``colcon_overlay``); parameters go through ``ros2 param``, bad input through
+``ros2 topic pub``, keys through teleop_twist_keyboard in a tmux pane. An in-process rclpy
+participant records what the filter publishes. Skipped where ``ros2`` is not on PATH.
+"""
+
+import math
+import subprocess
+import time
+
+from geometry_msgs.msg import Twist
+import pytest
+import ros2_cli
+from ros2_cli import Background, REPO, run, run_all, wait_until
+from singular_filter.core.kinematics import ArmKinematics
+from singular_filter.core.status import Status
+from std_msgs.msg import Float64MultiArray
+import yaml
+
+pytestmark = ros2_cli.requires('ros2', ros2_cli.MISSING_ROS2)
+
+PKG = 'singular_filter'
+FILTER = '/singular_filter'
+#: a double parameter with a range, used for the accepted and refused ``ros2 param set``
+GAIN = 'qdot_max'
+#: the configuration the filter runs with here, as installed by colcon
+CONFIG = 'puma560.yaml'
+#: discovery of a new participant takes 3-5 s on a loaded 2-core machine
+DISCOVERY = 30.0
+
+
+@pytest.fixture(scope='module')
+def domain():
+    """Return this module's first ROS domain id; the next two are its too."""
+    return ros2_cli.private_domain_triple()
+
+
+@pytest.fixture(scope='module')
+def logs(tmp_path_factory):
+    """Return a folder for the module's logs and files."""
+    return tmp_path_factory.mktemp('ros2_cli')
+
+
+@pytest.fixture(scope='module')
+def env(colcon_overlay, domain, logs):
+    """Return the colcon workspace's environment on this module's domain."""
+    return ros2_cli.ros_environment(colcon_overlay, domain, logs / 'ros_log')
+
+
+def _on_domain(env, domain_id):
+    return {**env, 'ROS_DOMAIN_ID': str(domain_id)}
+
+
+@pytest.fixture(scope='module')
+def share(env):
+    """Return the package's share folder as ``ros2 pkg prefix`` finds it."""
+    return ros2_cli.package_share(env)
+
+
+@pytest.fixture(scope='module')
+def observer(domain):
+    """Return an rclpy participant on the module's domain, recording the filter's outputs."""
+    obs = ros2_cli.Observer(domain)
+    obs.commands = obs.record(Float64MultiArray, '/commands')
+    obs.states = obs.record(Float64MultiArray, f'{FILTER}/filter_state')
+    obs.twist = obs.publish_periodically(Twist, '/cmd_vel', 0.05)
+    yield obs
+    obs.close()
+
+
+@pytest.fixture(scope='module')
+def arm(env, share, logs, observer):
+    """
+    Start the simulator and the filter (PUMA 560 configuration) with ``ros2 run``.
+
+    Yields once both are in ``ros2 node list`` and the filter's loop runs on joint states.
+    """
+    sim = Background(['ros2', 'run', PKG, 'simulator_node'], env, logs / 'simulator.log')
+    filt = Background(
+        [
+            'ros2',
+            'run',
+            PKG,
+            'filter_node',
+            '--ros-args',
+            '--params-file',
+            str(share / 'config' / CONFIG),
+        ],
+        env,
+        logs / 'filter.log',
+    )
+    try:
+        ros2_cli.wait_for_nodes(env, {FILTER, '/joint_simulator'}, DISCOVERY)
+        running = wait_until(
+            lambda: any(_status(m) != Status.WAITING_FOR_JOINT_STATE for _, m in observer.states),
+            DISCOVERY,
+        )
+        assert running, f'no filter cycle on joint states:\n{filt.output()}\n{sim.output()}'
+        yield filt, sim
+    finally:
+        for proc in (filt, sim):
+            proc.interrupt(15.0)
+            proc.kill()
+
+
+def _field(msg, name):
+    """Return field ``name`` of a ~/filter_state message, found by its layout label."""
+    return msg.data[msg.layout.dim[0].label.split(',').index(name)]
+
+
+def _status(msg):
+    return Status(int(_field(msg, 'status')))
+
+
+def _config():
+    """Return the filter's parameters in the installed configuration file."""
+    with open(REPO / 'config' / CONFIG) as stream:
+        return yaml.safe_load(stream)['/**/singular_filter']['ros__parameters']
+
+
+def _param(verb, *args):
+    """Return a ros2 param command line that waits for the filter to be discovered."""
+    return ['ros2', 'param', verb, '--no-daemon', '--timeout', '15', FILTER, *args]
+
+
+def _puma_joints():
+    return list(
+        ArmKinematics.load('puma560', base_frame='base_link', tip_frame='tool').joint_names
+    )
+
+
+# ---------------------------------------------------------------------------- ros2 run
+
+
+def test_ros2_run_starts_the_colcon_installed_nodes(arm, env, share, observer, colcon_overlay):
+    """
+    After colcon build, ros2 run finds both executables of the workspace's package.
+
+    The filter drives the simulated arm: it publishes one command entry per PUMA joint.
+    """
+    install = colcon_overlay['AMENT_PREFIX_PATH'].split(':')[0]
+    assert str(share).startswith(install), (share, install)
+    assert (share / 'launch' / 'sim.launch.py').is_file()
+    assert observer.commands and len(observer.commands[-1][1].data) == len(_puma_joints())
+
+
+# ---------------------------------------------------------------------------- ros2 param
+
+
+REFUSALS = {
+    # the descriptor's FloatingPointRange, checked by rclpy
+    'out_of_range': (GAIN, '-1.0', f'{GAIN} out of range'),
+    # the node's own cross-parameter check (eq. 10)
+    'inconsistent': ('lambda_max', '0.01', 'lambda_max=0.01 is below'),
+    'unknown_choice': ('formulation', 'nonsense', "formulation='nonsense' is not one of"),
+    'read_only': ('robot_model', 'planar_2link', 'read-only parameter: robot_model'),
+}
+
+
+@pytest.fixture(scope='module')
+def refusals(arm, env):
+    """Return, per case, the ros2 param set result and the ros2 param get after it."""
+    sets = run_all([_param('set', n, v) for n, v, _ in REFUSALS.values()], env)
+    after = run_all([_param('get', name) for name, _, _ in REFUSALS.values()], env)
+    return dict(zip(REFUSALS, zip(sets, after)))
+
+
+@pytest.mark.parametrize('case', list(REFUSALS))
+def test_param_set_refused_says_why_and_keeps_the_value(refusals, case):
+    """
+    A refused ros2 param set prints the node's reason; the parameter keeps its value.
+
+    ros2 param set exits 0 even then (an upstream trait), so the output is what tells.
+    """
+    name, _, reason = REFUSALS[case]
+    result, after = refusals[case]
+    assert result.returncode == 0, result
+    failed = [line for line in result.output.splitlines() if 'Setting parameter failed' in line]
+    assert len(failed) == 1 and reason in failed[0], result
+    # still the configuration's value (these run before any accepted change)
+    assert after.output.split('value is: ')[-1].strip() == str(_config()[name]), after
+
+
+def test_param_set_accepted_takes_effect(arm, env):
+    """An accepted ros2 param set prints success and ros2 param get returns the new value."""
+    result = run(_param('set', GAIN, '8.0'), env)
+    assert result.returncode == 0 and 'Set parameter successful' in result.output, result
+    got = run(_param('get', GAIN), env)
+    assert 'Double value is: 8.0' in got.output, got
+
+
+# ---------------------------------------------------------------------------- ros2 param dump
+
+
+@pytest.fixture(scope='module')
+def dumped(arm, env):
+    """Return the text and the parameters of ``ros2 param dump`` of the running filter."""
+    result = run(_param('dump'), env)
+    assert result.returncode == 0, result
+    return result.output, ros2_cli.parse_dump(result.output, FILTER)
+
+
+def test_param_dump_holds_every_parameter_with_its_value(arm, observer, dumped):
+    """
+    ros2 param dump holds every parameter the node lists, none empty or null.
+
+    joint_names, not given at start-up, is dumped as the joints the filter controls.
+    """
+    text, values = dumped
+    listed = observer.parameter_names(FILTER)
+    assert listed, 'the filter lists no parameters'
+    missing = sorted(set(listed) - set(values))
+    assert not missing, f'absent from the dump: {missing}\n{text}'
+    nulls = sorted(k for k, v in values.items() if v is None)
+    assert not nulls, f'dumped as null: {nulls}\n{text}'
+    assert values['joint_names'] == _puma_joints(), text
+
+
+def test_dump_loads_back_with_params_file_and_gives_the_same_values(env, share, logs, domain):
+    """
+    A dump loads back with --params-file and gives the same values.
+
+    The dumped node got joint_names and a non-default qdot_max at start-up; a second filter
+    started from its dump (on another domain, under the same name) dumps the same.
+    """
+    first_env, second_env = _on_domain(env, domain + 1), _on_domain(env, domain + 2)
+    joints = _puma_joints()
+    first = Background(
+        [
+            'ros2', 'run', PKG, 'filter_node', '--ros-args',
+            '--params-file', str(share / 'config' / CONFIG),
+            '-p', f'joint_names:=[{", ".join(joints)}]',
+            '-p', f'{GAIN}:=7.5',
+        ],
+        first_env,
+        logs / 'dumped_filter.log',
+    )  # fmt: skip
+    second = None
+    try:
+        ros2_cli.wait_for_nodes(first_env, {FILTER}, DISCOVERY)
+        dump = run(_param('dump'), first_env)
+        assert dump.returncode == 0, dump
+        values = ros2_cli.parse_dump(dump.output, FILTER)
+        assert values.get('joint_names') == joints and values.get(GAIN) == 7.5, dump.output
+        nulls = sorted(k for k, v in values.items() if v is None)
+        assert not nulls, f'dumped as null: {nulls}\n{dump.output}'
+        path = logs / 'dump.yaml'
+        path.write_text(dump.output)
+        second = Background(
+            ['ros2', 'run', PKG, 'filter_node', '--ros-args', '--params-file', str(path)],
+            second_env,
+            logs / 'reloaded_filter.log',
+        )
+        up = wait_until(lambda: not second.running() or _node_listed(second_env), DISCOVERY)
+        assert up and second.running(), f'the dumped file does not load:\n{second.output()}'
+        again = run(_param('dump'), second_env)
+        assert ros2_cli.parse_dump(again.output, FILTER) == values, again
+    finally:
+        for proc in (first, second):
+            if proc is not None:
+                proc.interrupt(15.0)
+                proc.kill()
+
+
+def _node_listed(env):
+    result = run(['ros2', 'node', 'list', '--no-daemon', '--spin-time', '1.5'], env)
+    return FILTER in result.output.split()
+
+
+# ---------------------------------------------------------------------------- start-up errors
+
+_MALFORMED = '/**/singular_filter:\n  ros__parameters: {qdot_max: [1.0,\n'
+
+
+@pytest.fixture(scope='module')
+def startup_errors(env, domain, logs):
+    """Run the filter with each bad configuration at once; return the results by case."""
+    malformed = logs / 'malformed.yaml'
+    malformed.write_text(_MALFORMED)
+    cases = {
+        'unknown_model': ['-p', 'robot_model:=no_such_model'],
+        'out_of_range': ['-p', f'{GAIN}:=-1.0'],
+        'missing_params_file': ['--params-file', str(logs / 'no_such_file.yaml')],
+        'malformed_params_file': ['--params-file', str(malformed)],
+    }
+    commands = [['ros2', 'run', PKG, 'filter_node', '--ros-args', *a] for a in cases.values()]
+    return dict(zip(cases, run_all(commands, _on_domain(env, domain + 2), timeout=60.0)))
+
+
+@pytest.mark.parametrize(
+    'case, needle',
+    [
+        ('unknown_model', 'robot_model'),
+        ('out_of_range', GAIN),
+        ('missing_params_file', 'no_such_file.yaml'),
+        ('malformed_params_file', 'malformed.yaml'),
+    ],
+)
+def test_startup_error_gives_one_fatal_line_and_exit_2(startup_errors, case, needle):
+    """A bad configuration at start-up: one FATAL line naming the culprit, exit 2, no traceback."""
+    result = startup_errors[case]
+    fatal = [line for line in result.output.splitlines() if 'FATAL' in line]
+    assert result.returncode == 2, result
+    assert 'Traceback' not in result.output, result
+    assert len(fatal) == 1 and needle in fatal[0], result
+
+
+# ---------------------------------------------------------------------------- ros2 topic pub
+
+
+def test_topic_pub_of_a_nan_twist_gives_zeros_and_input_rejected(arm, env, logs, observer):
+    """
+    A NaN twist from ros2 topic pub stops a moving arm: zero commands, status INPUT_REJECTED.
+
+    Every cycle from the first rejection on, while the bad twist keeps coming, sends zeros.
+    """
+    observer.twist.msg = Twist()
+    observer.twist.msg.linear.x = 0.05
+    start = len(observer.commands)
+    moving = wait_until(lambda: any(any(m.data) for _, m in observer.commands[start:]), 20.0)
+    observer.twist.msg = None
+    assert moving, 'a valid twist did not move the arm'
+    pub = Background(
+        ['ros2', 'topic', 'pub', '-r', '20', '/cmd_vel', 'geometry_msgs/msg/Twist',
+         '{linear: {x: .nan, y: 0.0, z: 0.0}, angular: {x: 0.0, y: 0.0, z: 0.0}}'],
+        env,
+        logs / 'nan_pub.log',
+    )  # fmt: skip
+    try:
+        start = len(observer.states)
+        rejected = wait_until(
+            lambda: any(_status(m) == Status.INPUT_REJECTED for _, m in observer.states[start:]),
+            DISCOVERY,
+        )
+        assert rejected, f'no INPUT_REJECTED on filter_state:\n{pub.output()}'
+        first = next(t for t, m in observer.states[start:] if _status(m) == Status.INPUT_REJECTED)
+        time.sleep(0.5)  # half a second of cycles under the bad twist
+        later_states = [m for t, m in observer.states if t > first]
+        later_commands = [m for t, m in observer.commands if t > first]
+    finally:
+        pub.interrupt(10.0)
+        pub.kill()
+    assert later_states and all(_status(m) == Status.INPUT_REJECTED for m in later_states)
+    assert all(_field(m, 'status') == 13 for m in later_states)  # the documented code
+    assert later_commands and all(not any(m.data) for m in later_commands)
+    assert all(math.isfinite(x) for m in later_commands for x in m.data)
+
+
+# ---------------------------------------------------------------------------- teleop keyboard
+
+
+@ros2_cli.requires('tmux', 'tmux not installed: the keyboard teleop needs a terminal')
+def test_teleop_twist_keyboard_i_moves_and_k_stops(arm, env, logs, observer):
+    """
+    teleop_twist_keyboard in a tmux pane: key i moves the arm, key k stops it.
+
+    k sends a zero twist, so the stop shows as a zero command with a fresh twist (status
+    neither COMMAND_STALE nor INPUT_REJECTED), not as the command timeout.
+    """
+    socket = str(logs / 'tmux.sock')
+    tmux = ['tmux', '-S', socket]
+    teleop = 'exec ros2 run teleop_twist_keyboard teleop_twist_keyboard'
+    subprocess.run(
+        [*tmux, 'new-session', '-d', '-s', 'teleop', '-x', '120', '-y', '40', teleop],
+        env=env,
+        check=True,
+    )
+    try:
+
+        def pane():
+            out = subprocess.run([*tmux, 'capture-pane', '-p', '-t', 'teleop'], env=env,
+                                 capture_output=True, text=True)  # fmt: skip
+            return out.stdout
+
+        def press(key):
+            subprocess.run([*tmux, 'send-keys', '-t', 'teleop', key], env=env, check=True)
+
+        assert wait_until(lambda: 'currently:' in pane(), DISCOVERY), pane()
+        start = len(observer.commands)
+
+        def moved():
+            press('i')
+            time.sleep(0.1)
+            return any(any(m.data) for _, m in observer.commands[start:])
+
+        assert wait_until(moved, DISCOVERY), f'key i did not move the arm:\n{pane()}'
+        for _ in range(3):  # keep the twist fresh up to the stop
+            press('i')
+            time.sleep(0.1)
+        stop = len(observer.states)
+        press('k')
+
+        def stopped():
+            return any(
+                _field(m, 'qdot_norm') == 0.0 and _status(m) not in _NOT_FRESH
+                for _, m in observer.states[stop:]
+            )
+
+        assert wait_until(stopped, 5.0), [list(m.data) for _, m in observer.states[stop:][-5:]]
+        press('C-c')
+    finally:
+        subprocess.run([*tmux, 'kill-server'], env=env, capture_output=True)
+
+
+_NOT_FRESH = (
+    Status.COMMAND_STALE,
+    Status.INPUT_REJECTED,
+    Status.JOINT_STATE_STALE,
+    Status.WAITING_FOR_JOINT_STATE,
+)

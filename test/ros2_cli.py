@@ -121,14 +121,22 @@ class Background:
         """Return whether the process is still running."""
         return self.proc.poll() is None
 
-    def interrupt(self, timeout: float) -> int | None:
-        """Send SIGINT to the whole group (a terminal's Ctrl-C); return the exit code, or None."""
+    def send_interrupt(self) -> None:
+        """Send SIGINT to the whole group, as a terminal's Ctrl-C does."""
         if self.running():
             _signal_group(self.proc.pid, signal.SIGINT)
+
+    def wait(self, timeout: float) -> int | None:
+        """Return the exit code once the process has ended, or None after ``timeout`` s."""
         try:
             return self.proc.wait(timeout)
         except subprocess.TimeoutExpired:
             return None
+
+    def interrupt(self, timeout: float) -> int | None:
+        """Send SIGINT to the whole group; return the exit code, or None after ``timeout`` s."""
+        self.send_interrupt()
+        return self.wait(timeout)
 
     def kill(self) -> None:
         """Kill what is left of the group (teardown; normally nothing)."""

@@ -240,9 +240,8 @@ def test_dump_loads_back_with_params_file_and_gives_the_same_values(env, share, 
     )  # fmt: skip
     second = None
     try:
-        ros2_cli.wait_for_nodes(first_env, {FILTER}, DISCOVERY)
-        dump = run(_param('dump'), first_env)
-        assert dump.returncode == 0, dump
+        dump = run(_param('dump'), first_env)  # waits for the node to be discovered
+        assert dump.returncode == 0, f'{dump}\n{first.output()}'
         values = ros2_cli.parse_dump(dump.output, FILTER)
         assert values.get('joint_names') == joints and values.get(GAIN) == 7.5, dump.output
         nulls = sorted(k for k, v in values.items() if v is None)
@@ -254,20 +253,14 @@ def test_dump_loads_back_with_params_file_and_gives_the_same_values(env, share, 
             second_env,
             logs / 'reloaded_filter.log',
         )
-        up = wait_until(lambda: not second.running() or _node_listed(second_env), DISCOVERY)
-        assert up and second.running(), f'the dumped file does not load:\n{second.output()}'
         again = run(_param('dump'), second_env)
+        assert again.returncode == 0, f'the dumped file does not load:\n{second.output()}'
         assert ros2_cli.parse_dump(again.output, FILTER) == values, again
     finally:
         for proc in (first, second):
             if proc is not None:
                 proc.interrupt(15.0)
                 proc.kill()
-
-
-def _node_listed(env):
-    result = run(['ros2', 'node', 'list', '--no-daemon', '--spin-time', '1.5'], env)
-    return FILTER in result.output.split()
 
 
 # ---------------------------------------------------------------------------- start-up errors
@@ -411,3 +404,36 @@ _NOT_FRESH = (
     Status.JOINT_STATE_STALE,
     Status.WAITING_FOR_JOINT_STATE,
 )
+
+
+# ---------------------------------------------------------------------------- Ctrl-C
+
+
+def test_ctrl_c_ends_the_ros2_run_nodes_cleanly_after_param_calls(arm, env, observer):
+    """
+    Ctrl-C on the ros2 run filter and simulator of a moving arm, after ros2 param calls.
+
+    Both exit 0 without a traceback or an 'Exception ignored' message, and the last command
+    is zeros. (Last in this module: it stops the nodes the other tests share.)
+    """
+    filt, sim = arm
+    got = run(_param('get', GAIN), env)
+    assert 'Double value is:' in got.output, got
+    observer.twist.msg = Twist()
+    observer.twist.msg.linear.y = 0.05
+    start = len(observer.commands)
+    moving = wait_until(lambda: any(any(m.data) for _, m in observer.commands[start:]), 20.0)
+    assert moving, 'a valid twist did not move the arm'
+    interrupted = time.monotonic()
+    for proc in (filt, sim):
+        proc.send_interrupt()
+    codes = {name: proc.wait(20.0) for name, proc in (('filter', filt), ('simulator', sim))}
+    time.sleep(0.3)  # let the last messages arrive
+    observer.twist.msg = None
+    outputs = {'filter': filt.output(), 'simulator': sim.output()}
+    for name, code in codes.items():
+        assert code == 0, f'{name} exit {code}:\n{outputs[name]}'
+        for bad in ('Traceback', 'Exception ignored'):
+            assert bad not in outputs[name], f'{bad!r} from the {name}:\n{outputs[name]}'
+    after = [m for t, m in observer.commands if t > interrupted]
+    assert after and not any(after[-1].data), [list(m.data) for m in after[-3:]]

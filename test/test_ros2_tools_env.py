@@ -35,7 +35,7 @@ def _fake_venv(tmp_path, with_stamp=True, with_ros2=True):
 
 
 def test_installed_bundle_gets_the_environment_of_env_sh(tmp_path):
-    """With the bundle's stamp in the venv: venv/bin first on PATH, the venv on AMENT_PREFIX_PATH."""
+    """With the bundle stamp in the venv: venv/bin first on PATH, the venv on AMENT_PREFIX_PATH."""
     prefix = _fake_venv(tmp_path)
     environ = {'PATH': '/usr/bin:/bin', 'AMENT_PREFIX_PATH': '/opt/other'}
     assert ros2_cli.use_ros2_tools_of(prefix, environ)

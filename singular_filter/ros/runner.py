@@ -100,12 +100,14 @@ def run(
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        stop.restore()
+        # the flag handler stays until the very end: a second signal during the shutdown
+        # (launch signals the group and the process) must not interrupt the zero command
         if executor is not None:
             executor.shutdown(timeout_sec=1.0)
         if node is not None:
             node.destroy_node()  # the filter publishes zeros first
         rclpy.try_shutdown()
+        stop.restore()
     return 0
 
 

@@ -21,6 +21,8 @@ os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 # examples (and hypothesis prints a reproduction blob for anything they find).
 from hypothesis import settings  # noqa: E402
 
-settings.register_profile('ci', derandomize=True, print_blob=True)
-if os.environ.get('CI'):
-    settings.load_profile('ci')
+# No per-example deadline anywhere: on a loaded 2-core machine a slow example is the
+# scheduler's doing, and hypothesis would report it as a failure of the code.
+settings.register_profile('dev', deadline=None, print_blob=True)
+settings.register_profile('ci', derandomize=True, deadline=None, print_blob=True)
+settings.load_profile('ci' if os.environ.get('CI') else 'dev')

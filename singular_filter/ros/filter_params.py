@@ -17,8 +17,9 @@ joint-speed norm [rad/s] allowed per 1 m/s of commanded task speed (the paper's
 
 from __future__ import annotations
 
+from singular_filter.core.controller import ControllerConfig
 from singular_filter.core.damping import DAMPING_LAWS
-from singular_filter.core.solver import ALPHA_LAWS, ESTIMATORS, FORMULATIONS, SolverConfig
+from singular_filter.core.solver import ALPHA_LAWS, ESTIMATORS, FORMULATIONS
 from singular_filter.core.task_space import AXES
 from singular_filter.ros.param_schema import (
     BOOL,
@@ -33,7 +34,9 @@ from singular_filter.ros.robot_params import ROBOT_SPECS
 
 EXECUTORS = ('events', 'single_threaded')
 
-_SOLVER = SolverConfig()  # the library's defaults are the node's defaults
+# the library's defaults are the node's defaults: one source
+_CONTROLLER = ControllerConfig()
+_SOLVER = _CONTROLLER.solver
 
 #: The table. Order is the README order: model, task, solver, loop, input, limits, output.
 SPECS: tuple[ParamSpec, ...] = ROBOT_SPECS + (
@@ -41,7 +44,7 @@ SPECS: tuple[ParamSpec, ...] = ROBOT_SPECS + (
     ParamSpec(
         'task_axes',
         STRING,
-        'vx,vy,vz,wx,wy,wz',
+        ','.join(_CONTROLLER.task.axes),
         'Commanded twist components, comma separated, among ' + ','.join(AXES) + '; at '
         'most as many as joints (e.g. vx,vy for a planar arm). Other components of the '
         'command are ignored. Default: the full 6-D twist.',
@@ -49,7 +52,7 @@ SPECS: tuple[ParamSpec, ...] = ROBOT_SPECS + (
     ParamSpec(
         'characteristic_length',
         DOUBLE,
-        1.0,
+        _CONTROLLER.task.characteristic_length,
         'L [m]: one radian of tool rotation counts like L metres of travel, so singular '
         "values of the scaled Jacobian are in m/rad. Default 1.0 reproduces the paper's "
         'unscaled Jacobian; the tool length (0.1-0.3 m) protects orientation less.',
@@ -91,8 +94,9 @@ SPECS: tuple[ParamSpec, ...] = ROBOT_SPECS + (
         'lambda_max',
         DOUBLE,
         _SOLVER.lambda_max or 0.0,
-        'Cap on the damping factor lambda [m/rad]. 0: derive from eq. 10, 1/(2*max_joint_speed_ratio), '
-        'which alone bounds the joint-speed norm by max_joint_speed_ratio per unit command.',
+        'Cap on the damping factor lambda [m/rad]. 0: derive from eq. 10, '
+        '1/(2*max_joint_speed_ratio), which alone bounds the joint-speed norm by '
+        'max_joint_speed_ratio per unit command.',
         ParamRange(0.0, 100.0),
     ),
     ParamSpec(
@@ -225,21 +229,21 @@ SPECS: tuple[ParamSpec, ...] = ROBOT_SPECS + (
     ParamSpec(
         'twist_scale_linear',
         DOUBLE,
-        1.0,
+        _CONTROLLER.twist_scale_linear,
         'Factor applied to the commanded linear velocity [1] (1 m/s in -> this many m/s).',
         ParamRange(0.0, 100.0),
     ),
     ParamSpec(
         'twist_scale_angular',
         DOUBLE,
-        1.0,
+        _CONTROLLER.twist_scale_angular,
         'Factor applied to the commanded angular velocity [1].',
         ParamRange(0.0, 100.0),
     ),
     ParamSpec(
         'linear_speed_reject_threshold',
         DOUBLE,
-        5.0,
+        _CONTROLLER.max_linear_speed,
         'Absurd-magnitude threshold on an incoming linear velocity norm [m/s]: larger '
         'commands are rejected (not scaled), since they are unit mix-ups or garbage. '
         "Default 5 m/s is ten times teleop_twist_keyboard's default speed.",
@@ -248,7 +252,7 @@ SPECS: tuple[ParamSpec, ...] = ROBOT_SPECS + (
     ParamSpec(
         'angular_speed_reject_threshold',
         DOUBLE,
-        10.0,
+        _CONTROLLER.max_angular_speed,
         'Absurd-magnitude threshold on an incoming angular velocity norm [rad/s]. '
         "Default 10 rad/s is ten times teleop_twist_keyboard's default turn rate.",
         ParamRange(1e-3, 1e3),
@@ -267,7 +271,7 @@ SPECS: tuple[ParamSpec, ...] = ROBOT_SPECS + (
     ParamSpec(
         'velocity_limit_scale',
         DOUBLE,
-        1.0,
+        _CONTROLLER.velocity_limit_scale,
         'Fraction of the velocity limits actually used [1], e.g. 0.5 for a first test on '
         'hardware.',
         ParamRange(1e-3, 1.0),
@@ -275,7 +279,7 @@ SPECS: tuple[ParamSpec, ...] = ROBOT_SPECS + (
     ParamSpec(
         'position_margin',
         DOUBLE,
-        0.02,
+        _CONTROLLER.position_margin,
         'Band inside each position limit [rad or m] in which a joint may only move away '
         'from the limit; approaching it, joints are slowed so that they cannot enter the '
         'band within one cycle, counting the commands sent since the joint state was '

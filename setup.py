@@ -31,8 +31,8 @@ setup(
     tests_require=['pytest', 'hypothesis'],
     entry_points={
         'console_scripts': [
-            f'filter_node = {PACKAGE}.ros.filter_node:main',
-            f'simulator_node = {PACKAGE}.ros.simulator_node:main',
+            f'filter_node = {PACKAGE}.ros.entry:filter_node',
+            f'simulator_node = {PACKAGE}.ros.entry:simulator_node',
             f'scripted_teleop = {PACKAGE}.ros.scripted_teleop:main',
             f'singular_filter_demo = {PACKAGE}.tools.demo:main',
             f'reproduce_paper = {PACKAGE}.tools.reproduction.cli:main',

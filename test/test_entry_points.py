@@ -22,8 +22,8 @@ from rclpy.qos import QoSProfile
 from ros_helpers import ros_harness
 from sensor_msgs.msg import JointState
 from singular_filter.ros.filter_node import FilterNode
-from singular_filter.ros.runner import StopRequest
 from singular_filter.ros.simulator_node import JointSimulator
+from singular_filter.ros.stop import StopRequest
 from std_msgs.msg import Float64MultiArray
 import yaml
 
@@ -161,6 +161,8 @@ def test_a_second_sigint_during_shutdown_still_exits_cleanly_with_zeros(ros):
 
     The node runs in another process under a 1 kHz joint-state stream (many message takes to
     interrupt); it must exit 0 without a traceback, and the last command it sends is zero.
+    (The second signal used to land in Python's finalization, which resets handlers to the
+    OS default: exit -2.)
     """
     peer = ros.add(Node('peer', context=ros.context))
     commands = []
@@ -179,7 +181,7 @@ def test_a_second_sigint_during_shutdown_still_exits_cleanly_with_zeros(ros):
 
     peer.create_timer(0.001, publish_state)
     proc = subprocess.Popen(
-        [sys.executable, '-m', 'singular_filter.ros.filter_node'],
+        [str(Path(sys.executable).parent / 'filter_node')],  # the console script users run
         cwd=ROOT,
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,

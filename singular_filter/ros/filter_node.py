@@ -482,14 +482,14 @@ def make_executor(node: FilterNode):
     return SingleThreadedExecutor()
 
 
-def main(args=None) -> None:
+def main(args=None, stop=None) -> None:
     """
     Console entry point ``filter_node``.
 
     Exits with status 0 on SIGINT / SIGTERM after publishing zeros, 2 on a bad
     configuration (one FATAL line); see :mod:`singular_filter.ros.runner`.
     """
-    main_exit(run(FilterNode, NODE_NAME, args=args, make_executor=make_executor))
+    main_exit(run(FilterNode, NODE_NAME, args=args, make_executor=make_executor, stop=stop))
 
 
 if __name__ == '__main__':

@@ -18,7 +18,6 @@ wrong type), and a missing or malformed params file (rcl fails to initialise).
 
 from __future__ import annotations
 
-import signal
 import sys
 from typing import Callable
 
@@ -28,6 +27,7 @@ from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedE
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from singular_filter.core.errors import SingularFilterError
+from singular_filter.ros.stop import StopRequest
 
 try:  # the pybind11 module's exception, raised when rcl fails to initialise
     from rclpy._rclpy_pybind11 import RCLError
@@ -41,47 +41,25 @@ STARTUP_ERRORS = (SingularFilterError, ParameterException, RCLError)
 SPIN_TIMEOUT_S = 0.05
 
 
-class StopRequest:
-    """A flag that SIGINT / SIGTERM set; installed before the node exists."""
-
-    def __init__(self) -> None:
-        self.requested = False
-        self._previous = {}
-
-    def _handle(self, signum, frame) -> None:
-        self.requested = True
-
-    def install(self) -> None:
-        """
-        Install the handler for SIGINT and SIGTERM, remembering the previous ones.
-
-        Both explicitly: a process started in the background by a non-interactive shell
-        inherits SIGINT as ignored and would otherwise never stop on Ctrl-C.
-        """
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            self._previous[sig] = signal.signal(sig, self._handle)
-
-    def restore(self) -> None:
-        """Put the previous handlers back."""
-        for sig, handler in self._previous.items():
-            signal.signal(sig, handler)
-        self._previous.clear()
-
-
 def run(
     make_node: Callable[[], Node],
     name: str,
     args=None,
     make_executor: Callable[[Node], Executor] | None = None,
+    stop: StopRequest | None = None,
 ) -> int:
     """
     Run the node ``make_node()`` until SIGINT or SIGTERM; return the exit status.
 
     0 after a clean stop, 2 after a start-up error (logged as one FATAL line naming the
     cause). ``make_executor(node)`` chooses the executor (default SingleThreadedExecutor).
+    ``stop`` is a StopRequest installed earlier (:mod:`.entry` installs one before the heavy
+    imports, so a Ctrl-C while the process starts is a clean stop too); else one is made.
     """
-    stop = StopRequest()
-    stop.install()
+    own_stop = stop is None
+    if own_stop:
+        stop = StopRequest()
+        stop.install()
     logger = rclpy.logging.get_logger(name)
     node = None
     executor = None
@@ -106,8 +84,15 @@ def run(
             executor.shutdown(timeout_sec=1.0)
         if node is not None:
             node.destroy_node()  # the filter publishes zeros first
-        rclpy.try_shutdown()
-        stop.restore()
+        # rclpy's shutdown uninstalls "its" signal handlers even when it installed none,
+        # which leaves SIGINT at the OS default: a second Ctrl-C would then kill the process
+        # (exit -2) after the clean stop
+        if rclpy.ok():
+            rclpy.shutdown(uninstall_handlers=False)
+        if own_stop:
+            stop.restore()
+        else:
+            stop.install()  # the caller's request stays in force until the process exits
     return 0
 
 

@@ -128,14 +128,14 @@ class JointSimulator(Node):
         return self.integrator.clamp_events
 
 
-def main(args=None) -> None:
+def main(args=None, stop=None) -> None:
     """
     Console entry point ``simulator_node``.
 
     Exits with status 0 on SIGINT / SIGTERM, 2 on a bad model or parameters (one FATAL
     line); see :mod:`singular_filter.ros.runner`.
     """
-    main_exit(run(JointSimulator, NODE_NAME, args=args))
+    main_exit(run(JointSimulator, NODE_NAME, args=args, stop=stop))
 
 
 if __name__ == '__main__':

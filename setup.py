@@ -25,7 +25,9 @@ setup(
     zip_safe=False,
     maintainer='singular_filter maintainers',
     maintainer_email='maintainer@example.com',
-    description='Teleoperate a robot arm through kinematic singularities (Maciejewski & Klein 1988).',
+    description=(
+        'Teleoperate a robot arm through kinematic singularities (Maciejewski & Klein 1988).'
+    ),
     license='Apache-2.0',
     python_requires='>=3.10',
     tests_require=['pytest', 'hypothesis'],

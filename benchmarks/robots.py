@@ -20,7 +20,7 @@ from typing import NamedTuple
 import numpy as np
 from singular_filter.core.errors import ModelError
 from singular_filter.core.kinematics import ArmKinematics
-from singular_filter.tools.demo_scenario import HOME_POSES
+from singular_filter.core.models import HOME_POSES
 
 
 class RobotSpec(NamedTuple):
@@ -73,7 +73,7 @@ def example_robot_data_root() -> Path:
 
 @lru_cache(maxsize=None)
 def load(name: str) -> ArmKinematics:
-    """ArmKinematics of benchmark arm `name` (one of ROBOTS)."""
+    """Return the ArmKinematics of benchmark arm `name` (one of ROBOTS)."""
     spec = ROBOTS[name]
     if spec.builtin is not None:
         return ArmKinematics.from_builtin(spec.builtin)

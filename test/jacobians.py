@@ -5,7 +5,7 @@ import numpy as np
 
 
 def orthogonal(rng: np.random.Generator, k: int) -> np.ndarray:
-    """A random k×k orthogonal matrix (QR of a Gaussian matrix, signs fixed)."""
+    """Return a random k×k orthogonal matrix (QR of a Gaussian matrix, signs fixed)."""
     q, r = np.linalg.qr(rng.normal(size=(k, k)))
     return q * np.sign(np.diag(r))
 
@@ -54,7 +54,7 @@ def jacobians(draw, min_m=1, max_m=6, max_extra=2, allow_singular=True, max_zero
 
 @st.composite
 def unit_vectors(draw, m):
-    """A unit vector in R^m (a command direction)."""
+    """Draw a unit vector in R^m (a command direction)."""
     v = np.array(draw(st.lists(st.floats(-1.0, 1.0), min_size=m, max_size=m)))
     norm = np.linalg.norm(v)
     if norm < 1e-3:

@@ -42,7 +42,11 @@ class RosHarness:
             self.executor.spin_once(timeout_sec=min(0.01, max(0.0, deadline - time.monotonic())))
 
     def spin_until(self, predicate: Callable[[], bool], timeout: float = 5.0) -> bool:
-        """Run callbacks until `predicate()` holds or `timeout` seconds pass; return whether it held."""
+        """
+        Run callbacks until `predicate()` holds or `timeout` seconds pass.
+
+        Return whether it held.
+        """
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             if predicate():
@@ -65,7 +69,11 @@ class RosHarness:
 
 @contextmanager
 def ros_harness() -> Iterator[RosHarness]:
-    """Context manager form: ``with ros_harness() as ros: ...``."""
+    """
+    Yield a RosHarness and close it afterwards.
+
+    Use it as a context manager: ``with ros_harness() as ros: ...``.
+    """
     harness = RosHarness()
     try:
         yield harness

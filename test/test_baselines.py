@@ -147,7 +147,7 @@ matrices = st.integers(0, 2**32 - 1).map(lambda seed: np.random.default_rng(seed
 
 
 def random_case(rng, m=6, n=7):
-    """A random J with a chosen spread of singular values and a random command."""
+    """Return a random J with a chosen spread of singular values and a random command."""
     U, _ = np.linalg.qr(rng.normal(size=(m, m)))
     V, _ = np.linalg.qr(rng.normal(size=(n, n)))
     s = np.sort(10.0 ** rng.uniform(-4, 0.5, size=m))[::-1]

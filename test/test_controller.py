@@ -1,4 +1,4 @@
-"""Tests of singular_filter.core.controller (the composed cycle) and singular_filter.core.status."""
+"""Tests of singular_filter.core: controller (the composed cycle) and status."""
 
 from dataclasses import replace
 import math
@@ -115,7 +115,7 @@ def _near_upper_limit_of_joint2():
 
 
 def _twist_that_drives(joint, q, sign=+1.0):
-    """A tip twist whose undamped solution moves `joint` in direction `sign`: J e_joint."""
+    """Return a tip twist whose undamped solution moves `joint` in direction `sign`: J e_joint."""
     e = np.zeros(6)
     e[joint] = sign
     return 0.1 * PUMA.jacobian(q) @ e + 0.05 * PUMA.jacobian(q) @ np.array([1, 0, 0, 1, 0, 1.0])
@@ -303,7 +303,7 @@ def _step(sigma, lam=0.0, alpha=0.0, error=0.1):
 
 
 def test_damping_that_costs_no_tracking_is_not_reported_as_a_singularity():
-    """Active α with the command tracked exactly (or no command) is NO_WARNING, not 'decelerate'."""
+    """Active α with the command tracked exactly (or none) is NO_WARNING, not 'decelerate'."""
     assert classify(_step(0.01, alpha=0.08, error=0.0), 0.02) is Status.NO_WARNING
     assert classify(_step(0.01, alpha=0.08, error=0.005), 0.02) is Status.NO_WARNING
     assert (
@@ -383,8 +383,10 @@ def test_controller_reports_approaching_then_leaving_the_wrist_singularity():
 )
 def test_stale_joint_state_and_slow_loops_never_cross_a_limit(rate_hz, delay_cycles):
     """
-    Joint 5 pushed at 5 rad/s stays inside its hard limit even when the loop is slow or the
-    controller sees q several cycles late (the commands in flight are accounted for).
+    Check that joint 5, pushed at 5 rad/s, stays inside its hard limit.
+
+    It does so even when the loop is slow or the controller sees q several cycles late (the
+    commands in flight are accounted for).
     """
     kin = ArmKinematics.from_builtin('puma560')
     c = TeleopController(kin, ControllerConfig(position_margin=0.02))

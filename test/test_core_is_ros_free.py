@@ -73,7 +73,7 @@ def test_module_discovery_finds_the_core():
 
 
 def test_core_modules_import_without_any_ros_package():
-    """Importing every core module with ROS imports made to fail succeeds, and loads no ROS module."""
+    """Every core module imports with ROS imports made to fail, and loads no ROS module."""
     modules = core_modules()
     code = _PROBE.format(forbidden=FORBIDDEN, modules=modules)
     proc = subprocess.run(

@@ -72,10 +72,11 @@ def test_demo_joint_speeds_stay_within_the_urdf_limits(demo_run):
 
 
 def test_demo_gets_near_the_singularity_and_pays_a_bounded_tracking_error(demo_run):
-    """σ̂_min falls well below its home value; the damping costs some, not total, tracking error."""
+    """σ̂_min falls well below its home value; damping costs some, not total, tracking error."""
     _, summary, _ = demo_run
     kin = ArmKinematics.from_builtin('puma560')
-    home_sigma = np.linalg.svd(kin.jacobian(np.array(HOME_POSES['puma560'])), compute_uv=False)[-1]
+    home_jacobian = kin.jacobian(np.array(HOME_POSES['puma560']))
+    home_sigma = np.linalg.svd(home_jacobian, compute_uv=False)[-1]
     assert summary['min_sigma_min'] < 0.25 * home_sigma
     assert 0.0 < summary['mean_tracking_error'] < summary['peak_tracking_error'] <= 1.0
 

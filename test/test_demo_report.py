@@ -37,7 +37,7 @@ def _recording():
 
 
 def test_joint_states_are_mapped_by_name():
-    """Positions land in the recorder's joint order whatever the message order; extras are dropped."""
+    """Positions land in the recorder's joint order whatever the message order; extras dropped."""
     rec = _recording()
     q = rec.position_array()
     assert q.shape == (11, 2)

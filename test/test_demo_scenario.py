@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 from singular_filter.core.errors import ConfigError
 from singular_filter.core.kinematics import ArmKinematics
+from singular_filter.core.models import HOME_POSES
 from singular_filter.core.solver import Solver, SolverConfig
 from singular_filter.ros.filter_params import SPEC_BY_NAME
-from singular_filter.tools.demo_scenario import get_script, HOME_POSES, SCRIPTS, TwistSegment
+from singular_filter.tools.demo_scenario import get_script, SCRIPTS, TwistSegment
 
 #: the filter node's default bound, so the check matches what the demo runs
 QDOT_MAX = SPEC_BY_NAME['max_joint_speed_ratio'].default
@@ -70,6 +71,8 @@ def test_unknown_script_names_the_available_ones():
 
 def test_wrist_script_crosses_theta5_with_the_filter_but_blows_up_the_pseudoinverse():
     """
+    Check that the filter crosses theta_5 = 0 where the pseudoinverse blows up.
+
     Filtered: theta_5 changes sign twice, joints stay within limits and the speed bound;
     pseudoinverse on the same commands: joint speeds beyond the PUMA's velocity limits.
     """
@@ -100,7 +103,11 @@ def test_reach_script_drives_the_two_link_arm_into_its_elbow_singularity():
 
 
 def test_every_script_names_a_known_model_and_joint():
-    """Each script's robot_model is a built-in model (or empty) and its singular_joint one of its joints."""
+    """
+    Each script names a known model and joint.
+
+    Its robot_model is a built-in model (or empty) and its singular_joint one of its joints.
+    """
     for script in SCRIPTS.values():
         if not script.robot_model:
             continue

@@ -14,9 +14,10 @@ import numpy as np
 import pytest
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
+from ros_helpers import ros_harness
 from singular_filter.core.status import Status
-from singular_filter.ros import filter_config, filter_params, param_schema, robot_params
-from test_filter_node import replay_matches, Rig, ros  # noqa: F401 (ros is a fixture)
+from singular_filter.ros import filter_config, filter_params, param_schema
+from test_filter_node import replay_matches, Rig
 
 MOVE = ((0.05, -0.02, 0.03), (0.0, 0.1, 0.0))
 LATENCIES: dict[str, list[float]] = {'joint_state_timeout': [], 'command_timeout': []}
@@ -38,6 +39,13 @@ def first_zero_after(rig, t):
     return None
 
 
+@pytest.fixture
+def ros():
+    """Give each test its own ROS context, executor and nodes, closed afterwards."""
+    with ros_harness() as harness:
+        yield harness
+
+
 @pytest.fixture(scope='module', autouse=True)
 def report_latency():
     yield
@@ -52,8 +60,9 @@ def report_latency():
 
 def test_joint_state_dropout_zeros_then_resumes(ros):
     """
-    While joint states stop the output is zero; when they resume the command is the core's
-    output again; the stale->zero delay beyond the timeout is recorded.
+    Check that the output is zero while joint states stop, and the core's once they resume.
+
+    The stale->zero delay beyond the timeout is recorded.
     """
     rig = Rig(ros, {'joint_state_timeout': 0.05})
     rig.twist = MOVE
@@ -87,8 +96,10 @@ def test_command_dropout_zeros_with_measured_latency(ros):
 
 def test_command_burst_at_ten_times_loop_rate(ros):
     """
-    Ten twists per loop period: the core only ever sees twists that were sent, the latest
-    wins, the node keeps its cycle, and every output is safe.
+    Check that a burst of ten twists per loop period is handled safely.
+
+    The core only ever sees twists that were sent, the latest wins, the node keeps its cycle,
+    and every output is safe.
     """
     rig = Rig(ros)
     assert ros.spin_until(
@@ -153,7 +164,7 @@ STORM = [
 
 
 def _predict(values, name, value):
-    """What the node must decide for one set: accepted (and the new set) or refused."""
+    """Return what the node must decide for one set: accepted (and the new set) or refused."""
     spec = filter_params.SPEC_BY_NAME[name]
     prospective = {**values, name: value}
     if spec.read_only or filter_config.validate(prospective):
@@ -163,9 +174,10 @@ def _predict(values, name, value):
 
 def test_parameter_storm_while_moving(ros):
     """
-    Forty parameter sets fired without waiting while the arm moves: each is accepted or
-    refused exactly as filter_config.validate decides in arrival order, the final configuration is
-    the one those decisions imply, and every output stays safe.
+    Check that forty parameter sets fired without waiting while the arm moves are handled.
+
+    Each is accepted or refused exactly as filter_config.validate decides in arrival order,
+    the final configuration is the one those decisions imply, and every output stays safe.
     """
     rig = Rig(ros)
     client = AsyncParameterClient(rig.peer, 'singular_filter')
@@ -262,9 +274,11 @@ FAULT_IDS = [
 @pytest.mark.parametrize('inject,counter,status', FAULTS, ids=FAULT_IDS)
 def test_bad_input_never_reaches_the_output(ros, inject, counter, status):
     """
+    Check that no non-finite value reaches the core or the output.
+
     A bad twist stops the arm at once, a bad joint state is ignored until the state goes
-    stale; no non-finite value reaches the core or the output; the fault is counted on
-    /diagnostics; the node keeps publishing and recovers when good input returns.
+    stale; the fault is counted on /diagnostics; the node keeps publishing and recovers when
+    good input returns.
     """
     rig = Rig(ros, {'diagnostics_period': 0.1})
     rig.twist = MOVE

@@ -1,6 +1,8 @@
 """
-In-process tests of the filter node: it is a translation of the core, so what it publishes
-must be what a TeleopController fed the same inputs computes.
+In-process tests of the filter node.
+
+The node is a translation of the core, so what it publishes must be what a
+TeleopController fed the same inputs computes.
 """
 
 import os
@@ -55,7 +57,8 @@ class Rig:
 
     The peer publishes ``joint_states`` (all of ``positions``, shuffled, with extra joints)
     at 100 Hz while ``js_on`` and ``twist`` (linear, angular) at 50 Hz while it is not None.
-    Every call of the node's controller is recorded in ``calls`` as (q, twist, frame, out, (period, age)).
+    Every call of the node's controller is recorded in ``calls`` as
+    (q, twist, frame, out, (period, age)).
     """
 
     def __init__(self, ros, overrides=None, q=Q_FREE, cli_args=None):
@@ -160,15 +163,16 @@ class Rig:
         return self.spin_until_commands(lambda c: not np.any(c))
 
     def reference(self):
-        """A fresh TeleopController with the node's current model and configuration."""
+        """Return a fresh TeleopController with the node's current model and configuration."""
         kin = robot_params.load_kinematics(self.node.values)
         return TeleopController(kin, filter_config.build_config(self.node.values, kin.n))
 
 
 def replay_matches(events, controller):
     """
-    Feed the recorded inputs (and resets) to ``controller`` in order; True if every output
-    is equal.
+    Feed the recorded inputs (and resets) to ``controller`` in order.
+
+    Return True if every output is equal.
     """
     for event in events:
         if event == 'reset':
@@ -184,7 +188,7 @@ def replay_matches(events, controller):
 
 
 def is_subsequence(received, produced):
-    """True when the arrays ``received`` appear, exactly and in order, within ``produced``."""
+    """Return True when the arrays ``received`` appear, exactly and in order, in ``produced``."""
     it = iter(produced)
     return all(any(np.array_equal(r, p) for p in it) for r in received)
 
@@ -197,8 +201,10 @@ def ros():
 
 def test_command_is_the_core_output_for_the_inputs_sent(ros):
     """
-    Commands equal the core's output; the core saw exactly the joint state (mapped by name
-    from a shuffled message with extra joints) and the twist that were sent.
+    Check that commands equal the core's output for the inputs that were sent.
+
+    The core saw exactly the joint state (mapped by name from a shuffled message with extra
+    joints) and the twist that were sent.
     """
     rig = Rig(ros)
     rig.twist = ((0.05, -0.02, 0.03), (0.0, 0.1, 0.0))
@@ -247,8 +253,9 @@ def test_tip_frame_twist_is_passed_as_tip(ros):
 
 def test_filter_state_and_diagnostics_carry_the_core_values(ros):
     """
-    ~/filter_state rows and /diagnostics values are the numbers of a core cycle; near the
-    wrist singularity the diagnostics say so at WARN level.
+    Check that ~/filter_state rows and /diagnostics values are the numbers of a core cycle.
+
+    Near the wrist singularity the diagnostics say so at WARN level.
     """
     rig = Rig(ros, {'diagnostics_period': 0.2}, q=Q_WRIST)
     rig.twist = ((0.0, 0.05, 0.0), (0.0, 0.0, 0.0))
@@ -320,8 +327,10 @@ def _set(ros, client, **values):
 
 def test_parameter_service_changes_take_effect(ros):
     """
-    A set through the parameter service (what `ros2 param set` calls), with an integer for
-    a double, is applied to the core within the next cycles; rate_hz retimes the loop.
+    Check that a set through the parameter service reaches the core within a few cycles.
+
+    The set is what `ros2 param set` calls, with an integer for a double; rate_hz retimes
+    the loop.
     """
     rig = Rig(ros)
     client = AsyncParameterClient(rig.peer, 'singular_filter')
@@ -344,8 +353,9 @@ def test_parameter_service_changes_take_effect(ros):
 
 def test_velocity_limits_set_as_integers_tighten_the_urdf(ros):
     """
-    An integer array for velocity_limits is accepted; the limits in force are the smaller
-    of it and the URDF's, and the commands respect them.
+    Check that an integer array for velocity_limits is accepted and tightens the URDF's.
+
+    The limits in force are the smaller of it and the URDF's, and the commands respect them.
     """
     rig = Rig(ros)
     client = AsyncParameterClient(rig.peer, 'singular_filter')
@@ -492,8 +502,9 @@ class _Peer:
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
 def test_main_publishes_zeros_when_signalled(ros, sig):
     """
-    The console entry point, stopped by Ctrl-C (SIGINT) or kill/launch (SIGTERM) while the
-    arm moves, sends a final zero command and exits 0.
+    Check that the entry point, when signalled, sends a final zero command and exits 0.
+
+    The signal is Ctrl-C (SIGINT) or kill/launch (SIGTERM), sent while the arm moves.
     """
     rig = _Peer(ros).rig
     proc = subprocess.Popen(

@@ -161,7 +161,8 @@ def test_continuous_joint_takes_one_angle():
     xml = PLANAR_XML.replace('type="revolute"', 'type="continuous"', 1)
     # Joint 1 keeps its velocity limit; give joint 2 none (velocity 0 -> unlimited).
     last_limit = xml.rindex('velocity="3.0"')
-    xml = xml[:last_limit] + 'velocity="0"' + xml[last_limit + len('velocity="3.0"') :]
+    after_limit = last_limit + len('velocity="3.0"')
+    xml = xml[:last_limit] + 'velocity="0"' + xml[after_limit:]
     kin = ArmKinematics.from_urdf_string(xml)
     ref = arm('planar_2link')
     np.testing.assert_array_equal(kin.continuous, [True, False])
@@ -260,7 +261,7 @@ def test_wrong_q_shape_raises_shape_error(q):
 
 @pytest.mark.parametrize('bad', [math.nan, math.inf, -math.inf])
 def test_non_finite_q_raises_input_error(bad):
-    """NaN or inf in q raises InputError from every evaluation method."""
+    """A NaN or inf in q raises InputError from every evaluation method."""
     kin = arm('puma560')
     q = np.zeros(6)
     q[3] = bad
@@ -276,7 +277,7 @@ def test_unknown_expression_rejected():
 
 
 def _with_side_branch(xml):
-    """Planar arm plus a revolute branch 'side' from base_link to 'side_link' (not on the chain)."""
+    """Return the planar arm plus a revolute branch 'side' from base_link, off the chain."""
     branch = (
         '  <link name="side_link"/>\n'
         '  <joint name="side" type="revolute">\n'

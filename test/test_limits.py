@@ -121,7 +121,7 @@ def test_guarded_motion_never_goes_further_into_a_limit(q, qdot, margin):
     assert np.all(safe[near_lower] >= 0.0)
     # and nothing was blocked that did not need it
     assert np.all(guard.blocked <= (near_upper | near_lower))
-    assert guard.any == bool(np.any(guard.blocked))
+    assert guard.any_blocked == bool(np.any(guard.blocked))
 
 
 def test_continuous_and_unbounded_joints_are_never_blocked():

@@ -52,7 +52,11 @@ def _setup_kwargs(monkeypatch) -> dict:
 
 
 def _third_party_imports(folder: Path) -> dict[str, set[str]]:
-    """Top-level names of absolute imports in every .py under `folder`, minus stdlib and ourselves."""
+    """
+    Map the top-level names of absolute imports in every .py under `folder` to their files.
+
+    The standard library, __future__ and this package are left out.
+    """
     found: dict[str, set[str]] = {}
     for path in folder.rglob('*.py'):
         for node in ast.walk(ast.parse(path.read_text(), str(path))):
@@ -70,7 +74,11 @@ def _third_party_imports(folder: Path) -> dict[str, set[str]]:
 
 
 def test_manifest_is_format_3_ament_python_with_the_package_identity():
-    """package.xml is format 3, ament_python, and its name/version match setup.py and __version__."""
+    """
+    package.xml is format 3, ament_python, and matches the package identity.
+
+    Its name and version match setup.py and __version__.
+    """
     root = _manifest()
     assert root.tag == 'package' and root.get('format') == '3'
     assert root.findtext('name') == PACKAGE
@@ -82,8 +90,10 @@ def test_manifest_is_format_3_ament_python_with_the_package_identity():
 
 def test_every_imported_third_party_module_is_declared(monkeypatch):
     """
-    Each module the package imports has its rosdep key in package.xml and, unless ROS
-    provides it, its PyPI name in install_requires.
+    Each module the package imports is declared.
+
+    Its rosdep key is in package.xml and, unless ROS provides it, its PyPI name in
+    install_requires.
     """
     imports = _third_party_imports(REPO / PACKAGE)
     unknown = {m: sorted(p) for m, p in imports.items() if m not in DEPENDENCIES}
@@ -126,7 +136,11 @@ def test_console_scripts_resolve_to_callables(monkeypatch):
 
 
 def test_data_files_exist_and_cover_the_ament_conventions(monkeypatch):
-    """data_files install the ament index marker, package.xml, every config YAML and URDF, all existing."""
+    """
+    data_files exist and cover the ament conventions.
+
+    They install the ament index marker, package.xml, every config YAML and URDF.
+    """
     kwargs = _setup_kwargs(monkeypatch)
     installed = {(dest, src) for dest, files in kwargs['data_files'] for src in files}
     for _, src in installed:

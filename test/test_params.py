@@ -1,6 +1,8 @@
 """
-Tests of the parameter table (no ROS): defaults, per-field and cross-field rules, config
-building, the shipped YAML files and the generated README table.
+Tests of the parameter table (no ROS).
+
+Covered: defaults, per-field and cross-field rules, config building, the shipped YAML files
+and the generated README table.
 """
 
 import math
@@ -68,8 +70,9 @@ def test_descriptions_state_units(spec):
 )
 def test_descriptions_explain_every_choice(spec):
     """
-    Each allowed string is explained in the description (catches a choice added in the core
-    but not documented here).
+    Each allowed string is explained in the description.
+
+    This catches a choice added in the core but not documented here.
     """
     for choice in spec.choices:
         assert choice.replace('_exact', '') in spec.description, choice
@@ -173,8 +176,10 @@ def test_lambda_rule_is_eq10():
     """The lambda_max rule's threshold is eq. 10's 1/(2 qdot_max): at it passes, below fails."""
     for ratio in (0.5, 2.0, 6.25, 40.0):
         lam = lambda_max_from_qdot_max(ratio)
-        assert filter_config.validate({'max_joint_speed_ratio': ratio, 'lambda_max': lam * (1 + 1e-9)}) == []
-        assert filter_config.validate({'max_joint_speed_ratio': ratio, 'lambda_max': lam * (1 - 1e-6)})
+        at_threshold = {'max_joint_speed_ratio': ratio, 'lambda_max': lam * (1 + 1e-9)}
+        below_threshold = {'max_joint_speed_ratio': ratio, 'lambda_max': lam * (1 - 1e-6)}
+        assert filter_config.validate(at_threshold) == []
+        assert filter_config.validate(below_threshold)
 
 
 def test_solver_config_derives_caps_from_zero():
@@ -182,7 +187,9 @@ def test_solver_config_derives_caps_from_zero():
     cfg = filter_config.solver_config({'max_joint_speed_ratio': 4.0})
     assert cfg.lambda_max is None and cfg.alpha_max is None
     assert cfg.lambda_cap == pytest.approx(1.0 / 8.0) and cfg.alpha_cap == cfg.lambda_cap
-    cfg = filter_config.solver_config({'max_joint_speed_ratio': 4.0, 'lambda_max': 0.2, 'alpha_max': 0.01})
+    cfg = filter_config.solver_config(
+        {'max_joint_speed_ratio': 4.0, 'lambda_max': 0.2, 'alpha_max': 0.01}
+    )
     assert (cfg.lambda_cap, cfg.alpha_cap) == (0.2, 0.01)
 
 
@@ -311,5 +318,6 @@ def test_readme_table_is_up_to_date():
             'yet; paste the output of `python -m singular_filter.tools.param_docs` there'
         )
     assert current == param_docs.table(), (
-        'README parameter table is stale: regenerate with python -m singular_filter.tools.param_docs'
+        'README parameter table is stale: regenerate with '
+        'python -m singular_filter.tools.param_docs'
     )

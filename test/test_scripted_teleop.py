@@ -3,14 +3,18 @@
 import pytest
 
 rclpy = pytest.importorskip('rclpy')
+# The messages come through the guard too: geometry_msgs sorts before pytest, so a
+# from-import of it here would break the import order.
+geometry_msgs = pytest.importorskip('geometry_msgs.msg')
 
-from geometry_msgs.msg import Twist, TwistStamped  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from ros_helpers import ros_harness  # noqa: E402
 from singular_filter.core.errors import ConfigError  # noqa: E402
 from singular_filter.ros.scripted_teleop import ScriptedTeleop  # noqa: E402
 from singular_filter.tools.demo_scenario import get_script  # noqa: E402
+
+Twist, TwistStamped = geometry_msgs.Twist, geometry_msgs.TwistStamped
 
 
 def _collapse(values):
@@ -36,7 +40,12 @@ def _record(ros, msg_type, **params):
 
 
 def test_plays_the_script_segments_in_order_then_zeros_then_finishes():
-    """The distinct twists received are the script's segments in order, ending at zero; done turns True."""
+    """
+    The script plays its segments in order, then zeros, then finishes.
+
+    The distinct twists received are the script's segments in order, ending at zero; done
+    turns True.
+    """
     script = get_script('wrist_singularity')
     with ros_harness() as ros:
         # wait_for_subscribers: the script's first (zero) segment lasts only 50 ms at 10x, so
@@ -95,7 +104,12 @@ def test_unknown_script_is_a_config_error_naming_the_choices():
 
 
 def test_nothing_is_published_until_enough_subscribers_listen():
-    """With wait_for_subscribers=2 and one listener, no twist is sent and the script does not start."""
+    """
+    Nothing is published until enough subscribers listen.
+
+    With wait_for_subscribers=2 and one listener, no twist is sent and the script does not
+    start.
+    """
     with ros_harness() as ros:
         teleop, received = _record(ros, Twist, wait_for_subscribers=2, rate_hz=100.0)
         ros.spin_for(0.5)

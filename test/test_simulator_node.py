@@ -80,7 +80,12 @@ def test_displacement_is_along_the_commanded_speed_vector_and_reported_speed_mat
 
 
 def test_joints_stop_when_commands_stop():
-    """After the command stream ends, positions freeze and velocities read 0 once the timeout passes."""
+    """
+    Joints stop when commands stop.
+
+    After the command stream ends, positions freeze and velocities read 0 once the timeout
+    passes.
+    """
     with ros_harness() as ros:
         _, probe = _sim(ros, command_timeout=0.05)
         _stream(ros, probe, [0.5] * 6, 0.2)
@@ -125,7 +130,12 @@ def test_position_limits_clamp_and_report_zero_speed():
 
 
 def test_joint_names_parameter_sets_the_order_of_commands_and_states():
-    """With joint_names reversed, entry i of commands drives joint_names[i] and states follow that order."""
+    """
+    The joint_names parameter sets the order of commands and states.
+
+    With joint_names reversed, entry i of commands drives joint_names[i] and states follow
+    that order.
+    """
     names = list(reversed(PUMA.joint_names))
     with ros_harness() as ros:
         _, probe = _sim(ros, joint_names=names)

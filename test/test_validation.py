@@ -149,13 +149,13 @@ def test_non_finite_required_position_is_rejected(bad):
 
 
 def test_non_finite_values_of_ignored_joints_are_harmless():
-    """NaN in a joint we do not use does not reject the message."""
+    """A NaN in a joint we do not use does not reject the message."""
     q, _ = map_joint_state(REQUIRED + ['gripper'], [1.0, 2.0, 3.0, math.nan], [], REQUIRED)
     np.testing.assert_array_equal(q, [1.0, 2.0, 3.0])
 
 
 def test_non_finite_velocity_means_unknown_velocity():
-    """NaN velocities (joint_state_broadcaster's 'no interface') give qdot=None, q kept."""
+    """A NaN velocity (joint_state_broadcaster's 'no interface') gives qdot=None, q kept."""
     q, qdot = map_joint_state(REQUIRED, [1.0, 2.0, 3.0], [0.0, math.nan, 0.0], REQUIRED)
     np.testing.assert_array_equal(q, [1.0, 2.0, 3.0])
     assert qdot is None

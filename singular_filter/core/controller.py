@@ -295,7 +295,7 @@ class TeleopController:
             q_lim, qdot, kin.lower, kin.upper, cfg.position_margin, kin.continuous
         )
         blocked = guard.blocked
-        if guard.any:
+        if guard.any_blocked:
             step, qdot = self._resolve_without(J, x, blocked)
             if not np.isfinite(qdot).all():
                 return self.zero_output(

@@ -101,12 +101,12 @@ class JointIntegrator:
 
     @property
     def n(self) -> int:
-        """Number of joints."""
+        """Return the number of joints."""
         return self._q.shape[0]
 
     @property
     def q(self) -> np.ndarray:
-        """Current positions (a copy)."""
+        """Return the current positions (a copy)."""
         return self._q.copy()
 
     def set_command(self, qdot, t: float) -> None:

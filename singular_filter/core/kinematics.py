@@ -364,12 +364,12 @@ class ArmKinematics:
     # ------------------------------------------------------------------ properties
     @property
     def joint_names(self) -> tuple[str, ...]:
-        """Controlled joints, in the order of q."""
+        """Return the controlled joints, in the order of q."""
         return self._names
 
     @property
     def n(self) -> int:
-        """Number of controlled joints."""
+        """Return the number of controlled joints."""
         return len(self._names)
 
     @property
@@ -389,7 +389,7 @@ class ArmKinematics:
 
     @property
     def continuous(self) -> np.ndarray:
-        """True for joints without position limits (URDF type continuous)."""
+        """Return the mask of joints without position limits (URDF type continuous)."""
         return self._continuous
 
     @property
@@ -402,7 +402,7 @@ class ArmKinematics:
 
     @property
     def urdf(self) -> str:
-        """The URDF text this chain was built from."""
+        """Return the URDF text this chain was built from."""
         return self._xml
 
     def __repr__(self) -> str:

@@ -52,8 +52,8 @@ class PositionGuard:
     blocked: np.ndarray
 
     @property
-    def any(self) -> bool:
-        """True when at least one joint is blocked."""
+    def any_blocked(self) -> bool:
+        """Return True when at least one joint is blocked."""
         return bool(self.blocked.any())
 
 

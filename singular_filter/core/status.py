@@ -55,7 +55,7 @@ SINGULARITY_STATUSES = frozenset(
 
 
 def damping_active(lam: float, alpha: float, threshold: float = 0.0) -> bool:
-    """True when the damping factor lambda or the filter gain alpha exceeds ``threshold``."""
+    """Return True when damping factor lambda or filter gain alpha exceeds ``threshold``."""
     return lam > threshold or alpha > threshold
 
 
@@ -82,8 +82,9 @@ def classify(
     ``damping_threshold``) and it costs the command something: the solver's tracking error
     (eq. 37) exceeds ``error_threshold`` (1 %). Near a singularity the filter's α is often
     non-zero while the command has no singular component (or is zero) and is tracked
-    exactly; reporting "decelerate" then would be false, so it stays NO_WARNING. The direction comes from the estimate sigma_min of this cycle
-    versus ``previous_sigma_min``: fell -> approaching, rose -> leaving. A change within
+    exactly; reporting "decelerate" then would be false, so it stays NO_WARNING. The direction
+    comes from the estimate sigma_min of this cycle versus ``previous_sigma_min``: fell ->
+    approaching, rose -> leaving. A change within
     ``tolerance`` keeps the direction of ``previous`` if that was a singularity status
     (holding still while leaving should not flicker to "approaching"); with no history the
     conservative answer is "approaching".
@@ -144,8 +145,9 @@ def describe(
     detail: str = '',
 ) -> str:
     """
-    A one-line text a person can read, e.g.
-    ``"near singularity (approaching), σ̂_min 0.012, damping λ 0.06"``.
+    Return a one-line text a person can read.
+
+    For example ``"near singularity (approaching), σ̂_min 0.012, damping λ 0.06"``.
 
     Solver figures are appended when ``step`` is given: sigma_min always, lambda and alpha when
     non-zero. ``velocity_scale`` < 1, ``blocked_names`` and ``detail`` (e.g. the text of a

@@ -92,12 +92,12 @@ class TaskSpace:
 
     @property
     def m(self) -> int:
-        """Number of task coordinates."""
+        """Return the number of task coordinates."""
         return len(self.axes)
 
     @property
     def rows(self) -> np.ndarray:
-        """Indices of the selected rows of the 6-row Jacobian."""
+        """Return the indices of the selected rows of the 6-row Jacobian."""
         return self._rows
 
     def validate_for(self, n: int) -> None:

@@ -49,8 +49,10 @@ def _positive(name: str, value: float) -> float:
 
 def float_vector(field: str, value, length: int | None = None) -> np.ndarray:
     """
-    Convert ``value`` to a 1-D float array, raising InputError (not numeric) or ShapeError
-    (not 1-D, or not ``length`` long); used for message fields and for the limits' inputs.
+    Convert ``value`` to a 1-D float array.
+
+    Raises InputError (not numeric) or ShapeError (not 1-D, or not ``length`` long); used for
+    message fields and for the limits' inputs.
     """
     try:
         arr = np.asarray(value, dtype=float)

@@ -91,8 +91,9 @@ SPECS: tuple[ParamSpec, ...] = ROBOT_SPECS + (
         'lambda_max',
         DOUBLE,
         _SOLVER.lambda_max or 0.0,
-        'Cap on the damping factor lambda [m/rad]. 0: derive from eq. 10, 1/(2*max_joint_speed_ratio), '
-        'which alone bounds the joint-speed norm by max_joint_speed_ratio per unit command.',
+        'Cap on the damping factor lambda [m/rad]. 0: derive from eq. 10, '
+        '1/(2*max_joint_speed_ratio), which alone bounds the joint-speed norm by '
+        'max_joint_speed_ratio per unit command.',
         ParamRange(0.0, 100.0),
     ),
     ParamSpec(

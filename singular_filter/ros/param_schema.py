@@ -38,8 +38,8 @@ class ParamSpec:
     One parameter.
 
     ``kind`` is one of the type constants above; ``description`` gives the units and the
-    reason for the default; ``bounds`` is an inclusive range; ``read_only`` parameters need a restart;
-    ``choices`` lists the allowed strings. ``derived`` marks a parameter whose default is
+    reason for the default; ``bounds`` is an inclusive range; ``read_only`` parameters need a
+    restart; ``choices`` lists the allowed strings. ``derived`` marks a parameter whose default is
     computed at start-up from the robot model (joint names, URDF limits): its ``default`` is
     only a placeholder, and the node declares it with the computed value, so that
     ``ros2 param dump`` shows what is really in force and loads back unchanged.

@@ -146,7 +146,11 @@ class ScriptedTeleop(Node):
         return True
 
     def _segment(self, now: float) -> TwistSegment | None:
-        """The segment to publish now (zero during start_delay and the tail), None when done."""
+        """
+        Return the segment to publish now, or None when the script is done.
+
+        The segment is zero during start_delay and the tail.
+        """
         t = (now - self._t0) * self.time_scale
         seg = self.script.twist_at(t)
         if seg is not None:

@@ -57,14 +57,14 @@ class Recorder:
         self._index: dict[str, int] = {name: i for i, name in enumerate(self.joint_names)}
 
     def add_state(self, t: float, labels: str, data: Sequence[float]) -> None:
-        """A filter_state sample; ``labels`` is layout.dim[0].label (comma separated)."""
+        """Add a filter_state sample; ``labels`` is layout.dim[0].label (comma separated)."""
         names = [s.strip() for s in labels.split(',')] if labels else list(STATE_FIELDS)
         values = dict(zip(names, data))
         self.state_t.append(t)
         self.state.append(tuple(float(values.get(f, math.nan)) for f in STATE_FIELDS))
 
     def add_joint_state(self, t: float, names: Sequence[str], positions, velocities) -> None:
-        """A joint_states sample, mapped by name (other joints ignored, missing ones NaN)."""
+        """Add a joint_states sample, mapped by name (other joints ignored, missing ones NaN)."""
         n = len(self.joint_names)
         q = np.full(n, math.nan)
         v = np.full(n, math.nan)
@@ -81,7 +81,7 @@ class Recorder:
         self.joint_speeds.append(v)
 
     def add_command(self, t: float, data: Sequence[float]) -> None:
-        """A commands sample (entry i for joint i); a wrong length is kept as NaNs."""
+        """Add a commands sample (entry i for joint i); a wrong length is kept as NaNs."""
         c = np.asarray(data, dtype=float)
         if c.shape != (len(self.joint_names),):
             c = np.full(len(self.joint_names), math.nan)
@@ -89,7 +89,7 @@ class Recorder:
         self.commands.append(c)
 
     def add_twist(self, t: float, linear: Sequence[float], angular: Sequence[float]) -> None:
-        """A cmd_vel sample; only its norm is kept (to know when motion was commanded)."""
+        """Add a cmd_vel sample; only its norm is kept (to know when motion was commanded)."""
         self.twist_t.append(t)
         self.twist_norm.append(float(np.linalg.norm([*linear, *angular])))
 
@@ -109,7 +109,7 @@ class Recorder:
         return np.array(self.commands, dtype=float).reshape(-1, len(self.joint_names))
 
     def moving_mask(self) -> np.ndarray:
-        """For each filter_state sample: was the latest twist before it non-zero?"""
+        """Return, per filter_state sample, whether the latest twist before it was non-zero."""
         if not self.twist_t:
             return np.zeros(len(self.state_t), dtype=bool)
         idx = np.searchsorted(np.array(self.twist_t), np.array(self.state_t), side='right') - 1
@@ -160,7 +160,7 @@ def _nanmin(x: np.ndarray) -> float:
 
 
 def sign_changes(x: np.ndarray) -> int:
-    """Number of sign changes of ``x`` over time (exact zeros and NaNs skipped)."""
+    """Return the number of sign changes of ``x`` over time (exact zeros and NaNs skipped)."""
     s = np.sign(x[np.isfinite(x)])
     s = s[s != 0]
     return int(np.count_nonzero(s[1:] != s[:-1]))

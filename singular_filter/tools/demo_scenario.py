@@ -30,13 +30,16 @@ import math
 from typing import NamedTuple
 
 from singular_filter.core.errors import ConfigError
-from singular_filter.core.models import HOME_POSES
 
 _DEG = math.pi / 180.0
 
 
 class TwistSegment(NamedTuple):
-    """A constant twist held for ``duration`` [s]: ``linear`` [m/s], ``angular`` [rad/s], base axes."""
+    """
+    A constant twist held for ``duration`` [s].
+
+    ``linear`` [m/s] and ``angular`` [rad/s] are in the base axes.
+    """
 
     duration: float
     linear: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -63,7 +66,7 @@ class TeleopScript(NamedTuple):
         return sum(s.duration for s in self.segments)
 
     def twist_at(self, t: float) -> TwistSegment | None:
-        """The segment in force at ``t`` [s] after the start; None once the script is over."""
+        """Return the segment in force ``t`` [s] after the start; None once the script is over."""
         if t < 0.0:
             return TwistSegment(0.0)
         elapsed = 0.0
@@ -121,7 +124,7 @@ DEFAULT_SCRIPT = 'wrist_singularity'
 
 
 def get_script(name: str) -> TeleopScript:
-    """The script called ``name``; ConfigError lists the available ones."""
+    """Return the script called ``name``; ConfigError lists the available ones."""
     try:
         return SCRIPTS[name]
     except KeyError:

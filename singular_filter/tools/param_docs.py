@@ -45,7 +45,7 @@ def _cell(text: str) -> str:
 
 
 def table() -> str:
-    """The Markdown table, one row per parameter, in the order of the spec table."""
+    """Return the Markdown table, one row per parameter, in the order of the spec table."""
     rows = [
         '| Parameter | Type | Default | Allowed | Restart | Description |',
         '|---|---|---|---|---|---|',
@@ -77,7 +77,8 @@ def readme_table(text: str) -> str | None:
     start, stop = text.find(BEGIN), text.find(END)
     if start < 0 or stop < start:
         return None
-    return text[start + len(BEGIN) : stop].strip('\n') + '\n'
+    first = start + len(BEGIN)
+    return text[first:stop].strip('\n') + '\n'
 
 
 def write_table(path: Path) -> bool:

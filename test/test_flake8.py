@@ -19,7 +19,7 @@ from pathlib import Path
 import pytest
 
 main_with_errors = pytest.importorskip(
-    'ament_flake8.main', reason='ament_flake8 not installed (bash scripts/setup_env.sh installs it)'
+    'ament_flake8.main', reason='ament_flake8 not installed (scripts/setup_env.sh installs it)'
 ).main_with_errors
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -19,7 +19,7 @@ from pathlib import Path
 import pytest
 
 main = pytest.importorskip(
-    'ament_pep257.main', reason='ament_pep257 not installed (bash scripts/setup_env.sh installs it)'
+    'ament_pep257.main', reason='ament_pep257 not installed (scripts/setup_env.sh installs it)'
 ).main
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -35,7 +35,7 @@ setup(
         'console_scripts': [
             f'filter_node = {PACKAGE}.ros.entry:filter_node',
             f'simulator_node = {PACKAGE}.ros.entry:simulator_node',
-            f'scripted_teleop = {PACKAGE}.ros.scripted_teleop:main',
+            f'scripted_teleop = {PACKAGE}.ros.entry:scripted_teleop',
             f'singular_filter_demo = {PACKAGE}.tools.demo:main',
             f'reproduce_paper = {PACKAGE}.tools.reproduction.cli:main',
         ],

@@ -1,7 +1,8 @@
 """
 The console entry points: the stop request first, then the heavy imports, then the node.
 
-``filter_node`` and ``simulator_node`` (``ros2 run singular_filter ...``, launch files) start
+``filter_node``, ``simulator_node`` and ``scripted_teleop`` (``ros2 run singular_filter ...``,
+launch files) start
 here rather than in the node modules, because importing those loads rclpy and Pinocchio; a
 SIGINT in that time is only recorded, and the runner then stops cleanly (exit 0) at once.
 
@@ -41,6 +42,18 @@ def simulator_node(args=None) -> None:
     stop.install()
     try:
         from singular_filter.ros import simulator_node as node_module
+
+        node_module.main(args, stop=stop)
+    finally:
+        _ignore_stop_signals()
+
+
+def scripted_teleop(args=None) -> None:
+    """Run the scripted teleop (``ros2 run singular_filter scripted_teleop``)."""
+    stop = StopRequest()
+    stop.install()
+    try:
+        from singular_filter.ros import scripted_teleop as node_module
 
         node_module.main(args, stop=stop)
     finally:

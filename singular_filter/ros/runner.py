@@ -47,6 +47,7 @@ def run(
     args=None,
     make_executor: Callable[[Node], Executor] | None = None,
     stop: StopRequest | None = None,
+    until: Callable[[Node], bool] | None = None,
 ) -> int:
     """
     Run the node ``make_node()`` until SIGINT or SIGTERM; return the exit status.
@@ -55,6 +56,7 @@ def run(
     cause). ``make_executor(node)`` chooses the executor (default SingleThreadedExecutor).
     ``stop`` is a StopRequest installed earlier (:mod:`.entry` installs one before the heavy
     imports, so a Ctrl-C while the process starts is a clean stop too); else one is made.
+    ``until(node)`` true ends the run as well (a node that has finished its job).
     """
     own_stop = stop is None
     if own_stop:
@@ -68,7 +70,7 @@ def run(
         node = make_node()
         executor = make_executor(node) if make_executor else SingleThreadedExecutor()
         executor.add_node(node)
-        while not stop.requested and rclpy.ok():
+        while not stop.requested and rclpy.ok() and not (until and until(node)):
             executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
     except STARTUP_ERRORS as exc:
         if node is not None:

@@ -19,109 +19,37 @@ true, in which case the script starts again. ``speed_scale`` multiplies every tw
 
 from __future__ import annotations
 
-import sys
 import time
 
 from geometry_msgs.msg import Twist, TwistStamped
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from singular_filter.core.errors import SingularFilterError
+from singular_filter.core.errors import ConfigError
+from singular_filter.ros import teleop_params
+from singular_filter.ros.declare import declare
+from singular_filter.ros.param_schema import check_fields
 from singular_filter.ros.publish import publish_unless_shutting_down
-from singular_filter.tools.demo_scenario import DEFAULT_SCRIPT, get_script, TwistSegment
+from singular_filter.ros.runner import main_exit, run
+from singular_filter.tools.demo_scenario import get_script, TwistSegment
 
-
-def _range(lo: float, hi: float) -> list[FloatingPointRange]:
-    return [FloatingPointRange(from_value=lo, to_value=hi)]
+NODE_NAME = 'scripted_teleop'
 
 
 class ScriptedTeleop(Node):
     """The scripted teleop node; see the module docstring. ``done`` turns True at the end."""
 
     def __init__(self, **kwargs) -> None:
-        super().__init__('scripted_teleop', **kwargs)
-        ro = {'read_only': True}
-        name = self.declare_parameter(
-            'script',
-            DEFAULT_SCRIPT,
-            ParameterDescriptor(description='name of the twist script to play', **ro),
-        ).value
-        rate = self.declare_parameter(
-            'rate_hz',
-            50.0,
-            ParameterDescriptor(
-                description='publication rate [Hz]', floating_point_range=_range(1.0, 1000.0), **ro
-            ),
-        ).value
-        self.loop = self.declare_parameter(
-            'loop',
-            False,
-            ParameterDescriptor(
-                description='restart the script when it ends instead of exiting', **ro
-            ),
-        ).value
-        self.scale = self.declare_parameter(
-            'speed_scale',
-            1.0,
-            ParameterDescriptor(
-                description='factor on every twist of the script [1]',
-                floating_point_range=_range(0.0, 10.0),
-                **ro,
-            ),
-        ).value
-        self.stamped = self.declare_parameter(
-            'stamped',
-            False,
-            ParameterDescriptor(description='publish TwistStamped instead of Twist', **ro),
-        ).value
-        self.frame_id = self.declare_parameter(
-            'frame_id',
-            '',
-            ParameterDescriptor(
-                description="header.frame_id of stamped twists (empty: the filter's base frame)",
-                **ro,
-            ),
-        ).value
-        self.wait_for_subscribers = self.declare_parameter(
-            'wait_for_subscribers',
-            1,
-            ParameterDescriptor(
-                description='start the script clock only once cmd_vel has this many '
-                'subscribers (0: at once)',
-                integer_range=[IntegerRange(from_value=0, to_value=100)],
-                **ro,
-            ),
-        ).value
-        self.start_delay = self.declare_parameter(
-            'start_delay',
-            0.0,
-            ParameterDescriptor(
-                description='seconds to wait after start-up (and the first subscriber) [s]',
-                floating_point_range=_range(0.0, 3600.0),
-                **ro,
-            ),
-        ).value
-        self.time_scale = self.declare_parameter(
-            'time_scale',
-            1.0,
-            ParameterDescriptor(
-                description='playback speed [1]: 2 plays every segment in half its duration '
-                '(the twists themselves are unchanged)',
-                floating_point_range=_range(0.01, 100.0),
-                **ro,
-            ),
-        ).value
-        self.zero_tail = self.declare_parameter(
-            'zero_tail',
-            0.5,
-            ParameterDescriptor(
-                description='seconds of zero twists published after the script ends [s]',
-                floating_point_range=_range(0.0, 60.0),
-                **ro,
-            ),
-        ).value
-
+        super().__init__(NODE_NAME, **kwargs)
+        values = declare(self, teleop_params.SPECS)
+        reasons = check_fields(teleop_params.SPECS, values)
+        if reasons:
+            super().destroy_node()
+            raise ConfigError('; '.join(reasons))
+        name, rate = values['script'], values['rate_hz']
+        self.loop, self.scale = values['loop'], values['speed_scale']
+        self.stamped, self.frame_id = values['stamped'], values['frame_id']
+        self.wait_for_subscribers = values['wait_for_subscribers']
+        self.start_delay, self.time_scale = values['start_delay'], values['time_scale']
+        self.zero_tail = values['zero_tail']
         self.script = get_script(name)
         self.done = False
         self.published = 0
@@ -184,26 +112,15 @@ class ScriptedTeleop(Node):
             self.published += 1
 
 
-def main(args=None) -> int:
-    """Entry point of ``ros2 run singular_filter scripted_teleop``; returns the exit status."""
-    rclpy.init(args=args)
-    node = None
-    code = 0
-    try:
-        node = ScriptedTeleop()
-        while rclpy.ok() and not node.done:
-            rclpy.spin_once(node, timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except SingularFilterError as exc:  # unknown script: say which exist, no traceback
-        print(f'scripted_teleop: {exc}', file=sys.stderr)
-        code = 1
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+def main(args=None, stop=None) -> None:
+    """
+    Console entry point ``scripted_teleop``: play the script, then exit 0.
+
+    Exits 0 on SIGINT / SIGTERM too, 2 on a bad parameter (one FATAL line); see
+    :mod:`singular_filter.ros.runner`.
+    """
+    main_exit(run(ScriptedTeleop, NODE_NAME, args=args, stop=stop, until=lambda n: n.done))
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    main()

@@ -14,9 +14,10 @@ import numpy as np
 import pytest
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
+from ros_helpers import ros_harness
 from singular_filter.core.status import Status
-from singular_filter.ros import params
-from test_filter_node import replay_matches, Rig, ros  # noqa: F401 (ros is a fixture)
+from singular_filter.ros import filter_config, filter_params, param_schema
+from test_filter_node import replay_matches, Rig
 
 MOVE = ((0.05, -0.02, 0.03), (0.0, 0.1, 0.0))
 LATENCIES: dict[str, list[float]] = {'joint_state_timeout': [], 'command_timeout': []}
@@ -38,6 +39,13 @@ def first_zero_after(rig, t):
     return None
 
 
+@pytest.fixture
+def ros():
+    """Give each test its own ROS context, executor and nodes, closed afterwards."""
+    with ros_harness() as harness:
+        yield harness
+
+
 @pytest.fixture(scope='module', autouse=True)
 def report_latency():
     yield
@@ -46,14 +54,15 @@ def report_latency():
             print(
                 f'\nstale -> first zero command, beyond {name}: worst '
                 f'{1e3 * max(values):.1f} ms over {len(values)} dropouts '
-                f'(loop period {1e3 / params.SPEC_BY_NAME["rate_hz"].default:.1f} ms)'
+                f'(loop period {1e3 / filter_params.SPEC_BY_NAME["rate_hz"].default:.1f} ms)'
             )
 
 
 def test_joint_state_dropout_zeros_then_resumes(ros):
     """
-    While joint states stop the output is zero; when they resume the command is the core's
-    output again; the stale->zero delay beyond the timeout is recorded.
+    Check that the output is zero while joint states stop, and the core's once they resume.
+
+    The stale->zero delay beyond the timeout is recorded.
     """
     rig = Rig(ros, {'joint_state_timeout': 0.05})
     rig.twist = MOVE
@@ -87,8 +96,10 @@ def test_command_dropout_zeros_with_measured_latency(ros):
 
 def test_command_burst_at_ten_times_loop_rate(ros):
     """
-    Ten twists per loop period: the core only ever sees twists that were sent, the latest
-    wins, the node keeps its cycle, and every output is safe.
+    Check that a burst of ten twists per loop period is handled safely.
+
+    The core only ever sees twists that were sent, the latest wins, the node keeps its cycle,
+    and every output is safe.
     """
     rig = Rig(ros)
     assert ros.spin_until(
@@ -122,9 +133,9 @@ def test_command_burst_at_ten_times_loop_rate(ros):
 # (name, value) candidates for the storm: valid, out of range, wrong type, and values whose
 # validity depends on what was set before them (cross-field rules).
 STORM = [
-    ('qdot_max', 3),
-    ('qdot_max', 8.0),
-    ('qdot_max', 1e-5),
+    ('max_joint_speed_ratio', 3),
+    ('max_joint_speed_ratio', 8.0),
+    ('max_joint_speed_ratio', 1e-5),
     ('lambda_max', 0.05),
     ('lambda_max', 0.3),
     ('lambda_max', 0),
@@ -146,26 +157,27 @@ STORM = [
     ('task_axes', 'bad'),
     ('alpha_max', 0.01),
     ('alpha_law', 'constant'),
-    ('qdot_max', 'fast'),
+    ('max_joint_speed_ratio', 'fast'),
     ('robot_model', 'planar_2link'),
     ('velocity_limit_scale', 0.5),
 ]
 
 
 def _predict(values, name, value):
-    """What the node must decide for one set: accepted (and the new set) or refused."""
-    spec = params.SPEC_BY_NAME[name]
+    """Return what the node must decide for one set: accepted (and the new set) or refused."""
+    spec = filter_params.SPEC_BY_NAME[name]
     prospective = {**values, name: value}
-    if spec.read_only or params.validate(prospective):
+    if spec.read_only or filter_config.validate(prospective):
         return False, values
-    return True, {**values, name: params.coerce(spec, value)}
+    return True, {**values, name: param_schema.coerce(spec, value)}
 
 
 def test_parameter_storm_while_moving(ros):
     """
-    Forty parameter sets fired without waiting while the arm moves: each is accepted or
-    refused exactly as params.validate decides in arrival order, the final configuration is
-    the one those decisions imply, and every output stays safe.
+    Check that forty parameter sets fired without waiting while the arm moves are handled.
+
+    Each is accepted or refused exactly as filter_config.validate decides in arrival order,
+    the final configuration is the one those decisions imply, and every output stays safe.
     """
     rig = Rig(ros)
     client = AsyncParameterClient(rig.peer, 'singular_filter')
@@ -182,7 +194,9 @@ def test_parameter_storm_while_moving(ros):
         (result,) = future.result().results
         assert result.successful == accepted, (name, value, result.reason)
     assert rig.node.values == expected
-    assert rig.node.controller.config == params.build_config(expected, rig.node.kinematics.n)
+    assert rig.node.controller.config == filter_config.build_config(
+        expected, rig.node.kinematics.n
+    )
     ros.spin_for(0.1)
     assert_safe(rig)
 
@@ -260,9 +274,11 @@ FAULT_IDS = [
 @pytest.mark.parametrize('inject,counter,status', FAULTS, ids=FAULT_IDS)
 def test_bad_input_never_reaches_the_output(ros, inject, counter, status):
     """
+    Check that no non-finite value reaches the core or the output.
+
     A bad twist stops the arm at once, a bad joint state is ignored until the state goes
-    stale; no non-finite value reaches the core or the output; the fault is counted on
-    /diagnostics; the node keeps publishing and recovers when good input returns.
+    stale; the fault is counted on /diagnostics; the node keeps publishing and recovers when
+    good input returns.
     """
     rig = Rig(ros, {'diagnostics_period': 0.1})
     rig.twist = MOVE

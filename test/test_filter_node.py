@@ -1,6 +1,8 @@
 """
-In-process tests of the filter node: it is a translation of the core, so what it publishes
-must be what a TeleopController fed the same inputs computes.
+In-process tests of the filter node.
+
+The node is a translation of the core, so what it publishes must be what a
+TeleopController fed the same inputs computes.
 """
 
 import os
@@ -24,7 +26,13 @@ from ros_helpers import ros_harness
 from sensor_msgs.msg import JointState
 from singular_filter.core.controller import TeleopController
 from singular_filter.core.status import Status
-from singular_filter.ros import filter_node, params
+from singular_filter.ros import (
+    filter_config,
+    filter_node,
+    filter_params,
+    param_schema,
+    robot_params,
+)
 from singular_filter.ros.filter_node import FILTER_STATE_FIELDS, FilterNode
 from std_msgs.msg import Float64MultiArray
 
@@ -49,7 +57,8 @@ class Rig:
 
     The peer publishes ``joint_states`` (all of ``positions``, shuffled, with extra joints)
     at 100 Hz while ``js_on`` and ``twist`` (linear, angular) at 50 Hz while it is not None.
-    Every call of the node's controller is recorded in ``calls`` as (q, twist, frame, out, (period, age)).
+    Every call of the node's controller is recorded in ``calls`` as
+    (q, twist, frame, out, (period, age)).
     """
 
     def __init__(self, ros, overrides=None, q=Q_FREE, cli_args=None):
@@ -154,15 +163,16 @@ class Rig:
         return self.spin_until_commands(lambda c: not np.any(c))
 
     def reference(self):
-        """A fresh TeleopController with the node's current model and configuration."""
-        kin = params.load_kinematics(self.node.values)
-        return TeleopController(kin, params.build_config(self.node.values, kin.n))
+        """Return a fresh TeleopController with the node's current model and configuration."""
+        kin = robot_params.load_kinematics(self.node.values)
+        return TeleopController(kin, filter_config.build_config(self.node.values, kin.n))
 
 
 def replay_matches(events, controller):
     """
-    Feed the recorded inputs (and resets) to ``controller`` in order; True if every output
-    is equal.
+    Feed the recorded inputs (and resets) to ``controller`` in order.
+
+    Return True if every output is equal.
     """
     for event in events:
         if event == 'reset':
@@ -178,7 +188,7 @@ def replay_matches(events, controller):
 
 
 def is_subsequence(received, produced):
-    """True when the arrays ``received`` appear, exactly and in order, within ``produced``."""
+    """Return True when the arrays ``received`` appear, exactly and in order, in ``produced``."""
     it = iter(produced)
     return all(any(np.array_equal(r, p) for p in it) for r in received)
 
@@ -191,8 +201,10 @@ def ros():
 
 def test_command_is_the_core_output_for_the_inputs_sent(ros):
     """
-    Commands equal the core's output; the core saw exactly the joint state (mapped by name
-    from a shuffled message with extra joints) and the twist that were sent.
+    Check that commands equal the core's output for the inputs that were sent.
+
+    The core saw exactly the joint state (mapped by name from a shuffled message with extra
+    joints) and the twist that were sent.
     """
     rig = Rig(ros)
     rig.twist = ((0.05, -0.02, 0.03), (0.0, 0.1, 0.0))
@@ -217,8 +229,8 @@ def test_commands_are_ordered_as_joint_names(ros):
     rig.twist = ((0.05, 0.0, 0.02), (0.0, 0.0, 0.0))
     assert rig.moving()
     assert np.array_equal(rig.calls[-1][0], [Q_FREE[n] for n in order])
-    kin = params.load_kinematics({})  # chain order joint1..joint6
-    ref = TeleopController(kin, params.build_config({}, kin.n))
+    kin = robot_params.load_kinematics({})  # chain order joint1..joint6
+    ref = TeleopController(kin, filter_config.build_config({}, kin.n))
     perm = [kin.joint_names.index(n) for n in order]  # order[i] == kin.joint_names[perm[i]]
     for q, twist, frame, out, timing in rig.calls:
         q_chain = np.empty_like(q)
@@ -241,8 +253,9 @@ def test_tip_frame_twist_is_passed_as_tip(ros):
 
 def test_filter_state_and_diagnostics_carry_the_core_values(ros):
     """
-    ~/filter_state rows and /diagnostics values are the numbers of a core cycle; near the
-    wrist singularity the diagnostics say so at WARN level.
+    Check that ~/filter_state rows and /diagnostics values are the numbers of a core cycle.
+
+    Near the wrist singularity the diagnostics say so at WARN level.
     """
     rig = Rig(ros, {'diagnostics_period': 0.2}, q=Q_WRIST)
     rig.twist = ((0.0, 0.05, 0.0), (0.0, 0.0, 0.0))
@@ -314,18 +327,22 @@ def _set(ros, client, **values):
 
 def test_parameter_service_changes_take_effect(ros):
     """
-    A set through the parameter service (what `ros2 param set` calls), with an integer for
-    a double, is applied to the core within the next cycles; rate_hz retimes the loop.
+    Check that a set through the parameter service reaches the core within a few cycles.
+
+    The set is what `ros2 param set` calls, with an integer for a double; rate_hz retimes
+    the loop.
     """
     rig = Rig(ros)
     client = AsyncParameterClient(rig.peer, 'singular_filter')
     assert client.wait_for_services(5.0)
     rig.twist = ((0.05, 0.0, 0.0), (0.0, 0.0, 0.0))
     assert rig.moving()
-    (result,) = _set(ros, client, qdot_max=3)  # an integer, as `ros2 param set ... 3` sends
+    (result,) = _set(
+        ros, client, max_joint_speed_ratio=3
+    )  # an integer, as `ros2 param set ... 3` sends
     assert result.successful, result.reason
     assert rig.node.controller.config.solver.qdot_max == 3.0
-    got = ros.spin_future(client.get_parameters(['qdot_max'])).values[0]
+    got = ros.spin_future(client.get_parameters(['max_joint_speed_ratio'])).values[0]
     assert got.type == Parameter.Type.DOUBLE.value and got.double_value == 3.0
     (result,) = _set(ros, client, twist_scale_linear=0)
     assert result.successful, result.reason
@@ -336,8 +353,9 @@ def test_parameter_service_changes_take_effect(ros):
 
 def test_velocity_limits_set_as_integers_tighten_the_urdf(ros):
     """
-    An integer array for velocity_limits is accepted; the limits in force are the smaller
-    of it and the URDF's, and the commands respect them.
+    Check that an integer array for velocity_limits is accepted and tightens the URDF's.
+
+    The limits in force are the smaller of it and the URDF's, and the commands respect them.
     """
     rig = Rig(ros)
     client = AsyncParameterClient(rig.peer, 'singular_filter')
@@ -359,12 +377,12 @@ def test_velocity_limits_set_as_integers_tighten_the_urdf(ros):
 def test_descriptors_come_from_the_table(ros):
     """Each declared parameter carries its spec's description, range and read-only flag."""
     node = ros.add(FilterNode(context=ros.context))
-    for spec in params.SPECS:
+    for spec in filter_params.SPECS:
         d = node.describe_parameter(spec.name)
         assert d.description.startswith(spec.description) and d.read_only == spec.read_only
-        if spec.range is not None:
+        if spec.bounds is not None:
             (r,) = d.floating_point_range
-            assert (r.from_value, r.to_value) == (spec.range.min, spec.range.max)
+            assert (r.from_value, r.to_value) == (spec.bounds.low, spec.bounds.high)
 
 
 @pytest.mark.parametrize(
@@ -373,7 +391,7 @@ def test_descriptors_come_from_the_table(ros):
         ({'lambda_max': 0.01}, 'lambda_max'),  # cross-field rule (eq. 10)
         ({'formulation': 'magic'}, 'formulation'),  # choices
         ({'stamp_max_age': 5.0}, 'stamp_max_age'),  # exceeds command_timeout
-        ({'qdot_max': 'fast'}, 'qdot_max'),  # not a number
+        ({'max_joint_speed_ratio': 'fast'}, 'max_joint_speed_ratio'),  # not a number
         ({'rate_hz': 5000.0}, 'rate_hz'),  # outside the FloatingPointRange
         ({'robot_model': 'planar_2link'}, 'read-only'),
     ],
@@ -387,7 +405,7 @@ def test_invalid_parameter_is_refused_with_reason(ros, values, needle):
     (result,) = _set(ros, client, **values)
     assert not result.successful and needle in result.reason
     assert rig.node.controller.config is before
-    assert rig.node.values == {**params.defaults(), **rig.node.values}
+    assert rig.node.values == {**param_schema.defaults(filter_params.SPECS), **rig.node.values}
 
 
 def test_zero_on_command_timeout(ros):
@@ -484,8 +502,9 @@ class _Peer:
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
 def test_main_publishes_zeros_when_signalled(ros, sig):
     """
-    The console entry point, stopped by Ctrl-C (SIGINT) or kill/launch (SIGTERM) while the
-    arm moves, sends a final zero command and exits 0.
+    Check that the entry point, when signalled, sends a final zero command and exits 0.
+
+    The signal is Ctrl-C (SIGINT) or kill/launch (SIGTERM), sent while the arm moves.
     """
     rig = _Peer(ros).rig
     proc = subprocess.Popen(

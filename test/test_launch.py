@@ -134,7 +134,7 @@ def test_sim_launch_drives_the_builtin_arm_and_ctrl_c_ends_cleanly(env, domain, 
         assert len(run_.commands[-1][1].data) == joints.n
         got = run(
             ['ros2', 'param', 'get', '--no-daemon', '--timeout', '15', '/singular_filter',
-             'qdot_max'],
+             'max_joint_speed_ratio'],
             run_.env,
         )  # fmt: skip
         assert 'Double value is: 6.25' in got.output, got  # config/puma560.yaml
@@ -161,7 +161,8 @@ def test_sim_launch_with_a_urdf_and_a_params_file(env, domain, share, logs):
     try:
         run_.wait_moving()
         joints = list(ArmKinematics.load(str(urdf)).joint_names)
-        assert run_.joint_states and list(run_.joint_states[-1][1].name) == joints
+        assert wait_until(lambda: run_.joint_states, DISCOVERY), 'no joint_states'
+        assert list(run_.joint_states[-1][1].name) == joints
         assert len(run_.commands[-1][1].data) == len(joints)
         run_.ctrl_c()
         run_.assert_clean_exit(['filter_node', 'simulator_node'])

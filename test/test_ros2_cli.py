@@ -25,7 +25,7 @@ pytestmark = ros2_cli.requires('ros2', ros2_cli.MISSING_ROS2)
 PKG = 'singular_filter'
 FILTER = '/singular_filter'
 #: a double parameter with a range, used for the accepted and refused ``ros2 param set``
-GAIN = 'qdot_max'
+GAIN = 'max_joint_speed_ratio'
 #: the configuration the filter runs with here, as installed by colcon
 CONFIG = 'puma560.yaml'
 #: discovery of a new participant takes 3-5 s on a loaded 2-core machine
@@ -223,7 +223,7 @@ def test_dump_loads_back_with_params_file_and_gives_the_same_values(env, share, 
     """
     A dump loads back with --params-file and gives the same values.
 
-    The dumped node got joint_names and a non-default qdot_max at start-up; a second filter
+    The dumped node got joint_names and a non-default GAIN at start-up; a second filter
     started from its dump (on another domain, under the same name) dumps the same.
     """
     first_env, second_env = _on_domain(env, domain + 1), _on_domain(env, domain + 2)
@@ -265,7 +265,7 @@ def test_dump_loads_back_with_params_file_and_gives_the_same_values(env, share, 
 
 # ---------------------------------------------------------------------------- start-up errors
 
-_MALFORMED = '/**/singular_filter:\n  ros__parameters: {qdot_max: [1.0,\n'
+_MALFORMED = '/**/singular_filter:\n  ros__parameters: {rate_hz: [1.0,\n'
 
 
 @pytest.fixture(scope='module')

@@ -19,11 +19,12 @@ SETTINGS = {
 qdot_maxes = st.floats(0.05, 20.0)
 
 
-def dls_reference(b: Built, x, lam, alpha=0.0):
-    """Eq. 8 / 28 from the exact SVD: gain σ/(σ²+λ²) per direction, +α² on the last one."""
+def dls_reference(b: Built, x, lam, alphas=()):
+    """Eq. 8 / 28 from the exact SVD: gain σ/(σ²+λ²) per direction, +αᵢ² on the i-th last."""
     xi = b.U.T @ x
     damp = np.full(b.m, lam * lam)
-    damp[-1] += alpha * alpha
+    for i, alpha in enumerate(alphas):
+        damp[b.m - 1 - i] += alpha * alpha
     gains = np.divide(b.s, b.s**2 + damp, out=np.zeros(b.m), where=(b.s**2 + damp) > 0)
     return b.V[:, : b.m] @ (gains * xi)
 
@@ -82,15 +83,19 @@ def test_constant_damping_matches_svd_reference(b, data, qdot_max):
 @settings(**SETTINGS)
 @given(jacobians(max_zeros=1), st.data(), qdot_maxes)
 def test_exact_filtering_matches_eq28_and_damps_only_singular_direction(b, data, qdot_max):
-    """With û exact, filtering = eq. 28: the α term changes θ̇ only along v_m, the rest is DLS(λ)."""
+    """With Û exact, filtering = eq. 28: each αᵢ changes θ̇ only along its vᵢ, the rest is DLS(λ)."""
     x = data.draw(unit_vectors(b.m))
-    r = Solver(SolverConfig(formulation='filtered_exact', qdot_max=qdot_max)).step(b.J, x)
-    ref = dls_reference(b, x, r.lam, r.alpha)
+    k = data.draw(st.integers(1, 3))
+    cfg = SolverConfig(formulation='filtered_exact', qdot_max=qdot_max, directions=k)
+    r = Solver(cfg).step(b.J, x)
+    if r.guarded:
+        return  # the guard added λ after the law: eq. 28 with the law's α no longer applies
+    ref = dls_reference(b, x, r.lam, r.alphas)
     assert np.allclose(r.qdot, ref, atol=1e-8 * max(1, r.qdot_norm))
     plain = dls_reference(b, x, r.lam)
-    vm = b.V[:, b.m - 1]
+    Vk = b.V[:, max(b.m - k, 0) : b.m]
     diff = r.qdot - plain
-    assert np.linalg.norm(diff - vm * (vm @ diff)) <= 1e-8 * max(1, r.qdot_norm)
+    assert np.linalg.norm(diff - Vk @ (Vk.T @ diff)) <= 1e-8 * max(1, r.qdot_norm)
 
 
 @settings(**SETTINGS)
@@ -200,14 +205,20 @@ def test_same_cycle_correction_restores_bound_after_sudden_drop():
     after = Built(U, np.array([2.0, 1.0, 1e-3]), V, 3)
     x = U[:, -1]
     speeds = {}
-    for correct in (False, True):
+    for correct, guard in ((False, False), (True, False), (False, True)):
         solver = Solver(
-            SolverConfig(formulation='variable', qdot_max=1.0, same_cycle_correction=correct)
+            SolverConfig(
+                formulation='variable',
+                qdot_max=1.0,
+                same_cycle_correction=correct,
+                bound_guard=guard,
+            )
         )
         solver.step(before.J, x)
-        speeds[correct] = solver.step(after.J, x).qdot_norm
-    assert speeds[False] > 1.0  # one cycle of lag: the paper's scheme overshoots
-    assert speeds[True] <= 1.0 + 1e-9  # the correction keeps the bound
+        speeds[correct, guard] = solver.step(after.J, x).qdot_norm
+    assert speeds[False, False] > 1.0  # one cycle of lag: the paper's scheme overshoots
+    assert speeds[True, False] <= 1.0 + 1e-9  # the correction keeps the bound
+    assert speeds[False, True] <= 1.0 + 1e-9  # and so does the guard, the default
 
 
 def test_redundant_arm_uses_m_by_m_form():
@@ -269,10 +280,12 @@ def test_rayleigh_estimate_is_never_above_norm_estimate():
         est = {}
         for estimator in ('norm', 'rayleigh'):
             solver = Solver(
-                SolverConfig(formulation='variable', qdot_max=1.0, estimator=estimator)
+                SolverConfig(
+                    formulation='variable', qdot_max=1.0, estimator=estimator, directions=1
+                )
             )
             solver.step(b.J, np.ones(4))
-            solver._u = u0 / np.linalg.norm(u0)  # same imperfect û for both
+            solver._U = (u0 / np.linalg.norm(u0))[:, None]  # same imperfect û for both
             est[estimator] = solver.step(b.J, np.ones(4)).sigma_min
         assert est['rayleigh'] <= est['norm'] + 1e-12
 
@@ -295,8 +308,10 @@ def test_tiny_and_huge_commands_stay_finite(scale, alpha_law):
 
 def test_switching_formulation_reinitialises_the_estimate():
     """
-    After running as pseudoinverse on another Jacobian, a switch back to filtering starts
-    from an exact SVD (not a stale û), so the first filtered step keeps the bound.
+    Switching back to filtering after the pseudoinverse starts from an exact SVD.
+
+    The estimate is not a stale û from another Jacobian, so the first filtered step keeps
+    the bound.
     """
     rng = np.random.default_rng(8)
     a = Built(orthogonal(rng, 6), np.array([2.0, 1.5, 1.0, 0.8, 0.5, 0.4]), orthogonal(rng, 6), 6)

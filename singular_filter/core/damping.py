@@ -40,6 +40,34 @@ def joint_speed_lambda(sigma: float, qdot_max: float, lambda_max: float) -> floa
     return min(lam, lambda_max)
 
 
+def speed_gain(sigma: float, damping: float) -> float:
+    """
+    Joint speed per unit command along a direction of gain σ damped by d: σ/(σ² + d²).
+
+    This is what a damped direction really produces (eq. 8 with d² = λ², eq. 28 with
+    d² = α² + λ²); its maximum over σ is 1/(2d), at σ = d (eq. 10). inf σ gives 0.
+    """
+    if math.isinf(sigma):
+        return 0.0
+    den = sigma * sigma + damping * damping
+    return sigma / den if den > 0.0 else (math.inf if sigma > 0.0 else 0.0)
+
+
+def budget_damping(sigma: float, gain_bound: float, cap: float) -> float:
+    """
+    Smallest damping d with σ/(σ² + d²) ≤ gain_bound: eq. 14 for a bound other than θ̇_max.
+
+    The budget laws give each damped direction its own joint-speed budget per unit of its
+    own command component, which may be larger than θ̇_max; a bound of 0 (no budget left)
+    returns the cap, an infinite one 0. Below the knee σ < 1/(2·gain_bound) the eq. 10 value
+    1/(2·gain_bound) is kept, as in `joint_speed_lambda`: it bounds the gain for every σ,
+    so an error in σ̂ cannot raise the speed above the budget.
+    """
+    if not gain_bound > 0.0:
+        return cap
+    return joint_speed_lambda(sigma, gain_bound, cap)
+
+
 def residual_lambda(sigma: float, residual_max: float, lambda_max: float) -> float:
     """
     Eq. 16: the largest λ whose added relative tracking error ΔR stays ≤ ΔR_max, capped.

@@ -13,19 +13,30 @@ diagnostics. The formulations, selected by name in `SolverConfig.formulation`:
 ``variable``
     The same, with λ set by a damping law (eq. 14, 16 or 18) from σ̂_min, capped by λ_max.
 ``filtered``
-    Eq. 27: (J Jᵀ + α² û ûᵀ + λ²I) z = ẋ. α damps only the estimated singular direction û and
-    comes from σ̂_min; λ comes from the effective singular value σ_eff of the command
-    (eq. 29-35), so a command with no singular component is tracked with λ = 0.
+    Eq. 27 generalised to k estimated directions: (J Jᵀ + Σᵢ αᵢ² ûᵢûᵢᵀ + λ²I) z = ẋ. Each αᵢ
+    damps only its own direction ûᵢ and comes from its own σ̂ᵢ; λ damps what is left.
 ``variable_exact``, ``filtered_exact``
     The two laws above with an exact SVD of the current J in place of the estimate: the
     reference for tests and benchmarks.
 
-The minimum singular value is estimated as in eq. 22-26: the unit vector û is solved as an
-extra right-hand side through the same Cholesky factor, û' = A⁻¹û; then
-1/‖û'‖ ≈ σ_m² + α² + λ² (eq. 25) gives σ̂_min, and û is replaced by û'/‖û'‖, one step of
-inverse iteration per cycle that keeps û on the rotating minimum singular vector (eq. 26).
-û and σ̂ start from an exact SVD on the first step. λ and α of a cycle come from the previous
-cycle's estimate, which is how the paper resolves its "circular dilemma".
+Estimate (`subspace`): the k columns of Û are solved as extra right-hand sides through the
+same Cholesky factor, W = A⁻¹Û (eq. 22-26), then re-orthonormalised with a Rayleigh-Ritz step
+on J Jᵀ (``estimator="ritz"``). With k = 1, ``estimator="norm"`` is the paper's eq. 25,
+σ̂² = 1/‖û'‖ − α² − λ². Û and σ̂ start from an exact SVD on the first step; afterwards the
+steady state takes no SVD and one factorisation per cycle.
+
+Laws: ``alpha_law="budget"`` (the default) derives α and λ from the joint speed the filtered
+solution really produces: a direction of gain σ damped by d² = α² + λ² moves the joints at
+σ/(σ² + d²) per unit of its command component, not 1/σ as eq. 35 counts it. λ keeps the
+complement of Û within the bound; the budget it leaves, B²‖ẋ‖² − ‖θ̇_o‖², is shared by the
+estimated directions in proportion to their command components, and each αᵢ is eq. 14 at its
+own σ̂ᵢ with the bound βᵢ = √(B²‖ẋ‖² − ‖θ̇_o‖²)/‖Ûᵀẋ‖. docs/reproduction.md derives it.
+
+Guard (``bound_guard``, on by default): after the solve ‖θ̇‖ is known exactly, so the bound
+B = `SolverConfig.joint_speed_bound` is checked on the result itself. If a stale estimate let
+‖θ̇‖ exceed B‖ẋ‖, the step is factored again with the damping of this cycle's estimate, and if
+that still exceeds it, with λ = 1/(2B), which bounds every direction (eq. 10) whatever the
+estimate. The bound therefore holds at every step; `StepResult.factorisations` counts the cost.
 
 Units: J maps joint rates (rad/s) to task rates; ẋ and the diagnostics use the same task units.
 """
@@ -37,13 +48,16 @@ from typing import Optional
 import numpy as np
 from scipy.linalg.lapack import dpotrf, dpotrs
 from singular_filter.core.damping import (
+    budget_damping,
     check_law_settings,
     condition_lambda,
     joint_speed_lambda,
     lambda_max_from_qdot_max,
     residual_lambda,
+    speed_gain,
 )
 from singular_filter.core.errors import ConfigError, InputError, ShapeError
+from singular_filter.core.subspace import ritz_update, subspace_alignment
 
 FORMULATIONS = (
     'pseudoinverse',
@@ -53,8 +67,9 @@ FORMULATIONS = (
     'variable_exact',
     'filtered_exact',
 )
-ALPHA_LAWS = ('joint_speed', 'constant', 'command')
-ESTIMATORS = ('norm', 'rayleigh')
+ALPHA_LAWS = ('budget', 'joint_speed', 'constant', 'command')
+ESTIMATORS = ('ritz', 'norm', 'rayleigh')
+MAX_DIRECTIONS = 3
 
 
 def _norm(v: np.ndarray) -> float:
@@ -65,6 +80,9 @@ def _norm(v: np.ndarray) -> float:
 # Below this fraction of ‖ẋ‖ a component of the command is treated as absent: it keeps
 # round-off in û ûᵀẋ from being read as a (tiny but singular) command component.
 _NEGLIGIBLE = 1e-12
+# Relative slack of the bound checks: round-off in ‖θ̇‖ is not a violation.
+_SLACK = 1e-9
+_BUDGET_SHARE = 0.99
 
 
 @dataclass(frozen=True)
@@ -72,26 +90,35 @@ class SolverConfig:
     """
     Settings of one solver; every field is checked by `validate`.
 
+    The defaults are the safe configuration: the budget laws, the Rayleigh-Ritz estimate of
+    `directions` directions, and the bound guard, so that ‖θ̇‖ ≤ joint_speed_bound·‖ẋ‖ holds
+    at every step for every formulation but the pseudoinverse. `SolverConfig.paper` is the
+    paper's scheme as written (no guard, eq. 25, one direction).
+
     formulation: one of `FORMULATIONS`.
     damping_law: "joint_speed" (eq. 14), "residual" (eq. 16) or "condition" (eq. 18).
     qdot_max: bound on ‖θ̇‖ per unit ‖ẋ‖ (rad per task unit) that eq. 10 and 14 enforce.
     lambda_max: cap on λ (task units); None means eq. 10's 1/(2·qdot_max). With the joint
         speed law the guaranteed bound is max(qdot_max, 1/(2·lambda_max)).
-    alpha_law: "joint_speed" (α from eq. 14 at σ̂_min, as in the paper's 2-link case),
-        "constant" (α = alpha_max whatever σ̂, as in its PUMA runs), or "command" (beyond the
-        paper: eq. 14 at σ̂_min with the bound θ̇_max‖ẋ‖/‖ẋ_s‖, i.e. the singular component
-        may use the whole joint-speed budget of the command; a command with a small singular
-        part is then damped only as much as its own size requires).
+    alpha_law: "budget" (default, beyond the paper: α and λ from the filtered solution's
+        joint speed, see the module docstring), "joint_speed" (α from eq. 14 at σ̂, as in the
+        paper's 2-link case), "constant" (α = alpha_max whatever σ̂, as in its PUMA runs), or
+        "command" (eq. 14 at σ̂ with the bound θ̇_max‖ẋ‖/‖ẋ_s‖). The last three take λ from
+        σ_eff of eq. 35, generalised to k directions.
     alpha_max: cap (or constant value) of α; None means the effective lambda_max.
     residual_max: ΔR_max of eq. 16, in (0, 1). kappa_max: κ_max of eq. 18, > 1.
-    estimator: "norm" is eq. 25 (σ̂² = 1/‖û'‖ − α² − λ²); "rayleigh" uses the Rayleigh
-        quotient ûᵀû'/‖û'‖² instead, never larger and so never less conservative.
+    directions: k, how many of the smallest singular directions are estimated and filtered
+        (1 to 3; at most m is used).
+    estimator: "ritz" (default) is the Rayleigh-Ritz value of J Jᵀ on the iterated subspace;
+        "norm" is eq. 25 (σ̂² = 1/‖û'‖ − α² − λ²); "rayleigh" uses ûᵀû'/‖û'‖² in eq. 25
+        instead. "norm" and "rayleigh" need directions = 1.
     same_cycle_correction: beyond the paper. When the estimate made this cycle shows that the
-        damping taken from the previous cycle was too small (σ_min fell faster than one cycle
-        of lag allows), factor once more with the damping the new estimate requires, so the
-        joint-speed bound holds in this very cycle. Off by default for a faithful reproduction.
+        damping taken from the previous cycle was too small, factor once more with the
+        damping the new estimate requires.
+    bound_guard: check ‖θ̇‖ ≤ joint_speed_bound·‖ẋ‖ on the result and re-factor with more
+        damping when it fails (see the module docstring). Default on.
     compute_reference: also take an exact SVD each step to report σ_min and the alignment
-        |ûᵀu_m| (diagnostics only; costs one SVD).
+        ‖Ûᵀu_m‖ (diagnostics only; costs one SVD).
     pinv_rcond: relative cut-off of the pseudoinverse.
     """
 
@@ -99,14 +126,35 @@ class SolverConfig:
     damping_law: str = 'joint_speed'
     qdot_max: float = 1.0
     lambda_max: Optional[float] = None
-    alpha_law: str = 'joint_speed'
+    alpha_law: str = 'budget'
     alpha_max: Optional[float] = None
     residual_max: float = 0.05
     kappa_max: float = 1.0e4
-    estimator: str = 'norm'
+    directions: int = 2
+    estimator: str = 'ritz'
     same_cycle_correction: bool = False
+    bound_guard: bool = True
     compute_reference: bool = False
     pinv_rcond: float = 1.0e-10
+
+    @classmethod
+    def paper(cls, **fields) -> 'SolverConfig':
+        """
+        Return the paper's scheme as written: eq. 25, one direction, eq. 35, no guard.
+
+        α from eq. 14 at σ̂ (its 2-link rule; pass alpha_law="constant" and alpha_max for
+        its PUMA rule); any other field may be overridden by keyword.
+        """
+        base = {
+            'formulation': 'filtered',
+            'alpha_law': 'joint_speed',
+            'directions': 1,
+            'estimator': 'norm',
+            'same_cycle_correction': False,
+            'bound_guard': False,
+        }
+        base.update(fields)
+        return cls(**base)
 
     @property
     def lambda_cap(self) -> float:
@@ -135,6 +183,19 @@ class SolverConfig:
             raise ConfigError(f'alpha_law={self.alpha_law!r} is not one of {ALPHA_LAWS}')
         if self.estimator not in ESTIMATORS:
             raise ConfigError(f'estimator={self.estimator!r} is not one of {ESTIMATORS}')
+        if (
+            isinstance(self.directions, bool)
+            or not isinstance(self.directions, (int, np.integer))
+            or not 1 <= self.directions <= MAX_DIRECTIONS
+        ):
+            raise ConfigError(
+                f'directions={self.directions!r} must be an integer from 1 to {MAX_DIRECTIONS}'
+            )
+        if self.estimator != 'ritz' and self.directions != 1:
+            raise ConfigError(
+                f'estimator={self.estimator!r} (eq. 25) estimates one direction only: use '
+                f"directions=1 or estimator='ritz' (got directions={self.directions})"
+            )
         check_law_settings(
             self.damping_law, self.qdot_max, self.lambda_cap, self.residual_max, self.kappa_max
         )
@@ -156,13 +217,17 @@ class StepResult:
     Outcome of one solver step.
 
     qdot: joint velocity (n,). sigma_min: σ̂_min after this step (exact for the pseudoinverse
-    and *_exact). lam, alpha: the damping used this step. sigma_eff: the singular value the λ
-    law was evaluated at (σ_eff of eq. 35 for filtering, σ̂_min for variable damping, nan
-    where no law applies; inf for a command with nothing to damp). tracking_error: eq. 37,
-    ‖ẋ − Jθ̇‖/‖ẋ‖ (0 for a zero command). qdot_norm: ‖θ̇‖. alignment: |ûᵀu_m| against the
-    exact minimum singular vector, nan unless it was computed. sigma_min_exact: nan unless
-    computed. fallback: the Cholesky factor failed (J Jᵀ singular with λ = α = 0) and the step
-    was solved again with λ = λ_max.
+    and *_exact). lam: the λ used this step. alpha: α of the smallest estimated direction;
+    alphas: α of every estimated direction (k,), ascending σ̂. sigma_hat: σ̂ of every
+    estimated direction (k,). sigma_eff: the singular value the λ law was evaluated at (σ_eff
+    of eq. 35, σ_o of the complement for the budget law, σ̂_min for variable damping, nan where
+    no law applies; inf for a command with nothing to damp). tracking_error: eq. 37,
+    ‖ẋ − Jθ̇‖/‖ẋ‖ (0 for a zero command). qdot_norm: ‖θ̇‖. alignment: ‖Ûᵀu_m‖ against the
+    exact minimum singular vector (|ûᵀu_m| for k = 1), nan unless it was computed.
+    sigma_min_exact: nan unless computed. fallback: the Cholesky factor failed (J Jᵀ singular
+    with λ = α = 0) and the step was solved again with λ = λ_max. factorisations: Cholesky
+    factorisations this step took (1 in the steady state; 0 for the pseudoinverse, which
+    takes an SVD). guarded: the bound guard re-factored this step.
     """
 
     qdot: np.ndarray
@@ -175,13 +240,19 @@ class StepResult:
     alignment: float = math.nan
     sigma_min_exact: float = math.nan
     fallback: bool = False
+    factorisations: int = 0
+    guarded: bool = False
+    alphas: Optional[np.ndarray] = None
+    sigma_hat: Optional[np.ndarray] = None
 
 
 class Solver:
     """Stateful filtered damped least-squares solver; see the module docstring for the maths."""
 
-    def __init__(self, config: SolverConfig = SolverConfig()) -> None:
-        self._config = config.validate()
+    def __init__(self, config: Optional[SolverConfig] = None) -> None:
+        self._config = (SolverConfig() if config is None else config).validate()
+        self.factorisations = 0  # running total, for diagnostics and benchmarks
+        self.steps = 0
         self.reset()
 
     @property
@@ -190,27 +261,37 @@ class Solver:
 
     @property
     def u_hat(self) -> Optional[np.ndarray]:
-        """Current estimate û of the minimum left singular vector (None before the first step)."""
-        return None if self._u is None else self._u.copy()
+        """Return the estimate û of the minimum left singular vector (None before a step)."""
+        return None if self._U is None else self._U[:, 0].copy()
+
+    @property
+    def subspace(self) -> Optional[np.ndarray]:
+        """Return the estimate Û (m×k, orthonormal, column i for σ̂_i ascending), or None."""
+        return None if self._U is None else self._U.copy()
 
     def reset(self) -> None:
         """Forget the estimate; the next step re-initialises it from an exact SVD."""
-        self._u = None  # û, unit m-vector
-        self._sigma = math.nan  # σ̂_min from the last step
-        self._sigma_o = math.inf  # σ_o of eq. 34 from the last step
+        self._U = None  # Û, m×k with orthonormal columns, smallest σ̂ first
+        self._sig = None  # σ̂ (k,) from the last step, ascending
+        self._sigma_o = math.inf  # σ_o of eq. 34 (the complement of Û) from the last step
         self._v1 = None  # power-iteration vector for σ₁ (condition law only)
         self._sigma1 = math.nan
 
     def reconfigure(self, config: SolverConfig) -> None:
         """
-        Replace the settings from the next step on, keeping the estimate of û and σ̂.
+        Replace the settings from the next step on, keeping the estimate of Û and σ̂.
 
-        A change of formulation resets the estimate instead: the pseudoinverse and the exact
-        formulations do not maintain û, so after them it would be stale.
+        A change of formulation, estimator or number of directions resets the estimate
+        instead: the pseudoinverse and the exact formulations do not maintain Û, and a
+        different k needs a different subspace.
         """
-        old = self._config.formulation
+        old = self._config
         self._config = config.validate()
-        if config.formulation != old:
+        if (config.formulation, config.directions, config.estimator) != (
+            old.formulation,
+            old.directions,
+            old.estimator,
+        ):
             self.reset()
 
     # -- public step -----------------------------------------------------------------------
@@ -219,28 +300,28 @@ class Solver:
         """Solve one cycle: joint velocity for task velocity `xdot` at Jacobian `J`."""
         J, xdot = self._check(J, xdot)
         cfg = self._config
+        self.steps += 1
         if cfg.formulation == 'pseudoinverse':
             return self._pseudoinverse(J, xdot)
         exact = cfg.formulation.endswith('_exact')
         svd = (
             np.linalg.svd(J, full_matrices=False)
-            if (exact or cfg.compute_reference or self._u is None)
+            if (exact or cfg.compute_reference or self._U is None)
             else None
         )
-        if self._u is None:
+        if self._U is None or exact:
             self._init_from_svd(svd, xdot)
-        if exact:
-            U, s, _ = svd
-            self._u, self._sigma, self._sigma1 = U[:, -1].copy(), float(s[-1]), float(s[0])
-            self._sigma_o = _exact_sigma_o(svd, xdot)
         JJt = J @ J.T
         if cfg.damping_law == 'condition' and not exact:
             self._update_sigma1(JJt)
         result = self._damped(J, JJt, xdot, exact)
+        self.factorisations += result.factorisations
         if svd is not None and not exact:
             U, s, _ = svd
             result = replace(
-                result, sigma_min_exact=float(s[-1]), alignment=abs(float(U[:, -1] @ self._u))
+                result,
+                sigma_min_exact=float(s[-1]),
+                alignment=subspace_alignment(self._U, U[:, -1]),
             )
         elif exact:
             result = replace(result, sigma_min_exact=result.sigma_min, alignment=1.0)
@@ -259,7 +340,7 @@ class Solver:
             qdot,
             float(s[-1]),
             0.0,
-            0.0,
+            np.zeros(0),
             math.nan,
             sigma_min_exact=float(s[-1]),
             alignment=math.nan,
@@ -267,47 +348,149 @@ class Solver:
 
     def _damped(self, J, JJt, xdot, exact) -> StepResult:
         cfg = self._config
-        lam, alpha, sigma_law = self._choose_damping(xdot)
-        u_used = self._u
-        solved = _factor_solve(JJt, xdot, u_used, lam, alpha)
+        lam, alphas, sigma_law = self._choose_damping(xdot)
+        U_used = self._U
+        solved = _factor_solve(JJt, xdot, U_used, lam, alphas, with_u=True)
+        count = 1
         fallback = solved is None
         if fallback:
             lam = _fallback_lambda(cfg, JJt)
-            solved = _factor_solve(JJt, xdot, u_used, lam, alpha)
-        z, u_prime = solved
+            solved = _factor_solve(JJt, xdot, U_used, lam, alphas, with_u=True)
+            count += 1
+        z, W = solved
         if not exact:
-            self._update_estimate(u_prime, lam, alpha)
-        self._update_sigma_o(xdot, z, u_used, u_prime, lam, alpha, exact)
-        if cfg.same_cycle_correction and not fallback:
-            lam2, alpha2, sigma_law2 = self._choose_damping(xdot)
-            if lam2 > lam * (1 + 1e-9) or alpha2 > alpha * (1 + 1e-9):
-                lam2, alpha2 = max(lam, lam2), max(alpha, alpha2)
-                again = _factor_solve(JJt, xdot, self._u, lam2, alpha2)
-                if again is not None:  # more damping cannot fail to factor, but never assume
-                    (z, _), lam, alpha, sigma_law = again, lam2, alpha2, sigma_law2
+            self._update_estimate(JJt, W, lam, alphas)
+        self._update_sigma_o(xdot, z, U_used, W, lam, alphas, exact)
         qdot = J.T @ z
-        return _result(J, xdot, qdot, self._sigma, lam, alpha, sigma_law, fallback=fallback)
+        rechosen = False
+        if cfg.same_cycle_correction and not fallback and not exact:
+            rechosen = True
+            lam2, alphas2, sigma_law2 = self._choose_damping(xdot)
+            lam2, alphas2 = max(lam, lam2), np.maximum(alphas, alphas2)
+            if lam2 > lam * (1 + _SLACK) or np.any(alphas2 > alphas * (1 + _SLACK)):
+                again = _factor_solve(JJt, xdot, self._U, lam2, alphas2, with_u=False)
+                count += 1
+                if again is not None:  # more damping cannot fail to factor, but never assume
+                    z, lam, alphas, sigma_law = again[0], lam2, alphas2, sigma_law2
+                    qdot = J.T @ z
+        guarded = False
+        bound = self._bound
+        if cfg.bound_guard and bound < math.inf:
+            x_norm = _norm(xdot)
+            if _norm(qdot) > bound * x_norm * (1 + _SLACK) and x_norm > 0.0:
+                guarded = True
+                if not rechosen and not exact:
+                    lam2, alphas2, sigma_law2 = self._choose_damping(xdot)
+                    lam2, alphas2 = max(lam, lam2), np.maximum(alphas, alphas2)
+                    again = _factor_solve(JJt, xdot, self._U, lam2, alphas2, with_u=False)
+                    count += 1
+                    if again is not None:
+                        z, lam, alphas, sigma_law = again[0], lam2, alphas2, sigma_law2
+                        qdot = J.T @ z
+                if _norm(qdot) > bound * x_norm * (1 + _SLACK):
+                    # λ = 1/(2B) bounds σ/(σ² + d²) ≤ B for every σ and any α ≥ 0 (eq. 10).
+                    lam = max(lam, 0.5 / bound)
+                    again = _factor_solve(JJt, xdot, self._U, lam, alphas, with_u=False)
+                    count += 1
+                    z = again[0]
+                    qdot = J.T @ z
+        return _result(
+            J,
+            xdot,
+            qdot,
+            float(self._sig[0]),
+            lam,
+            alphas,
+            sigma_law,
+            fallback=fallback,
+            factorisations=count,
+            guarded=guarded,
+            sigma_hat=self._sig.copy(),
+        )
+
+    @property
+    def _bound(self) -> float:
+        return self._config.joint_speed_bound
 
     # -- damping choice --------------------------------------------------------------------
 
     def _choose_damping(self, xdot):
-        """λ, α and the σ the λ law saw, from the latest estimate (the previous cycle's)."""
+        """λ, α per direction and the σ the λ law saw, from the latest estimate."""
         cfg = self._config
         form = cfg.formulation.replace('_exact', '')
+        k = self._U.shape[1]
         if form == 'constant':
-            return cfg.lambda_cap, 0.0, math.nan
+            return cfg.lambda_cap, np.zeros(k), math.nan
         if form == 'variable':
-            return self._law(self._sigma), 0.0, self._sigma
-        if cfg.alpha_law == 'constant':
-            alpha = cfg.alpha_cap
-        elif cfg.alpha_law == 'command':
-            alpha = joint_speed_lambda(
-                self._sigma, _singular_budget(xdot, self._u, cfg.qdot_max), cfg.alpha_cap
-            )
-        else:
-            alpha = joint_speed_lambda(self._sigma, cfg.qdot_max, cfg.alpha_cap)
-        sigma_eff = _effective_sigma(xdot, self._u, self._sigma, self._sigma_o)
-        return self._law(sigma_eff), alpha, sigma_eff
+            return self._law(float(self._sig[0])), np.zeros(k), float(self._sig[0])
+        if cfg.alpha_law == 'budget':
+            return self._budget_damping(xdot)
+        s = self._U.T @ xdot
+        alphas = np.empty(k)
+        for i in range(k):
+            if cfg.alpha_law == 'constant':
+                alphas[i] = cfg.alpha_cap
+            elif cfg.alpha_law == 'command':
+                alphas[i] = joint_speed_lambda(
+                    float(self._sig[i]),
+                    _singular_budget(xdot, abs(float(s[i])), cfg.qdot_max),
+                    cfg.alpha_cap,
+                )
+            else:
+                alphas[i] = joint_speed_lambda(float(self._sig[i]), cfg.qdot_max, cfg.alpha_cap)
+        sigma_eff = _effective_sigma(xdot, s, self._sig, self._sigma_o)
+        return self._law(sigma_eff), alphas, sigma_eff
+
+    def _budget_damping(self, xdot):
+        """
+        λ and αᵢ from the joint speed of the filtered solution (alpha_law="budget").
+
+        The command splits into the estimated components sᵢ = ûᵢᵀẋ (gains σ̂ᵢ) and the
+        complement ẋ_o (gain σ_o). A part of size p along gain σ damped by d moves the joints
+        at p·σ/(σ² + d²) (eq. 28), and the parts are orthogonal, so the bound is
+        Σ pⱼ² σⱼ²/(σⱼ² + dⱼ²)² ≤ B²‖ẋ‖². The budget is water-filled: every part whose
+        undamped speed pⱼ/σⱼ fits the common gain β = √(budget left / Σ p² of the rest) keeps
+        d = 0 and pays pⱼ²/σⱼ²; the others get dⱼ from eq. 14 at their own σ with the bound β
+        (`budget_damping`), which keeps their gain ≤ β. λ is the complement's d, αᵢ² =
+        dᵢ² − λ². With exact σ this holds the bound; the guard covers the estimate's error.
+        """
+        cfg = self._config
+        k = self._U.shape[1]
+        x_norm = _norm(xdot)
+        if x_norm == 0.0:
+            return 0.0, np.zeros(k), math.inf
+        s = self._U.T @ xdot
+        xs_sq = float(s @ s)
+        xo_norm = math.sqrt(max(x_norm * x_norm - xs_sq, 0.0))
+        negligible = _NEGLIGIBLE * x_norm
+        parts = [(abs(float(s[i])), float(self._sig[i])) for i in range(k)]
+        parts.append((xo_norm, self._sigma_o))
+        # With a law other than eq. 14 λ comes from that law, and only α fills the budget.
+        lam_law = None if cfg.damping_law == 'joint_speed' else self._law(self._sigma_o)
+        budget_sq = (_BUDGET_SHARE * cfg.qdot_max * x_norm) ** 2
+        if lam_law is not None and xo_norm > negligible:
+            budget_sq -= (xo_norm * speed_gain(self._sigma_o, lam_law)) ** 2
+            parts[-1] = (0.0, math.inf)
+        open_ = [j for j, (p, _) in enumerate(parts) if p > negligible]
+        beta = math.inf
+        while open_:
+            rest = sum(parts[j][0] ** 2 for j in open_)
+            beta = math.sqrt(max(budget_sq, 0.0) / rest)
+            fits = [j for j in open_ if parts[j][0] * beta * parts[j][1] >= parts[j][0]]
+            if not fits:
+                break
+            for j in fits:  # undamped speed p/σ within p·β: no damping needed
+                budget_sq -= (parts[j][0] / parts[j][1]) ** 2
+                open_.remove(j)
+        damp = [0.0] * (k + 1)
+        for j in open_:
+            cap = cfg.lambda_cap if j == k else max(cfg.alpha_cap, cfg.lambda_cap)
+            damp[j] = budget_damping(parts[j][1], beta, cap)
+        lam = damp[k] if lam_law is None else lam_law
+        alphas = np.zeros(k)
+        for i in range(k):
+            alphas[i] = min(math.sqrt(max(damp[i] ** 2 - lam * lam, 0.0)), cfg.alpha_cap)
+        return lam, alphas, self._sigma_o
 
     def _law(self, sigma: float) -> float:
         cfg = self._config
@@ -321,42 +504,54 @@ class Solver:
 
     def _init_from_svd(self, svd, xdot) -> None:
         U, s, _ = svd
-        self._u = U[:, -1].copy()
-        self._sigma = float(s[-1])
+        k = min(self._config.directions, len(s))
+        self._U = U[:, ::-1][:, :k].copy()
+        self._sig = s[::-1][:k].astype(float)
         self._v1, self._sigma1 = U[:, 0].copy(), float(s[0])
-        self._sigma_o = _exact_sigma_o(svd, xdot)
+        self._sigma_o = _exact_sigma_o(svd, xdot, k)
 
-    def _update_estimate(self, u_prime, lam, alpha) -> None:
-        """Eq. 25 (or the Rayleigh quotient) for σ̂, then û ← û'/‖û'‖ (eq. 26)."""
+    def _update_estimate(self, JJt, W, lam, alphas) -> None:
+        """Ritz update of Û and σ̂, or eq. 25 (or its Rayleigh quotient) and eq. 26 for k = 1."""
+        est = self._config.estimator
+        if est == 'ritz':
+            self._U, self._sig = ritz_update(JJt, W)
+            return
+        u_prime = W[:, 0]
         norm = _norm(u_prime)
-        if self._config.estimator == 'rayleigh':
-            mu = float(self._u @ u_prime) / (norm * norm)
+        if est == 'rayleigh':
+            mu = float(self._U[:, 0] @ u_prime) / (norm * norm)
         else:
             mu = 1.0 / norm
+        alpha = float(alphas[0])
         # σ̂² can come out slightly negative from round-off or a poor û; σ ≥ 0 by definition.
-        self._sigma = math.sqrt(max(mu - alpha * alpha - lam * lam, 0.0))
-        self._u = u_prime / norm
+        self._sig = np.array([math.sqrt(max(mu - alpha * alpha - lam * lam, 0.0))])
+        self._U = (u_prime / norm)[:, None]
 
-    def _update_sigma_o(self, xdot, z, u_used, u_prime, lam, alpha, exact) -> None:
-        """Eq. 32-34: σ_o from the part of z not due to the singular component of ẋ."""
+    def _update_sigma_o(self, xdot, z, U_used, W, lam, alphas, exact) -> None:
+        """Eq. 32-34: σ_o from the part of z not due to the estimated components of ẋ."""
         if exact:
             return
         x_norm = _norm(xdot)
         if x_norm == 0.0:
             return  # nothing to learn about σ_o from a zero command: keep the last value
-        xs = u_used * float(u_used @ xdot)
+        s = U_used.T @ xdot
+        xs = U_used @ s
         xo_norm = _norm(xdot - xs)
         if xo_norm <= _NEGLIGIBLE * x_norm:
             return
-        # 1/(σ_m² + α² + λ²) of eq. 32 is what the estimator measured: ‖û'‖ (eq. 25).
-        zo_norm = _norm(z - xs * _norm(u_prime))
+        if self._config.estimator == 'ritz':
+            # A⁻¹Û was solved anyway: its part of z is W s exactly, no model needed.
+            zo_norm = _norm(z - W @ s)
+        else:
+            # The paper's eq. 32: 1/(σ_m² + α² + λ²) is what eq. 25 measured, ‖û'‖.
+            zo_norm = _norm(z - xs * _norm(W[:, 0]))
         if zo_norm == 0.0:
             self._sigma_o = math.inf
             return
         sigma_o_sq = xo_norm / zo_norm - lam * lam
-        # σ_o lives in the complement of the minimum direction, so it is at least σ̂_min; the
-        # floor also absorbs a negative σ_o² from the one-dimensional model of eq. 33.
-        self._sigma_o = max(math.sqrt(max(sigma_o_sq, 0.0)), self._sigma)
+        # σ_o lives in the complement of the estimated directions, so it is at least the
+        # largest σ̂; the floor also absorbs a negative σ_o² from the model of eq. 33.
+        self._sigma_o = max(math.sqrt(max(sigma_o_sq, 0.0)), float(self._sig[-1]))
 
     def _update_sigma1(self, JJt) -> None:
         """One power-iteration step per cycle for σ₁ (needed by the condition law only)."""
@@ -385,7 +580,7 @@ class Solver:
             raise ShapeError(f'xdot must have shape ({m},) to match J {J.shape}, got {xdot.shape}')
         if not (np.isfinite(J).all() and np.isfinite(xdot).all()):
             raise InputError('J and xdot must be finite; got a NaN or Inf entry')
-        if self._u is not None and self._u.shape != (m,):
+        if self._U is not None and self._U.shape[0] != m:
             self.reset()  # the task changed size: the old estimate means nothing now
         return J, xdot
 
@@ -393,27 +588,31 @@ class Solver:
 # -- free helpers ----------------------------------------------------------------------------
 
 
-def _factor_solve(JJt, xdot, u, lam, alpha):
+def _factor_solve(JJt, xdot, U, lam, alphas, with_u):
     """
-    Cholesky of J Jᵀ + α²ûûᵀ + λ²I and the two right-hand sides [ẋ, û] (eq. 22/27).
+    Cholesky of J Jᵀ + Σ αᵢ²ûᵢûᵢᵀ + λ²I and the right-hand sides [ẋ, Û] (eq. 22/27).
 
-    Returns (z, û') or None when the matrix is not positive definite (λ = α = 0 at a
-    singular J). LAPACK directly: no explicit inverse, and no per-call wrapper overhead.
+    Returns (z, W = A⁻¹Û or None) or None when the matrix is not positive definite
+    (λ = α = 0 at a singular J). LAPACK directly: no explicit inverse, no wrapper overhead.
     """
     m = JJt.shape[0]
     A = JJt.copy()
     A.flat[:: m + 1] += lam * lam
-    if alpha > 0.0:
-        A += (alpha * alpha) * np.outer(u, u)
+    if alphas.any():
+        Ua = U * alphas
+        A += Ua @ Ua.T
     c, info = dpotrf(A, lower=0, clean=0, overwrite_a=1)
     if info != 0:
         return None
-    rhs = np.empty((m, 2))
-    rhs[:, 0], rhs[:, 1] = xdot, u
+    k = U.shape[1] if with_u else 0
+    rhs = np.empty((m, 1 + k))
+    rhs[:, 0] = xdot
+    if with_u:
+        rhs[:, 1:] = U
     Z, info = dpotrs(c, rhs, lower=0, overwrite_b=1)
     if info != 0 or not np.isfinite(Z).all():
         return None
-    return Z[:, 0], Z[:, 1]
+    return Z[:, 0], (Z[:, 1:] if with_u else None)
 
 
 def _fallback_lambda(cfg: SolverConfig, JJt) -> float:
@@ -422,15 +621,20 @@ def _fallback_lambda(cfg: SolverConfig, JJt) -> float:
     return max(cfg.lambda_cap, tiny)
 
 
-def _effective_sigma(xdot, u, sigma_min, sigma_o) -> float:
-    """Eq. 29, 30, 35: (‖ẋ‖/σ_eff)² = (‖ẋ_s‖/σ_m)² + (‖ẋ_o‖/σ_o)², inf for a zero command."""
+def _effective_sigma(xdot, s, sigmas, sigma_o) -> float:
+    """
+    Eq. 29, 30, 35 for k directions, inf for a zero command.
+
+    (‖ẋ‖/σ_eff)² = Σᵢ (sᵢ/σ̂ᵢ)² + (‖ẋ_o‖/σ_o)², sᵢ = ûᵢᵀẋ.
+    """
     x_norm = _norm(xdot)
     if x_norm == 0.0:
         return math.inf
-    xs_norm = abs(float(u @ xdot))
-    xo_norm = math.sqrt(max(x_norm * x_norm - xs_norm * xs_norm, 0.0))
+    xs_sq = float(s @ s)
+    xo_norm = math.sqrt(max(x_norm * x_norm - xs_sq, 0.0))
     inv_sq = 0.0
-    for part, sigma in ((xs_norm, sigma_min), (xo_norm, sigma_o)):
+    parts = [(abs(float(si)), float(sg)) for si, sg in zip(s, sigmas)] + [(xo_norm, sigma_o)]
+    for part, sigma in parts:
         if part > _NEGLIGIBLE * x_norm:
             if sigma == 0.0:
                 return 0.0
@@ -438,7 +642,7 @@ def _effective_sigma(xdot, u, sigma_min, sigma_o) -> float:
     return math.inf if inv_sq == 0.0 else x_norm / math.sqrt(inv_sq)
 
 
-def _singular_budget(xdot, u, qdot_max) -> float:
+def _singular_budget(xdot, xs_norm, qdot_max) -> float:
     """
     θ̇_max·‖ẋ‖/‖ẋ_s‖: the joint-speed bound per unit of the singular component alone.
 
@@ -446,7 +650,6 @@ def _singular_budget(xdot, u, qdot_max) -> float:
     the whole budget of the command, so a command with a small singular part is damped less.
     """
     x_norm = _norm(xdot)
-    xs_norm = abs(float(u @ xdot))
     if xs_norm <= _NEGLIGIBLE * x_norm:
         return math.inf
     # ‖ẋ‖/‖ẋ_s‖ ≥ 1 in exact arithmetic; the floor also covers a ‖ẋ‖² that underflowed to 0
@@ -454,28 +657,31 @@ def _singular_budget(xdot, u, qdot_max) -> float:
     return qdot_max * max(x_norm / xs_norm, 1.0)
 
 
-def _exact_sigma_o(svd, xdot) -> float:
-    """σ_o of the exact reference: ‖ẋ_o‖/‖J⁺ẋ_o‖ over the non-minimal singular directions."""
+def _exact_sigma_o(svd, xdot, k=1) -> float:
+    """σ_o of the exact reference: ‖ẋ_o‖/‖J⁺ẋ_o‖ over all but the k smallest directions."""
     U, s, _ = svd
-    comps = U[:, :-1].T @ xdot
+    if len(s) <= k:
+        return math.inf
+    comps = U[:, :-k].T @ xdot
     xo_norm = _norm(comps)
     if xo_norm == 0.0:
         return math.inf
-    if np.any(s[:-1] == 0.0):
+    if np.any(s[:-k] == 0.0):
         return 0.0
-    return xo_norm / _norm(comps / s[:-1])
+    return xo_norm / _norm(comps / s[:-k])
 
 
-def _result(J, xdot, qdot, sigma_min, lam, alpha, sigma_eff, **extra) -> StepResult:
+def _result(J, xdot, qdot, sigma_min, lam, alphas, sigma_eff, **extra) -> StepResult:
     x_norm = _norm(xdot)
     err = _norm(xdot - J @ qdot) / x_norm if x_norm > 0.0 else 0.0
     return StepResult(
         qdot=qdot,
         sigma_min=sigma_min,
         lam=lam,
-        alpha=alpha,
+        alpha=float(alphas[0]) if len(alphas) else 0.0,
         sigma_eff=sigma_eff,
         tracking_error=err,
         qdot_norm=_norm(qdot),
+        alphas=alphas,
         **extra,
     )

@@ -15,6 +15,7 @@ def summarise(sim: SimResult, qdot_max: float) -> dict:
     a, b = sim.trajectory.singular_window
     xc_norm = np.linalg.norm(sim.xdot_c, axis=1)
     ratio = sim.qdot_norm / np.maximum(xc_norm, 1e-300)
+    quarter = max(1, len(sim.error) // 4)
     outside = np.ones(len(sim.error), bool)
     outside[a:b] = False
     return {
@@ -30,11 +31,14 @@ def summarise(sim: SimResult, qdot_max: float) -> dict:
         'max_qdot_per_command': float(np.max(ratio)),
         'qdot_max': float(qdot_max),
         'bound_exceeded_intervals': int(np.sum(ratio > qdot_max * (1 + 1e-9))),
-        # |û·u_m| of the estimate (NaN for methods without one): worst in the window, and
-        # the mean over the last quarter of the path, after any late crossing
+        # ‖Ûᵀu_m‖ of the estimate (|û·u_m| for k = 1; NaN for methods without one): worst
+        # in the window, and the mean and worst over the last quarter, after any late crossing
         'alignment_min_window': _nanmin(sim.alignment[a:b]),
-        'alignment_mean_last_quarter': _nanmean(sim.alignment[-max(1, len(sim.alignment) // 4) :]),
-        'max_qdot_per_command_last_quarter': float(np.max(ratio[-max(1, len(ratio) // 4) :])),
+        'alignment_mean_last_quarter': _nanmean(sim.alignment[-quarter:]),
+        'alignment_min_last_quarter': _nanmin(sim.alignment[-quarter:]),
+        'factorisations_per_cycle_mean': float(np.mean(sim.factorisations)),
+        'factorisations_per_cycle_max': int(np.max(sim.factorisations)),
+        'max_qdot_per_command_last_quarter': float(np.max(ratio[-quarter:])),
     }
 
 

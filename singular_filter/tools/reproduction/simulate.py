@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 from singular_filter.core.kinematics import ArmKinematics
+from singular_filter.core.subspace import subspace_alignment
 from singular_filter.tools.reproduction.trajectories import Trajectory
 
 
@@ -34,7 +35,8 @@ class SimResult:
     alpha: np.ndarray
     sigma_hat: np.ndarray  # (N,) the solver's σ̂_min
     singular_values: np.ndarray  # (N, m) exact, of the task Jacobian
-    alignment: np.ndarray  # (N,) |ûᵀu_m| (nan when the method keeps no û)
+    alignment: np.ndarray  # (N,) ‖Ûᵀu_m‖, |ûᵀu_m| for k = 1 (nan when there is no Û)
+    factorisations: np.ndarray  # (N,) Cholesky factorisations the solver took per interval
 
 
 def task_jacobian(kin: ArmKinematics, traj: Trajectory, q):
@@ -51,7 +53,16 @@ def run(kin: ArmKinematics, traj: Trajectory, solver, kp: float, method: str = '
     q = np.array(traj.q0, float)
     rec = {
         key: np.full(N, np.nan)
-        for key in ('error', 'abs_error', 'qdot_norm', 'lam', 'alpha', 'sigma_hat', 'alignment')
+        for key in (
+            'error',
+            'abs_error',
+            'qdot_norm',
+            'lam',
+            'alpha',
+            'sigma_hat',
+            'alignment',
+            'factorisations',
+        )
     }
     qs, tips = np.empty((N + 1, n)), np.empty((N + 1, 3))
     xdot_c, qdots, svals = np.empty((N, m)), np.empty((N, n)), np.empty((N, m))
@@ -67,15 +78,16 @@ def run(kin: ArmKinematics, traj: Trajectory, solver, kp: float, method: str = '
         xc = traj.task.twist_to_task(v, w)
         r = solver.step(J, xc)
         U, s, _ = np.linalg.svd(J, full_matrices=False)
-        u_hat = getattr(solver, 'u_hat', None)
-        if u_hat is not None:
-            rec['alignment'][k] = abs(float(u_hat @ U[:, -1]))
+        U_hat = getattr(solver, 'subspace', None)
+        if U_hat is not None:
+            rec['alignment'][k] = subspace_alignment(U_hat, U[:, -1])
         xdot_c[k], qdots[k], svals[k] = xc, r.qdot, s
         resid = float(np.linalg.norm(xc - J @ r.qdot))
         rec['abs_error'][k] = resid
         rec['error'][k] = resid / max(float(np.linalg.norm(xc)), 1e-300)
         rec['qdot_norm'][k], rec['lam'][k], rec['alpha'][k] = r.qdot_norm, r.lam, r.alpha
         rec['sigma_hat'][k] = r.sigma_min
+        rec['factorisations'][k] = r.factorisations
         q = q + r.qdot
     qs[N] = q
     tips[N] = task_jacobian(kin, traj, q)[1]

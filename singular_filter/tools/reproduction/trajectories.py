@@ -74,15 +74,25 @@ class Trajectory:
 L1_CM, L2_CM = 110.0, 100.0
 
 
-def planar_square() -> Trajectory:
-    """The 200 cm square ABCD of Figure 2 at 1 cm per interval, starting at A."""
-    A, B, C, D = (np.array(p, float) for p in ((100, 10), (100, 210), (-100, 210), (-100, 10)))
-    pts = [A]
-    for start, end in ((A, B), (B, C), (C, D), (D, A)):
-        for k in range(1, 201):
-            pts.append(start + (end - start) * k / 200.0)
+def planar_square(elbow_sign: float = 1.0, phase: float = 0.0) -> Trajectory:
+    """
+    Return the 200 cm square ABCD of Figure 2 at 1 cm per interval, starting at A.
+
+    elbow_sign picks the elbow branch of the start (+1: θ2 > 0, the reproduction's choice);
+    phase shifts every sample along the path by that fraction of an interval (0 ≤ phase < 1),
+    so that no sample need fall on a corner or on DA's midpoint: the robustness runs.
+    """
+    corners = [np.array(p, float) for p in ((100, 10), (100, 210), (-100, 210), (-100, 10))]
+    corners.append(corners[0])
+
+    def at(arc: float) -> np.ndarray:
+        side = min(int(arc // 200.0), 3)
+        start, end = corners[side], corners[side + 1]
+        return start + (end - start) * (arc - 200.0 * side) / 200.0
+
+    pts = [at((k + phase) % 800.0) for k in range(801)]
     positions = np.column_stack([np.array(pts), np.zeros(len(pts))])
-    q0 = _planar_ik(A[0], A[1], elbow_sign=+1.0)
+    q0 = _planar_ik(pts[0][0], pts[0][1], elbow_sign=elbow_sign)
     mid = 700  # midpoint of DA: interval 600 is D, 800 is A
     return Trajectory(
         name='2link_square',
@@ -121,7 +131,7 @@ def shoulder_theta2(theta3: float) -> float:
 
 
 def _puma_case(name, kin, positions, R_fixed, seed, window, description) -> Trajectory:
-    """A PUMA trajectory at fixed orientation, its start configuration solved from `seed`."""
+    """Build a PUMA trajectory at fixed orientation, its start solved from `seed`."""
     n = len(positions)
     rot = np.repeat(R_fixed[None], n, axis=0)
     q0 = solve_pose(kin, rot[0], positions[0], seed)
@@ -212,7 +222,7 @@ def _wrist_aligned_rotation(kin, q_guess, wc_target) -> np.ndarray:
 
 
 def puma_c_vertex(kin: ArmKinematics):
-    """The triple singularity: elbow extended, wrist centre over the shoulder, θ5 = 0."""
+    """Return the triple singularity: elbow extended, wrist centre over the shoulder, θ5 = 0."""
     q = np.array([0.0, shoulder_theta2(THETA3_EXTENDED), THETA3_EXTENDED, 0.0, 0.0, 0.0])
     R, p = kin.forward(q)
     return q, R, p
@@ -264,7 +274,7 @@ def puma_c_modified(kin: ArmKinematics, rate: float = 5e-3) -> Trajectory:
 
 
 def _joint_axis(kin: ArmKinematics, q, index) -> np.ndarray:
-    """Unit axis (base frame) of joint `index`: the angular part of its Jacobian column."""
+    """Return the unit axis (base frame) of joint `index`: its Jacobian column's angular part."""
     w = kin.jacobian(q)[3:, index]
     return w / np.linalg.norm(w)
 

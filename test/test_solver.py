@@ -45,7 +45,7 @@ def test_dls_solution_satisfies_normal_equations(b, data, qdot_max, formulation)
 @settings(**SETTINGS)
 @given(jacobians(allow_singular=False), st.data())
 def test_undamped_full_rank_equals_least_squares(b, data):
-    """With λ = 0 (σ_min ≥ 1/θ̇_max) and full rank, θ̇ is the minimum-norm least-squares solution."""
+    """With λ = 0 (σ_min ≥ 1/θ̇_max) and full rank, θ̇ is the minimum-norm least-squares one."""
     x = data.draw(unit_vectors(b.m))
     qdot_max = 2.0 / b.s[-1]
     for formulation in ('variable', 'filtered', 'variable_exact', 'filtered_exact'):
@@ -83,7 +83,7 @@ def test_constant_damping_matches_svd_reference(b, data, qdot_max):
 @settings(**SETTINGS)
 @given(jacobians(max_zeros=1), st.data(), qdot_maxes)
 def test_exact_filtering_matches_eq28_and_damps_only_singular_direction(b, data, qdot_max):
-    """With Û exact, filtering = eq. 28: each αᵢ changes θ̇ only along its vᵢ, the rest is DLS(λ)."""
+    """With Û exact, filtering is eq. 28: each αᵢ changes θ̇ only along its vᵢ, the rest is DLS."""
     x = data.draw(unit_vectors(b.m))
     k = data.draw(st.integers(1, 3))
     cfg = SolverConfig(formulation='filtered_exact', qdot_max=qdot_max, directions=k)
@@ -93,7 +93,8 @@ def test_exact_filtering_matches_eq28_and_damps_only_singular_direction(b, data,
     ref = dls_reference(b, x, r.lam, r.alphas)
     assert np.allclose(r.qdot, ref, atol=1e-8 * max(1, r.qdot_norm))
     plain = dls_reference(b, x, r.lam)
-    Vk = b.V[:, max(b.m - k, 0) : b.m]
+    first = max(b.m - k, 0)
+    Vk = b.V[:, list(range(first, b.m))]
     diff = r.qdot - plain
     assert np.linalg.norm(diff - Vk @ (Vk.T @ diff)) <= 1e-8 * max(1, r.qdot_norm)
 
@@ -118,7 +119,8 @@ def rotating_jacobian(t, rate, s, U0, V0):
     m = len(s)
     c, sn = math.cos(rate * t), math.sin(rate * t)
     R = np.eye(m)
-    R[m - 2 :, m - 2 :] = [[c, -sn], [sn, c]]  # mixes u_{m-1} and u_m: the hardest rotation
+    last2 = slice(m - 2, m)
+    R[last2, last2] = [[c, -sn], [sn, c]]  # mixes u_{m-1} and u_m: the hardest rotation
     return Built(R @ U0, s, V0, len(V0))
 
 
@@ -198,7 +200,7 @@ def test_zero_jacobian_gives_zero_motion():
 
 
 def test_same_cycle_correction_restores_bound_after_sudden_drop():
-    """A σ_min that collapses between two cycles breaks the bound unless the step is re-factored."""
+    """A σ_min that collapses between two cycles breaks the bound unless the step re-factors."""
     rng = np.random.default_rng(5)
     U, V = orthogonal(rng, 3), orthogonal(rng, 3)
     before = Built(U, np.array([2.0, 1.0, 1.0]), V, 3)
@@ -293,7 +295,7 @@ def test_rayleigh_estimate_is_never_above_norm_estimate():
 @pytest.mark.parametrize('scale', [1e-170, 1e-160, 1e-300, 1e150])
 @pytest.mark.parametrize('alpha_law', ['joint_speed', 'constant', 'command'])
 def test_tiny_and_huge_commands_stay_finite(scale, alpha_law):
-    """Commands whose squared norm under- or overflows never raise or give NaN (found by fuzzing)."""
+    """Commands whose squared norm under- or overflows never raise or give NaN (fuzzing found)."""
     rng = np.random.default_rng(4)
     b = Built(orthogonal(rng, 6), np.array([2.0, 1.5, 1.0, 0.5, 0.1, 0.01]), orthogonal(rng, 6), 6)
     solver = Solver(

@@ -245,7 +245,9 @@ def test_filter_state_and_diagnostics_carry_the_core_values(ros):
     wrist singularity the diagnostics say so at WARN level.
     """
     rig = Rig(ros, {'diagnostics_period': 0.2}, q=Q_WRIST)
-    rig.twist = ((0.0, 0.05, 0.0), (0.0, 0.0, 0.0))
+    # A rotation about x that the wrist near theta5 = 0 cannot follow: the budget laws track
+    # a pure translation there within 1 %, and then no warning is the right answer.
+    rig.twist = ((0.0, 0.05, 0.0), (0.05, 0.0, 0.0))
     assert rig.moving()
     start = len(rig.diagnostics)
     assert ros.spin_until(lambda: len(rig.diagnostics) > start, 3.0)
@@ -363,7 +365,7 @@ def test_descriptors_come_from_the_table(ros):
         d = node.describe_parameter(spec.name)
         assert d.description.startswith(spec.description) and d.read_only == spec.read_only
         if spec.range is not None:
-            (r,) = d.floating_point_range
+            (r,) = d.integer_range if spec.type == params.INTEGER else d.floating_point_range
             assert (r.from_value, r.to_value) == (spec.range.min, spec.range.max)
 
 

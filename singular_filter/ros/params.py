@@ -65,6 +65,8 @@ class ParamSpec:
     choices: tuple[str, ...] | None = None
 
 
+_SOLVER_DEFAULTS = SolverConfig()  # the solver's defaults are the node's: one source
+
 #: The table. Order is the README order: model, task, solver, loop, input, limits, output.
 SPECS: tuple[ParamSpec, ...] = (
     # --- robot model (read-only: the model, frames and joint order need a restart) ---
@@ -171,14 +173,14 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'alpha_law',
         STRING,
-        'command',
-        'Filter gain alpha of eq. 27: joint_speed = eq. 14 evaluated at the estimated '
-        "minimum singular value (the paper's 2-link runs); constant = alpha_max always "
-        '(its PUMA runs); command = beyond the paper, eq. 14 with the joint-speed budget '
-        'of the whole command given to its singular component, so a command with a small '
-        "singular part is damped less. Default command: on the paper's 2-link internal "
-        'singularity it cuts the error integral from 10.1 cm to 0.5 cm within the bound '
-        '(docs/reproduction.md).',
+        _SOLVER_DEFAULTS.alpha_law,
+        'Filter gain alpha of eq. 27: budget = beyond the paper, alpha and lambda from the '
+        'joint speed the filtered solution really produces (sigma/(sigma^2+alpha^2) per unit '
+        'of the singular component, not 1/sigma as eq. 35 counts it), so the bound holds '
+        "with the least damping; joint_speed = eq. 14 at the estimated sigma (the paper's "
+        '2-link runs); constant = alpha_max always (its PUMA runs); command = eq. 14 with '
+        'the budget of the whole command given to its singular component. Default budget: '
+        'docs/reproduction.md.',
         choices=ALPHA_LAWS,
     ),
     ParamSpec(
@@ -192,21 +194,31 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'same_cycle_correction',
         BOOL,
-        True,
+        _SOLVER_DEFAULTS.same_cycle_correction,
         "Beyond the paper: when this cycle's estimate of sigma_min needs more damping than "
-        "the previous cycle's estimate gave, factor once more with it, so the joint-speed "
-        "bound holds in this very cycle. Default true: without it the paper's scheme "
-        'exceeded the bound 5.9x where two small singular values cross '
-        '(docs/reproduction.md, modified trajectory C). Costs a second Cholesky only in '
-        'the cycles that need it.',
+        "the previous cycle's estimate gave, factor once more with it. The bound guard of "
+        'the solver (always on in the node) already re-factors whenever the joint-speed '
+        'bound would fail, so this only trades a second Cholesky for damping earlier.',
     ),
     ParamSpec(
         'estimator',
         STRING,
-        'norm',
-        "Estimate of sigma_min from u' = A^-1 u: norm = eq. 25 (1/||u'||), rayleigh = the "
-        "Rayleigh quotient u.u'/||u'||^2, never larger (so never less damping).",
+        _SOLVER_DEFAULTS.estimator,
+        'Estimate of the smallest singular values: ritz = Rayleigh-Ritz on J J^T over the '
+        "subspace of inverse iteration (any number of directions); norm = the paper's eq. "
+        "25 (1/||u'|| - alpha^2 - lambda^2, one direction); rayleigh = eq. 25 with "
+        "u.u'/||u'||^2, never larger (one direction).",
         choices=ESTIMATORS,
+    ),
+    ParamSpec(
+        'singular_directions',
+        INTEGER,
+        _SOLVER_DEFAULTS.directions,
+        'k: how many of the smallest singular directions the filter estimates and damps '
+        'each with its own alpha (subspace inverse iteration on the same Cholesky factor: k '
+        'extra right-hand sides, no SVD). 1 is the paper; 2 follows two small singular '
+        'values that cross (elbow plus wrist), where one direction loses the minimum.',
+        ParamRange(1, 3, 1),
     ),
     ParamSpec(
         'residual_max',
@@ -518,6 +530,7 @@ def solver_config(values: Mapping[str, Any]) -> SolverConfig:
         residual_max=float(v['residual_max']),
         kappa_max=float(v['kappa_max']),
         estimator=v['estimator'],
+        directions=int(v['singular_directions']),
         same_cycle_correction=bool(v['same_cycle_correction']),
     ).validate()
 

@@ -6,7 +6,11 @@ import math
 import numpy as np
 import pytest
 from singular_filter.core.kinematics import ArmKinematics
+from singular_filter.core.solver import Solver, SolverConfig
 from singular_filter.tools.reproduction import cli
+from singular_filter.tools.reproduction.cases import PLANAR_QDOT_MAX
+from singular_filter.tools.reproduction.metrics import summarise
+from singular_filter.tools.reproduction.simulate import run
 from singular_filter.tools.reproduction.trajectories import (
     L1_CM,
     L2_CM,
@@ -59,6 +63,37 @@ def test_corrected_filter_respects_the_bound_where_the_paper_scheme_does_not(sum
         assert m['bound_exceeded_intervals'] == 0
 
 
+def test_defaults_keep_the_bound_on_every_interval_of_every_case(summary):
+    """The library defaults and their k = 1, 2, 3 rows never exceed θ̇_max‖ẋ_c‖."""
+    result, _ = summary
+    for case, entry in result['cases'].items():
+        for label in ('default', 'default, k = 1', 'default, k = 2', 'default, k = 3'):
+            m = entry['methods'][label]
+            assert m['bound_exceeded_intervals'] == 0, (case, label)
+            assert m['max_qdot_per_command'] <= m['qdot_max'] * (1 + 1e-9)
+
+
+def test_defaults_meet_the_issue_targets(summary):
+    """2-link peak ≤ 2 % and integral ≤ 0.1 cm; modified C keeps ‖Ûᵀu_m‖ ≥ 0.99 to the end."""
+    result, _ = summary
+    planar = result['cases']['2link_square']['methods']['default']
+    assert planar['peak_error_pct'] <= 2.0 and planar['error_integral'] <= 0.1
+    mod_c = result['cases']['puma_C_modified']['methods']['default']
+    assert mod_c['alignment_min_last_quarter'] >= 0.99
+    # and the paper's scheme, run faithfully, does lose the estimate there
+    paper = result['cases']['puma_C_modified']['methods']['filtered']
+    assert paper['alignment_min_last_quarter'] < 0.9
+
+
+def test_defaults_take_about_one_factorisation_per_cycle(summary):
+    """The steady state is one factorisation; the guard re-factors in few cycles, at most 3."""
+    result, _ = summary
+    for entry in result['cases'].values():
+        m = entry['methods']['default']
+        assert m['factorisations_per_cycle_max'] <= 3
+        assert m['factorisations_per_cycle_mean'] <= 1.25
+
+
 def test_figures_are_written(summary):
     """Figures 3, 6-10 exist as non-empty PNG files."""
     _, out = summary
@@ -74,12 +109,23 @@ def test_figures_are_written(summary):
         assert data[:8] == b'\x89PNG\r\n\x1a\n' and len(data) > 5000
 
 
-def test_json_output_is_one_object(capsys):
+def test_json_output_is_one_object(summary, capsys, monkeypatch):
     """--json prints a single JSON object with the per-method figures and the bound."""
+    monkeypatch.setattr(cli, 'run_all', lambda *args, **kwargs: summary[0])  # computed once
     assert cli.main(['--json', '--no-figures']) == 0
     obj = json.loads(capsys.readouterr().out)
-    m = obj['cases']['2link_square']['methods']['filtered']
-    assert {'peak_error_pct', 'error_integral', 'max_qdot_norm', 'max_qdot_bound'} <= set(m)
+    keys = {
+        'peak_error_pct',
+        'error_integral',
+        'bound_exceeded_intervals',
+        'max_qdot_per_command',
+        'qdot_max',
+        'alignment_mean_last_quarter',
+        'alignment_min_last_quarter',
+    }
+    for entry in obj['cases'].values():
+        for label in ('filtered', 'default', 'default, k = 2', 'default, k = 3'):
+            assert keys <= set(entry['methods'][label])
 
 
 def test_square_geometry_matches_figure_2():
@@ -108,3 +154,16 @@ def test_puma_paths_have_the_paper_speeds_and_singular_midpoints():
         assert np.allclose(p, traj.positions[0], atol=1e-9)  # the arm starts on the path
     mod = puma_c_modified(kin)
     assert np.allclose(mod.positions[101:], mod.positions[100])
+
+
+@pytest.mark.parametrize(
+    'elbow_sign,kp,phase', [(-1.0, 0.1, 0.0), (1.0, 0.05, 0.5), (1.0, 0.2, 0.25)]
+)
+def test_two_link_default_is_robust_to_branch_gain_and_sampling(elbow_sign, kp, phase):
+    """Other elbow branch, k_p 0.05-0.2, samples shifted: the bound holds, peak ≤ 3 %, ∫ ≤ 0.15."""
+    config = SolverConfig(qdot_max=PLANAR_QDOT_MAX)
+    traj = planar_square(elbow_sign=elbow_sign, phase=phase)
+    sim = run(ArmKinematics.from_builtin('planar_2link'), traj, Solver(config), kp)
+    m = summarise(sim, config.qdot_max)
+    assert m['bound_exceeded_intervals'] == 0
+    assert m['peak_error_pct'] <= 3.0 and m['error_integral'] <= 0.15  # the targets × 1.5

@@ -95,7 +95,7 @@ def servo_singularity_scale(
     return 1.0, Status.NO_WARNING
 
 
-@dataclass(frozen=True)
+@dataclass
 class ServoStep(StepResult):
     """A StepResult with Servo's velocity scale and status of the cycle."""
 
@@ -172,7 +172,7 @@ class MoveItServoStyle:
         self._q = None
 
     def approaching(self, J: np.ndarray, xdot: np.ndarray, svd) -> bool:
-        """Servo's direction test (step 2): does ẋ point towards the singularity?"""
+        """Return Servo's direction test (step 2): whether ẋ points towards the singularity."""
         if self._q is None:
             raise ConfigError(
                 'MoveItServoStyle needs the configuration q for its direction '

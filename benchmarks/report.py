@@ -13,7 +13,7 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use('Agg')
-from benchmarks import node_loop, solver_cost, tracking  # noqa: E402
+from benchmarks import node_loop, solver_cost, tracking  # noqa: E402, I100
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
@@ -34,7 +34,7 @@ COLORS = {
 def cost_figure(rows: list, path: Path) -> None:
     """Median per-step cost with p99 whiskers, one group of bars per arm."""
     arms = list(dict.fromkeys(r.robot for r in rows))
-    methods = [m for m in dict.fromkeys(r.method for r in rows)]
+    methods = list(dict.fromkeys(r.method for r in rows))
     by = {(r.robot, r.method): r for r in rows}
     fig, ax = plt.subplots(figsize=(12, 4.5))
     width = 0.8 / len(arms)
@@ -52,7 +52,7 @@ def cost_figure(rows: list, path: Path) -> None:
         )
     ax.set_xticks(x + width * (len(arms) - 1) / 2, methods, rotation=30, ha='right')
     ax.set_ylabel('µs per step (median, whisker to p99)')
-    ax.set_title('Jacobian + solver step, per control cycle')
+    ax.set_title('solver step (Jacobian row: Pinocchio alone), per control cycle')
     ax.legend()
     ax.grid(axis='y', alpha=0.3)
     fig.tight_layout()
@@ -135,27 +135,21 @@ def loop_figure(rows: list, path: Path) -> None:
 
 
 def cost_findings(rows: list) -> list[str]:
+    """Return the cost targets per arm: default ≤ 2× the floor, k = 2 ≤ 1.25× k = 1."""
     by = {(r.robot, r.method): r for r in rows}
     out = []
     for arm in dict.fromkeys(r.robot for r in rows):
-        f, fe, c = by[(arm, 'filtered')], by[(arm, 'filtered_exact')], by[(arm, 'constant')]
-        fp = by.get((arm, 'filtered_patched'))
+        d, f, k1 = (by.get((arm, m)) for m in ('default', 'floor', 'default_k1'))
         kdl = by.get((arm, 'kdl_wdls'))
+        if not (d and f and k1):
+            continue
         line = (
-            f'{arm}: filtered {f.median_us:.1f} µs = {f.median_us / fe.median_us:.2f}× '
-            f'filtered_exact ({"cheaper" if f.median_us < fe.median_us else "NOT cheaper"})'
-            f', {f.median_us / c.median_us:.2f}× constant'
+            f'{arm}: default (k = 2) {d.median_us:.1f} µs = {d.median_us / f.median_us:.2f}× '
+            f'the raw-LAPACK floor (target ≤ 2), {d.median_us / k1.median_us:.2f}× k = 1 '
+            f'(target ≤ 1.25); {d.factorisations:.3f} factorisations per step'
         )
         if kdl:
-            line += (
-                f'; KDL wdls (full SVD per cycle) {kdl.median_us:.1f} µs, '
-                f'{"cheaper" if kdl.median_us < f.median_us else "dearer"} than filtered'
-            )
-        if fp:
-            line += (
-                f'; patched copy: filtered {f.median_us:.1f} → {fp.median_us:.1f} µs '
-                f'({100 * (1 - fp.median_us / f.median_us):.0f} % less)'
-            )
+            line += f'; KDL wdls (full SVD per cycle) {kdl.median_us:.1f} µs'
         out.append(line)
     return out
 
@@ -229,7 +223,6 @@ def write_report(
     command: str,
     machine: str,
     cost_rows,
-    deviation,
     track_rows,
     loop_rows,
     timings: dict,
@@ -248,15 +241,12 @@ def write_report(
         solver_cost.__doc__.split('\n\n')[1].replace('\n', ' '),
         '',
         f'Samples per method and arm: {cost_rows[0].samples} ({solver_cost.CHUNK}-step chunks; '
-        'the Jacobian row likewise). `filtered`/`variable` use the estimate of eq. 22-26; the '
-        '`*_exact` rows the same laws with a full SVD per step.',
+        'the Jacobian row likewise). `default*`, `paper` and `variable` use the estimate of eq. '
+        '22-26 (k directions); `filtered_exact` the same laws with a full SVD per step.',
         '',
         solver_cost.table(cost_rows),
         '',
         *[f'- {x}' for x in cost_findings(cost_rows)],
-        f'- Patched copy vs original, max |Δθ̇| along the PUMA path: {deviation}.',
-        '- Proposed speed-up for singular_filter/core/solver.py (not applied; measured on a copy):',
-        *[f'  - `{old}` → `{new}`: {why}' for old, new, why in solver_cost.PATCHES],
         '',
         '![solver cost](solver_cost.png)',
         '',

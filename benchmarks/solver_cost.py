@@ -1,30 +1,31 @@
 """
-Per-step cost of Jacobian + solver, for every formulation and baseline, on three arms.
+Per-step cost of the solver, for every formulation and baseline, on three arms.
 
 Protocol: one smooth joint path per arm (home pose plus a sinusoid of 0.5 rad on each joint,
 distinct frequencies, clipped to the limits), so the Jacobian changes every step as in a
-control loop; a slowly rotating 6-D command. A step is ``kin.forward_and_jacobian(q_k)``
-followed by ``stepper.step(J_k, ẋ_k)``, timed alone with ``time.perf_counter_ns``. Every
-method gets a warm-up pass; then the path is walked `rounds` times in chunks of `CHUNK`
-steps, every method running each chunk in turn, in an order rotated per chunk (so a slow
-spell of the shared machine hits all methods alike), with the garbage collector disabled
-during sampling. Reported: median and p99 [µs]; ratios of medians to the exact-SVD
-implementation of the same law and to constant damping, from the same run.
+control loop; a slowly rotating 6-D command. The Jacobians are computed once, beforehand, so
+a timed step is ``stepper.step(J_k, ẋ_k)`` alone (``jacobian`` times Pinocchio's
+``forward_and_jacobian`` for comparison), timed with ``time.perf_counter_ns``. Every method
+gets a warm-up pass; then the path is walked `rounds` times in chunks of `CHUNK` steps, every
+method running each chunk in turn, in an order rotated per chunk (so a slow spell of the
+shared machine hits all methods alike), with the garbage collector disabled during sampling.
+Reported: median and p99 [µs]; the ratio of medians to the floor and to constant damping,
+from the same run.
 
-``*_patched`` rows time a copy of singular_filter/core/solver.py built at run time with the
-rewrites of `PATCHES` applied; the copy is not committed and solver.py itself is unchanged:
-the proposed cheap speed-up, measured beside the original in the same interleaved run.
+``floor`` is `FloorFilter`: the filtered step (eq. 27, one direction, eq. 25 and 14) written
+with raw LAPACK calls (dpotrf, dpotrs), no input checks and no diagnostics: what one
+filtered step costs in Python at the least. ``default`` is ``Solver(SolverConfig(...))`` with
+only the bound set (k = 2 by default), ``default_k1`` and ``default_k3`` the same with k = 1
+and 3, ``paper`` the paper's PUMA scheme (`SolverConfig.paper`, α = 0.01).
 
-``python -m benchmarks.solver_cost [--samples N] [--rounds R]``
+``python -m benchmarks.solver_cost [--samples N] [--rounds R] [--robots puma560,ur5,panda]``
 """
 
 from __future__ import annotations
 
 import argparse
 from dataclasses import dataclass
-from functools import lru_cache
 import gc
-import importlib.util
 import math
 import os
 from pathlib import Path
@@ -36,7 +37,7 @@ from typing import Callable
 from benchmarks import robots
 from benchmarks.baselines import KdlWdls, MoveItServoStyle, WdlsConfig
 import numpy as np
-from singular_filter.core import solver as solver_module
+from scipy.linalg.lapack import dpotrf, dpotrs
 from singular_filter.core.solver import Solver, SolverConfig
 
 #: λ_max [m/rad] and α of the paper's PUMA runs; θ̇_max = 1/(2λ_max) (eq. 10).
@@ -44,37 +45,34 @@ LAMBDA_MAX = 0.08
 QDOT_MAX = 1.0 / (2.0 * LAMBDA_MAX)
 
 METHODS = (
+    'floor',
+    'default',
+    'default_k1',
+    'default_k3',
+    'paper',
     'pseudoinverse',
     'constant',
     'variable',
-    'variable_exact',
-    'filtered',
     'filtered_exact',
-    'filtered_patched',
-    'constant_patched',
     'moveit_style',
     'kdl_wdls',
 )
-EXACT_OF = {
-    'variable': 'variable_exact',
-    'filtered': 'filtered_exact',
-    'filtered_patched': 'filtered_exact',
-}
 
 
 @dataclass(frozen=True)
 class CostRow:
-    """Timing of one method on one arm: per-step median and p99 [µs] and sample count."""
+    """Timing of one method on one arm: median, p99 [µs], samples, factorisations per step."""
 
     robot: str
     method: str
     median_us: float
     p99_us: float
     samples: int
+    factorisations: float = math.nan
 
 
 def joint_path(kin, q_home: np.ndarray, samples: int, amplitude: float = 0.5) -> np.ndarray:
-    """(samples, n) smooth joint path: home + amplitude·sin(2π f_i t), clipped to limits."""
+    """Return a (samples, n) smooth path: home + amplitude·sin(2π f_i t), within limits."""
     n = kin.n
     t = np.arange(samples) / samples
     freq = 1.0 + np.arange(n) * 0.37
@@ -83,92 +81,94 @@ def joint_path(kin, q_home: np.ndarray, samples: int, amplitude: float = 0.5) ->
 
 
 def commands(samples: int, m: int = 6) -> np.ndarray:
-    """(samples, m) slowly rotating command of norm 0.1 (task units per step)."""
+    """Return a (samples, m) slowly rotating command of norm 0.1 (task units per step)."""
     t = np.arange(samples)[:, None] * 2e-3
     phase = np.arange(m)[None, :]
     x = np.sin(t * (1.0 + 0.3 * phase) + phase)
     return 0.1 * x / np.linalg.norm(x, axis=1, keepdims=True)
 
 
-#: The proposed speed-up: (text in solver.py, replacement, reason). Both are exact rewrites
-#: of the same arithmetic. (An earlier list here, norm(v) -> sqrt(v·v), ndarray.all() and a
-#: preallocated right-hand side, has since been applied to solver.py by its owner.)
-PATCHES = (
-    (
-        'A.flat[::m + 1] += lam * lam',
-        'A.reshape(-1)[::m + 1] += lam * lam',
-        'a strided view of the diagonal instead of a flatiter',
-    ),
-    ('np.outer(u, u)', '(u[:, None] * u)', "broadcast product instead of np.outer's generic path"),
-)
+class FloorFilter:
+    """
+    The least a filtered step costs in Python: eq. 27 with one direction, raw LAPACK.
 
+    Per step: J Jᵀ, the α² û ûᵀ update, dpotrf, dpotrs on [ẋ, û], θ̇ = Jᵀz, eq. 25 for σ̂,
+    eq. 26 for û and eq. 14 for the next α. No input checks, no λ law, no diagnostics, no
+    result record: a floor to measure the library's step against, not a usable solver.
+    """
 
-@lru_cache(maxsize=1)
-def patched_solver_module():
-    """A copy of singular_filter.core.solver with `PATCHES` applied (see module docstring)."""
-    src = Path(solver_module.__file__).read_text()
-    src = src.replace('from .', 'from singular_filter.')
-    for old, new, _ in PATCHES:
-        if old not in src:
-            raise RuntimeError(f'solver.py no longer contains {old!r}: update PATCHES')
-        src = src.replace(old, new)
-    name = 'singular_filter_solver_patched'
-    spec = importlib.util.spec_from_loader(name, loader=None)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[name] = mod  # dataclasses look their module up there
-    exec(compile(src, '<solver.py patched copy>', 'exec'), mod.__dict__)
-    return mod
+    def __init__(self, qdot_max: float) -> None:
+        self.qdot_max = qdot_max
+        self.cap = 1.0 / (2.0 * qdot_max)
+        self.u = None
+
+    def step(self, J, x):
+        if self.u is None:
+            U, s, _ = np.linalg.svd(J)
+            self.u, self.sigma, self.alpha = U[:, -1].copy(), float(s[-1]), 0.0
+        m = J.shape[0]
+        A = J @ J.T
+        u, alpha = self.u, self.alpha
+        A += (alpha * alpha) * (u[:, None] * u)
+        c, _ = dpotrf(A, lower=0, clean=0, overwrite_a=1)
+        rhs = np.empty((m, 2))
+        rhs[:, 0], rhs[:, 1] = x, u
+        Z, _ = dpotrs(c, rhs, lower=0, overwrite_b=1)
+        w = Z[:, 1]
+        norm = math.sqrt(float(w @ w))
+        self.u = w / norm
+        sigma = math.sqrt(max(1.0 / norm - alpha * alpha, 0.0))
+        q = self.qdot_max
+        self.alpha = (
+            0.0
+            if sigma * q >= 1.0
+            else (math.sqrt(sigma / q - sigma * sigma) if 2.0 * sigma * q >= 1.0 else self.cap)
+        )
+        return J.T @ Z[:, 0]
 
 
 def make_stepper(method: str, kin) -> Callable:
-    """A fresh stepper for `method`; MoveIt's direction test recomputes J at a perturbed q."""
+    """Return a fresh stepper for `method` (MoveIt-style recomputes J at a perturbed q)."""
     if method == 'moveit_style':
         return MoveItServoStyle(kin.jacobian, speed_bound=QDOT_MAX)
     if method == 'kdl_wdls':
         return KdlWdls(WdlsConfig.from_qdot_max(QDOT_MAX))
-    if method.endswith('_patched'):
-        mod = patched_solver_module()
-        form = method.replace('_patched', '')
-        return mod.Solver(
-            mod.SolverConfig(
-                formulation=form,
-                qdot_max=QDOT_MAX,
-                lambda_max=LAMBDA_MAX,
-                alpha_law='constant',
-                alpha_max=0.01,
-            )
-        )
-    return Solver(
-        SolverConfig(
-            formulation=method,
-            qdot_max=QDOT_MAX,
-            lambda_max=LAMBDA_MAX,
-            alpha_law='constant',
-            alpha_max=0.01,
-        )
-    )
+    if method == 'floor':
+        return FloorFilter(QDOT_MAX)
+    bound = {'qdot_max': QDOT_MAX, 'lambda_max': LAMBDA_MAX}
+    if method == 'default':
+        return Solver(SolverConfig(**bound))
+    if method.startswith('default_k'):
+        return Solver(SolverConfig(directions=int(method[-1]), **bound))
+    if method == 'paper':
+        return Solver(SolverConfig.paper(alpha_law='constant', alpha_max=0.01, **bound))
+    return Solver(SolverConfig(formulation=method, **bound))
 
 
 CHUNK = 200  # steps per method before the next method runs
 
 
-def _time_steps(kin, stepper, qs, xs, out: list) -> None:
+def _time_steps(kin, stepper, qs, Js, xs, out: list) -> None:
     """
-    Time Jacobian + step over (qs, xs); appends per-step nanoseconds to `out`.
+    Time the steps over (Js, xs); appends per-step nanoseconds to `out`.
 
-    A stepper of None times the Jacobian alone.
+    A stepper of None times Pinocchio's forward_and_jacobian at qs instead.
     """
-    observe = getattr(stepper, 'observe', None)
-    step = None if stepper is None else stepper.step
     clock = time.perf_counter_ns
-    fj = kin.forward_and_jacobian
-    for q, x in zip(qs, xs):
-        t0 = clock()
+    if stepper is None:
+        fj = kin.forward_and_jacobian
+        for q in qs:
+            t0 = clock()
+            fj(q)
+            out.append(clock() - t0)
+        return
+    observe = getattr(stepper, 'observe', None)
+    step = stepper.step
+    for q, J, x in zip(qs, Js, xs):
         if observe is not None:
-            observe(q)
-        J = fj(q)[2]
-        if step is not None:
-            step(J, x)
+            observe(q)  # MoveIt-style: its own Jacobian at a perturbed q, outside the timing
+        t0 = clock()
+        step(J, x)
         out.append(clock() - t0)
 
 
@@ -180,11 +180,12 @@ def measure(
     for name in robot_names:
         kin = robots.load(name)
         qs = joint_path(kin, robots.home(name), samples)
+        Js = [kin.forward_and_jacobian(q)[2].copy() for q in qs]
         xs = commands(samples)
         steppers = {'jacobian': None, **{m: make_stepper(m, kin) for m in methods}}
         times: dict[str, list] = {m: [] for m in steppers}
         for m, st in steppers.items():  # warm-up: first-step SVD initialisation, caches
-            _time_steps(kin, st, qs[:CHUNK], xs[:CHUNK], [])
+            _time_steps(kin, st, qs[:CHUNK], Js[:CHUNK], xs[:CHUNK], [])
         order = list(steppers)
         gc.collect()
         gc.disable()
@@ -194,28 +195,19 @@ def measure(
                     sl = slice(start, start + CHUNK)
                     k = (c + r) % len(order)
                     for m in order[k:] + order[:k]:
-                        _time_steps(kin, steppers[m], qs[sl], xs[sl], times[m])
+                        _time_steps(kin, steppers[m], qs[sl], Js[sl], xs[sl], times[m])
         finally:
             gc.enable()
         for m, t in times.items():
             a = np.asarray(t) / 1e3
-            rows.append(CostRow(name, m, float(np.median(a)), float(np.percentile(a, 99)), len(a)))
+            st = steppers[m]
+            per_step = st.factorisations / st.steps if isinstance(st, Solver) else math.nan
+            rows.append(
+                CostRow(
+                    name, m, float(np.median(a)), float(np.percentile(a, 99)), len(a), per_step
+                )
+            )
     return rows
-
-
-def patched_deviation(name: str = 'puma560', samples: int = 2000) -> dict[str, float]:
-    """Max |θ̇_patched − θ̇_original| [rad/step] along the benchmark path, per formulation."""
-    kin = robots.load(name)
-    qs, xs = joint_path(kin, robots.home(name), samples), commands(samples)
-    out = {}
-    for form in ('constant', 'filtered'):
-        a, b = make_stepper(form, kin), make_stepper(form + '_patched', kin)
-        worst = 0.0
-        for q, x in zip(qs, xs):
-            J = kin.jacobian(q)
-            worst = max(worst, float(np.max(np.abs(a.step(J, x).qdot - b.step(J, x).qdot))))
-        out[form] = worst
-    return out
 
 
 def machine_note() -> str:
@@ -239,34 +231,46 @@ def machine_note() -> str:
 
 
 def table(rows: list[CostRow]) -> str:
-    """Markdown table: per arm and method, median/p99 and the two ratios."""
+    """Markdown table: per arm and method, median/p99, factorisations per step, ratios."""
     by = {(r.robot, r.method): r for r in rows}
     lines = [
-        '| arm | method | median µs | p99 µs | / exact-SVD same law | / constant |',
-        '|---|---|---:|---:|---:|---:|',
+        '| arm | method | median µs | p99 µs | factorisations/step | / floor | / constant |',
+        '|---|---|---:|---:|---:|---:|---:|',
     ]
     for r in rows:
-        exact = by.get((r.robot, EXACT_OF.get(r.method, '')))
-        const = by.get((r.robot, 'constant'))
-        ratio_exact = f'{r.median_us / exact.median_us:.2f}' if exact else ''
-        ratio_const = (
-            f'{r.median_us / const.median_us:.2f}' if const and r.method != 'jacobian' else ''
-        )
+        floor, const = by.get((r.robot, 'floor')), by.get((r.robot, 'constant'))
+        solver_row = r.method != 'jacobian'
+        ratio_floor = f'{r.median_us / floor.median_us:.2f}' if floor and solver_row else ''
+        ratio_const = f'{r.median_us / const.median_us:.2f}' if const and solver_row else ''
+        f = '' if math.isnan(r.factorisations) else f'{r.factorisations:.3f}'
         lines.append(
-            f'| {r.robot} | {r.method} | {r.median_us:.1f} | {r.p99_us:.1f} | '
-            f'{ratio_exact} | {ratio_const} |'
+            f'| {r.robot} | {r.method} | {r.median_us:.1f} | {r.p99_us:.1f} | {f} | '
+            f'{ratio_floor} | {ratio_const} |'
         )
     return '\n'.join(lines)
 
 
+def ratios(rows: list[CostRow]) -> str:
+    """Return the two cost ratios per arm: default / floor (≤ 2), k = 2 / k = 1 (≤ 1.25)."""
+    by = {(r.robot, r.method): r.median_us for r in rows}
+    out = []
+    for robot in dict.fromkeys(r.robot for r in rows):
+        d, f, k1 = (by.get((robot, m)) for m in ('default', 'floor', 'default_k1'))
+        if d and f and k1:
+            out.append(f'{robot}: default/floor = {d / f:.2f}, k=2/k=1 = {d / k1:.2f}')
+    return '; '.join(out)
+
+
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     ap.add_argument('--samples', type=int, default=4000)
     ap.add_argument('--rounds', type=int, default=5)
+    ap.add_argument('--robots', default='puma560,ur5,panda')
     args = ap.parse_args(argv)
     print(machine_note())
-    print(table(measure(samples=args.samples, rounds=args.rounds)))
-    print('patched copy, max |dqdot| vs original:', patched_deviation())
+    rows = measure(tuple(args.robots.split(',')), samples=args.samples, rounds=args.rounds)
+    print(table(rows))
+    print(ratios(rows))
     return 0
 
 

@@ -36,6 +36,46 @@ def ritz_update(JJt: np.ndarray, W: np.ndarray):
         w = W[:, 0]
         u = w / math.sqrt(float(w @ w))
         return u[:, None], np.array([math.sqrt(max(float(u @ JJt @ u), 0.0))])
+    if k == 2:
+        two = _ritz2(JJt, W)
+        if two is not None:
+            return two
+    return _ritz_general(JJt, W)
+
+
+def _ritz2(JJt: np.ndarray, W: np.ndarray):
+    """
+    Return k = 2 in closed form: Gram-Schmidt in scalars, a 2×2 Jacobi rotation, one product.
+
+    The same Rayleigh-Ritz step as `_ritz_general` at a third of its Python overhead; None
+    when the two columns are (numerically) parallel, which the general path handles.
+    """
+    (g11, g12), (_, g22) = (W.T @ W).tolist()
+    (h11, h12), (h21, h22) = (W.T @ (JJt @ W)).tolist()
+    if not g11 > 0.0:
+        return None
+    n1 = math.sqrt(g11)
+    r = g12 / n1
+    n2_sq = g22 - r * r
+    if not n2_sq > 1e-10 * g22:
+        return None
+    n2 = math.sqrt(n2_sq)
+    # Q = W R⁻¹ with R⁻¹ = [[a, b], [0, d]]; the projected matrix is R⁻ᵀ (Wᵀ JJᵀ W) R⁻¹.
+    a, b, d = 1.0 / n1, -r / (n1 * n2), 1.0 / n2
+    h = 0.5 * (h12 + h21)
+    p11 = a * a * h11
+    p12 = a * (b * h11 + d * h)
+    p22 = b * b * h11 + 2.0 * b * d * h + d * d * h22
+    mean, rad = 0.5 * (p11 + p22), math.hypot(0.5 * (p11 - p22), p12)
+    theta = 0.5 * math.atan2(2.0 * p12, p11 - p22)  # (cos, sin): the larger eigenvector
+    c, s = math.cos(theta), math.sin(theta)
+    T = np.array([[b * c - a * s, a * c + b * s], [d * c, d * s]])
+    sig = np.array([math.sqrt(max(mean - rad, 0.0)), math.sqrt(max(mean + rad, 0.0))])
+    return W @ T, sig
+
+
+def _ritz_general(JJt: np.ndarray, W: np.ndarray):
+    """Return any k: Cholesky-QR and Rayleigh-Ritz in one LAPACK call (dsygv), QR fallback."""
     # Columns scaled to unit length first: inverse iteration stretches them by up to
     # (σ_k² + d²)/(σ_1² + d²), and the Gram matrix would square that spread.
     Wn = W / np.sqrt(np.einsum('ij,ij->j', W, W))

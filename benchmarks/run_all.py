@@ -38,7 +38,6 @@ def main(argv=None) -> int:
     t = time.monotonic()
     samples, rounds = (1000, 2) if args.quick else (4000, 5)
     cost_rows = solver_cost.measure(samples=samples, rounds=rounds)
-    deviation = solver_cost.patched_deviation()
     report.cost_figure(cost_rows, out / 'solver_cost.png')
     timings['solver cost'] = time.monotonic() - t
     print(solver_cost.machine_note())
@@ -81,7 +80,6 @@ def main(argv=None) -> int:
         command=command,
         machine=solver_cost.machine_note() + '; ' + load,
         cost_rows=cost_rows,
-        deviation=deviation,
         track_rows=track_rows,
         loop_rows=loop_rows,
         timings=timings,

@@ -24,7 +24,8 @@ COLORS = {
     'kdl_wdls': 'tab:purple',
     'variable': 'tab:orange',
     'filtered': 'tab:green',
-    'filtered_node': 'tab:olive',
+    'previous_node': 'tab:olive',
+    'default': 'tab:cyan',
 }
 
 
@@ -159,7 +160,15 @@ def tracking_findings(rows: list) -> list[str]:
     by_case: dict[str, dict] = {}
     for r in rows:
         by_case.setdefault(r.case, {})[r.method] = r
-    bounded = ('constant', 'moveit_style', 'kdl_wdls', 'variable', 'filtered', 'filtered_node')
+    bounded = (
+        'constant',
+        'moveit_style',
+        'kdl_wdls',
+        'variable',
+        'filtered',
+        'previous_node',
+        'default',
+    )
     over = [
         (c, m.method, m.n_over_bound, m.max_ratio / m.bound)
         for c, d in by_case.items()
@@ -185,29 +194,39 @@ def tracking_findings(rows: list) -> list[str]:
             + f'. Its speed ratio never exceeded B on any path: '
             f'{all(d["moveit_style"].n_over_bound == 0 for d in by_case.values())}.'
         )
-    best_out, best_in, worse_peak = [], [], []
+    best_out, best_in, worse_peak, elbows = [], [], [], []
+    ours = 'default'
     for c, d in by_case.items():
-        cand = [d[m] for m in bounded if not math.isnan(d[m].mean_err_out)]
-        if cand and min(cand, key=lambda r: r.mean_err_out).method == 'filtered':
+        cand = [d[m] for m in bounded if m in d and not math.isnan(d[m].mean_err_out)]
+        if cand and min(cand, key=lambda r: r.mean_err_out).method == ours:
             best_out.append(c)
-        cand = [d[m] for m in bounded if not math.isnan(d[m].mean_err_in)]
-        if cand and min(cand, key=lambda r: r.mean_err_in).method == 'filtered':
+        cand = [d[m] for m in bounded if m in d and not math.isnan(d[m].mean_err_in)]
+        if cand and min(cand, key=lambda r: r.mean_err_in).method == ours:
             best_in.append(c)
-        f, k = d['filtered'], d['constant']
+        f, k = d[ours], d['constant']
         if f.peak_err_out > k.peak_err_out * 1.05 or f.peak_err_in > k.peak_err_in * 1.05:
             worse_peak.append(
-                f'{c} (filtered {100 * max(f.peak_err_out, f.peak_err_in):.0f} % '
+                f'{c} ({ours} {100 * max(f.peak_err_out, f.peak_err_in):.0f} % '
                 f'vs constant {100 * max(k.peak_err_out, k.peak_err_in):.0f} %)'
             )
+        if c.endswith('_elbow') and 'kdl_wdls' in d and 'previous_node' in d:
+            elbows.append(
+                f'{c}: {ours} {100 * f.mean_err_out:.1f} %, KDL-style '
+                f'{100 * d["kdl_wdls"].mean_err_out:.1f} % ({d["kdl_wdls"].n_over_bound} '
+                f'intervals over B), previous node defaults '
+                f'{100 * d["previous_node"].mean_err_out:.1f} %'
+            )
     out.append(
-        f'Filtered has the lowest mean error outside the neighbourhood among the '
+        f'The defaults have the lowest mean error outside the neighbourhood among the '
         f'bounded methods on {len(best_out)} of {len(by_case)} paths '
         f'({", ".join(best_out) or "none"}), inside it on {len(best_in)} '
         f'({", ".join(best_in) or "none"}).'
     )
+    if elbows:
+        out.append('Elbow paths, mean error outside the neighbourhood: ' + '; '.join(elbows) + '.')
     if worse_peak:
         out.append(
-            'Filtered has a higher peak error than constant damping on: '
+            'The defaults have a higher peak error than constant damping on: '
             + '; '.join(worse_peak)
             + '.'
         )

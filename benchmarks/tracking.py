@@ -23,8 +23,10 @@ Methods, all at one bound B on ‖θ̇‖/‖ẋ_c‖ (B = θ̇_max = 1/(2λ_max
 pseudoinverse (no bound); constant DLS λ = λ_max; MoveIt-style (condition-number scaling
 17/30/×2, then a uniform cap at B, standing in for Servo's joint-limit scaling); KDL wdls
 (ε = 1/B, λ = λ_max); variable damping (eq. 14 at σ̂_min); filtered (2-link: α by eq. 14;
-3-D arms: α = 0.01 as in the paper's PUMA runs); filtered_node, the filter node's defaults
-(α per command and the same-cycle correction, see docs/reproduction.md).
+3-D arms: α = 0.01 as in the paper's PUMA runs, both through `SolverConfig.paper`);
+previous_node, the filter node's defaults before issue 8 (α per command, λ from eq. 35, the
+same-cycle correction); default, `SolverConfig()` with only the bound set, which is also the
+node's solver now (budget laws, k = 2, bound guard; see docs/reproduction.md).
 
 Closed loop: `singular_filter.tools.reproduction.simulate.run` (eq. 36, k_p = 0.1 for the 2-link,
 0.5 for the rest), one solver step per interval.
@@ -72,7 +74,8 @@ METHODS = (
     'kdl_wdls',
     'variable',
     'filtered',
-    'filtered_node',
+    'previous_node',
+    'default',
 )
 POS_TOL_M = 0.005
 NEIGHBOURHOOD = 0.25  # σ_min < NEIGHBOURHOOD·λ_max marks the singular neighbourhood
@@ -103,7 +106,7 @@ def _minimise_sigma(kin, q, joint, lo, hi) -> np.ndarray:
 
 
 def _lost_translation(kin, q_sing) -> np.ndarray:
-    """Unit translational part of the lost twist u_m at q_sing, pointing away from the base."""
+    """Return the lost twist's unit translation at q_sing, pointing away from the base."""
     U = np.linalg.svd(kin.jacobian(q_sing))[0]
     r = U[:3, -1]
     r = r / np.linalg.norm(r)
@@ -113,8 +116,9 @@ def _lost_translation(kin, q_sing) -> np.ndarray:
 
 def _sweep_case(name, model, kin, q_sing, joint, span, intervals, description) -> Trajectory:
     """
-    Tool poses of a joint sweep q_sing + s·e_joint, s ∈ [−span, span]: the desired path
-    passes exactly through the singular pose, and the arm starts on the sweep.
+    Build the tool poses of a joint sweep q_sing + s·e_joint, s ∈ [−span, span].
+
+    The desired path passes exactly through the singular pose, and the arm starts on it.
     """
     v = np.zeros(kin.n)
     v[joint] = 1.0
@@ -271,21 +275,19 @@ def make_method(label: str, kin, traj: Trajectory, st: Setting):
         return _ObservingKinematics(kin, servo), servo
     if label == 'kdl_wdls':
         return kin, KdlWdls(WdlsConfig(eps=1.0 / st.qdot_max, lam=st.lambda_max))
-    if label == 'filtered_node':
-        # the filter node's defaults: α per command and the same-cycle correction
+    bound = {'qdot_max': st.qdot_max, 'lambda_max': st.lambda_max}
+    if label == 'previous_node':
+        # the node's defaults before issue 8: α per command, eq. 35, same-cycle correction
         return kin, Solver(
-            SolverConfig(
-                formulation='filtered',
-                qdot_max=st.qdot_max,
-                lambda_max=st.lambda_max,
-                alpha_law='command',
-                same_cycle_correction=True,
-            )
+            SolverConfig.paper(alpha_law='command', same_cycle_correction=True, **bound)
         )
-    cfg = {'formulation': label, 'qdot_max': st.qdot_max, 'lambda_max': st.lambda_max}
+    if label == 'default':
+        return kin, Solver(SolverConfig(**bound))
     if label == 'filtered':
-        cfg.update(alpha_law=st.alpha_law, alpha_max=st.alpha_max)
-    return kin, Solver(SolverConfig(**cfg))
+        return kin, Solver(
+            SolverConfig.paper(alpha_law=st.alpha_law, alpha_max=st.alpha_max, **bound)
+        )
+    return kin, Solver(SolverConfig.paper(formulation=label, **bound))
 
 
 # -- metrics -------------------------------------------------------------------------------

@@ -2,7 +2,9 @@
 Before/after timing of singular_filter/core/solver.py against the same file at a git revision.
 
 Both versions run in one process on the same PUMA path, interleaved round by round with the
-garbage collector off, so a claimed speed-up is a ratio measured in one run:
+garbage collector off, so a claimed speed-up is a ratio measured in one run. "after" runs the
+old defaults' scheme (`SolverConfig.paper`), so the ratio compares the same arithmetic; the
+library's current defaults are timed beside it:
 
     python -m benchmarks.solver_vs_rev --rev <commit>
 """
@@ -49,9 +51,11 @@ def main(argv=None) -> int:
     x = np.array([0.01, 0.02, 0.0, 0.0, 0.1, 0.0])
     print(f'PUMA, {len(Js)} configurations x {args.rounds} rounds; median per step [µs]')
     for form in ('constant', 'variable', 'filtered'):
+        # like with like: the old defaults were the paper's scheme, SolverConfig.paper now
         solvers = {
             'before': old.Solver(old.SolverConfig(formulation=form, qdot_max=6.25)),
-            'after': current.Solver(current.SolverConfig(formulation=form, qdot_max=6.25)),
+            'after': current.Solver(current.SolverConfig.paper(formulation=form, qdot_max=6.25)),
+            'defaults': current.Solver(current.SolverConfig(formulation=form, qdot_max=6.25)),
         }
         times = {name: [] for name in solvers}
         gc.disable()
@@ -65,8 +69,13 @@ def main(argv=None) -> int:
                         times[name].append(time.perf_counter_ns() - t)
         finally:
             gc.enable()
-        before, after = (float(np.median(times[n])) / 1e3 for n in ('before', 'after'))
-        print(f'{form:10s} before {before:6.1f}  after {after:6.1f}  ratio {before / after:.2f}')
+        before, after, defaults = (
+            float(np.median(times[n])) / 1e3 for n in ('before', 'after', 'defaults')
+        )
+        print(
+            f'{form:10s} before {before:6.1f}  after {after:6.1f}  ratio {before / after:.2f}'
+            f'  (after, library defaults: {defaults:6.1f})'
+        )
     return 0
 
 

@@ -80,3 +80,23 @@ def test_a_zone_share_outside_0_1_is_refused():
     """zone_share must be a fraction strictly between 0 and 1."""
     with pytest.raises(ConfigError, match='zone_share'):
         derive_arm_defaults(PLANAR, ('vx', 'vy'), zone_share=1.0, samples=10)
+
+
+def test_exact_wrist_singularity_with_derived_settings_keeps_speeds_small_and_limited():
+    """At θ5 = 0 exactly, small commands give joint speeds within the limits and the bound."""
+    axes = ('vx', 'vy', 'vz', 'wx', 'wy', 'wz')
+    d = derive_arm_defaults(PUMA, axes, samples=600)
+    task, solver = d.task(axes), d.solver_config()
+    assert (solver.qdot_max, solver.lambda_max) == (d.qdot_max, d.lambda_max)
+    q = np.array(HOME_POSES['puma560'])
+    q[4] = 0.0  # axes 4 and 6 aligned
+    limits = PUMA.velocity_limits
+    for i in range(6):
+        ctrl = TeleopController(PUMA, ControllerConfig(solver=solver, task=task))
+        twist = np.zeros(6)
+        twist[i] = 0.001 if i < 3 else 0.001 / d.characteristic_length  # 1 mm/s in task units
+        for _ in range(20):
+            out = ctrl.update(q, twist, period=0.004)
+            x_norm = np.linalg.norm(task.twist_to_task(twist[:3], twist[3:]))
+            assert np.all(np.abs(out.qdot) <= limits * (1 + 1e-12))
+            assert np.linalg.norm(out.qdot) <= d.qdot_max * x_norm * (1 + 1e-9)

@@ -28,6 +28,7 @@ import math
 
 import numpy as np
 from singular_filter.core.errors import ConfigError
+from singular_filter.core.solver import SolverConfig
 from singular_filter.core.task_space import TaskSpace
 
 #: Share of the uniformly sampled poses inside the damping zone by construction; below the
@@ -55,6 +56,14 @@ class ArmDefaults:
     full_damping_share: float
     command_speed_at_limits: float
     samples: int
+
+    def solver_config(self, **fields) -> SolverConfig:
+        """Return `SolverConfig` with this θ̇_max and λ_max, other fields as given or default."""
+        return SolverConfig(qdot_max=self.qdot_max, lambda_max=self.lambda_max, **fields)
+
+    def task(self, axes) -> TaskSpace:
+        """Return the task space of `axes` with this characteristic length."""
+        return TaskSpace(tuple(axes), self.characteristic_length)
 
 
 def sample_poses(kin, samples: int = SAMPLES, seed: int = 0) -> np.ndarray:

@@ -43,6 +43,7 @@ Figures, per method and path:
   6-D tasks, 0.05 rad) of at some interval.
 - max ‖θ̇‖/‖ẋ_c‖ against B, and the count of intervals above B·(1 + 1e-9).
 - halted cycles: intervals with ‖θ̇‖ = 0 while ‖ẋ_c‖ > 0.
+- factorisations per cycle: mean Cholesky factorisations per interval (our solvers only).
 """
 
 from __future__ import annotations
@@ -310,6 +311,7 @@ class TrackingRow:
     bound: float
     n_over_bound: int
     halted: int
+    factorisations: float = math.nan  # Cholesky factorisations per cycle (our solvers)
 
 
 def reference_sigma_min(kin, traj: Trajectory, iterations: int = 60) -> np.ndarray:
@@ -393,6 +395,7 @@ def summarise(sim: SimResult, kin, st: Setting, ref_sigma: np.ndarray) -> Tracki
         bound=st.qdot_max,
         n_over_bound=int(np.sum(ratio > st.qdot_max * (1 + 1e-9))),
         halted=int(np.sum((sim.qdot_norm == 0.0) & (xc > 0.0))),
+        factorisations=float(np.mean(sim.factorisations)),
     )
 
 
@@ -431,16 +434,17 @@ def table(rows: list[TrackingRow]) -> str:
     out = [
         '| path | method | n in | mean err out % | peak err out % | mean err in % | '
         'peak err in % | path achieved % | final pos err mm | max ‖θ̇‖/‖ẋc‖ / B | '
-        'n > B | halted |',
-        '|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|',
+        'n > B | halted | factorisations/cycle |',
+        '|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|',
     ]
     for r in rows:
+        fact = '' if not r.factorisations > 0 else f'{r.factorisations:.3f}'
         out.append(
             f'| {r.case} | {r.method} | {r.n_inside} | {100 * r.mean_err_out:.2f} | '
             f'{100 * r.peak_err_out:.1f} | {100 * r.mean_err_in:.1f} | '
             f'{100 * r.peak_err_in:.1f} | {100 * r.path_share:.0f} | '
             f'{1e3 * r.final_pos_err_m:.1f} | {r.max_ratio / r.bound:.3g} | '
-            f'{r.n_over_bound} | {r.halted} |'
+            f'{r.n_over_bound} | {r.halted} | {fact} |'
         )
     return '\n'.join(out)
 

@@ -413,7 +413,7 @@ class Solver:
             fallback=fallback,
             factorisations=count,
             guarded=guarded,
-            sigma_hat=self._sig.copy(),
+            sigma_hat=self._sig,  # replaced, never changed in place, by the next estimate
         )
 
     def _redo(self, J, JJt, xdot, x_norm, lam, alphas, sigma_law, z, qdot, q_norm, count):
@@ -621,7 +621,8 @@ def _factor_solve(JJt, xdot, U, lam, alphas, with_u):
     """
     m = JJt.shape[0]
     A = JJt.copy()
-    A.flat[:: m + 1] += lam * lam
+    if lam > 0.0:  # λ = 0 is the budget law's usual case away from singularities
+        A.flat[:: m + 1] += lam * lam
     if alphas.any():
         Ua = U * alphas
         A += Ua @ Ua.T

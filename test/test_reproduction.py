@@ -104,6 +104,7 @@ def test_figures_are_written(summary):
         'fig8_puma_C.png',
         'fig9_sv_C.png',
         'fig10_estimate_C_mod.png',
+        'fig10_estimate_C_mod_default.png',
     ):
         data = (out / name).read_bytes()
         assert data[:8] == b'\x89PNG\r\n\x1a\n' and len(data) > 5000

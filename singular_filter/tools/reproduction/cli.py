@@ -85,6 +85,9 @@ def _write_figures(sims_by_case, output: Path) -> None:
     figures.singular_values_figure(_by_label(sims, 'filtered'), output / 'fig9_sv_C.png')
     sims, _ = sims_by_case['puma_C_modified']
     figures.estimate_figure(_by_label(sims, 'filtered'), output / 'fig10_estimate_C_mod.png')
+    figures.estimate_figure(
+        _by_label(sims, 'default'), output / 'fig10_estimate_C_mod_default.png'
+    )
 
 
 def _by_label(sims, label):

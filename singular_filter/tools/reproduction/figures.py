@@ -88,7 +88,7 @@ def estimate_figure(sim, path: Path) -> None:
     ax.legend(fontsize=8)
     ax.set_title(f'{sim.trajectory.name}: estimate of σ_min ({sim.method})')
     ax2.plot(sim.alignment)
-    ax2.set_ylabel('|û · u6|')
+    ax2.set_ylabel('‖Ûᵀu6‖ (|û · u6| for one direction)')
     ax2.set_xlabel('interval')
     ax2.set_ylim(0, 1.05)
     fig.tight_layout()

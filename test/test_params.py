@@ -139,6 +139,7 @@ CROSS_FIELD = [
         ['command_timeout', 'rate_hz'],
     ),
     ({'command_timeout': 0.2, 'stamp_max_age': 0.3}, ['stamp_max_age', 'command_timeout']),
+    ({'estimator': 'norm', 'singular_directions': 2}, ['estimator', 'singular_directions']),
 ]
 
 
@@ -158,6 +159,7 @@ def test_cross_field_rule_rejects_naming_the_parameters(update, names):
         {'qdot_max': 5.0, 'lambda_max': 0.05, 'formulation': 'constant'},
         {'rate_hz': 20.0, 'joint_state_timeout': 0.06},
         {'command_timeout': 0.3, 'stamp_max_age': 0.3},
+        {'estimator': 'norm', 'singular_directions': 1},
     ],
 )
 def test_cross_field_rules_admit_their_boundary(update):

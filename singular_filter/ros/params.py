@@ -475,6 +475,12 @@ def _cross_field_reasons(v: Mapping[str, Any]) -> list[str]:
                 f'the joint-speed bound qdot_max={v["qdot_max"]:g} would not hold near a '
                 f'singularity; raise lambda_max to >= {needed:g} or set 0 to derive it'
             )
+    if v['estimator'] != 'ritz' and v['singular_directions'] != 1:
+        reasons.append(
+            f"estimator={v['estimator']!r} (eq. 25) estimates one direction only, but "
+            f"singular_directions={v['singular_directions']}: set singular_directions to 1 "
+            "or estimator to ritz"
+        )
     period = 1.0 / float(v['rate_hz'])
     for name in ('command_timeout', 'joint_state_timeout'):
         if v[name] <= period:

@@ -27,10 +27,10 @@ steady state takes no SVD and one factorisation per cycle.
 
 Laws: ``alpha_law="budget"`` (the default) derives α and λ from the joint speed the filtered
 solution really produces: a direction of gain σ damped by d² = α² + λ² moves the joints at
-σ/(σ² + d²) per unit of its command component, not 1/σ as eq. 35 counts it. λ keeps the
-complement of Û within the bound; the budget it leaves, B²‖ẋ‖² − ‖θ̇_o‖², is shared by the
-estimated directions in proportion to their command components, and each αᵢ is eq. 14 at its
-own σ̂ᵢ with the bound βᵢ = √(B²‖ẋ‖² − ‖θ̇_o‖²)/‖Ûᵀẋ‖. docs/reproduction.md derives it.
+σ/(σ² + d²) per unit of its command component, not 1/σ as eq. 35 counts it. The bound B‖ẋ‖
+is water-filled over the estimated components and the complement of Û: parts whose undamped
+speed fits the common gain β keep d = 0, the others get eq. 14 at their own σ with the bound
+β; λ is the complement's d (see `Solver._budget_damping`; docs/reproduction.md derives it).
 
 Guard (``bound_guard``, on by default): after the solve ‖θ̇‖ is known exactly, so the bound
 B = `SolverConfig.joint_speed_bound` is checked on the result itself. If a stale estimate let
@@ -82,6 +82,9 @@ def _norm(v: np.ndarray) -> float:
 _NEGLIGIBLE = 1e-12
 # Relative slack of the bound checks: round-off in ‖θ̇‖ is not a violation.
 _SLACK = 1e-9
+# Share of the bound the budget law plans to use: the rest absorbs one cycle of estimate lag.
+# On the paper's PUMA A, 100 % re-factored in 19 % of cycles, 99 % in 1.5 %, at one point of
+# peak error (docs/reproduction.md).
 _BUDGET_SHARE = 0.99
 
 

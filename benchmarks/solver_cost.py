@@ -16,7 +16,10 @@ from the same run.
 with raw LAPACK calls (dpotrf, dpotrs), no input checks and no diagnostics: what one
 filtered step costs in Python at the least. ``default`` is ``Solver(SolverConfig(...))`` with
 only the bound set (k = 2 by default), ``default_k1`` and ``default_k3`` the same with k = 1
-and 3, ``paper`` the paper's PUMA scheme (`SolverConfig.paper`, α = 0.01).
+and 3, ``paper`` the paper's PUMA scheme (`SolverConfig.paper`, α = 0.01). ``default_flat`` is
+`FlatDefault`, the default algorithm written as one flat method without the library's checks,
+fallbacks and result record: the difference to ``default`` is the price of that structure,
+the difference to ``floor`` that of the algorithm (budget law, Ritz update, σ_o, residual).
 
 ``python -m benchmarks.solver_cost [--samples N] [--rounds R] [--robots puma560,ur5,panda]``
 """
@@ -38,7 +41,9 @@ from benchmarks import robots
 from benchmarks.baselines import KdlWdls, MoveItServoStyle, WdlsConfig
 import numpy as np
 from scipy.linalg.lapack import dpotrf, dpotrs
+from singular_filter.core.damping import budget_damping
 from singular_filter.core.solver import Solver, SolverConfig
+from singular_filter.core.subspace import ritz_update
 
 #: λ_max [m/rad] and α of the paper's PUMA runs; θ̇_max = 1/(2λ_max) (eq. 10).
 LAMBDA_MAX = 0.08
@@ -46,6 +51,7 @@ QDOT_MAX = 1.0 / (2.0 * LAMBDA_MAX)
 
 METHODS = (
     'floor',
+    'default_flat',
     'default',
     'default_k1',
     'default_k3',
@@ -127,6 +133,85 @@ class FloorFilter:
         return J.T @ Z[:, 0]
 
 
+class FlatDefault:
+    """
+    The default algorithm flattened into one method: where the library's step spends its time.
+
+    Budget law (water-filled, 99 % of the bound), k = 2 Ritz update, σ_o, the guard's check
+    and the tracking error, as `Solver(SolverConfig(...))` computes them in the steady state,
+    but with no input checks, no fallback or re-factorisation, no result record and no
+    function boundaries. Its θ̇ equals the library's along the benchmark path (`flat_deviation`).
+    """
+
+    def __init__(self, qdot_max: float, lambda_max: float) -> None:
+        self.qdot_max, self.lambda_max = qdot_max, lambda_max
+        self.U = None
+
+    def step(self, J, x):
+        if self.U is None:
+            U, s, _ = np.linalg.svd(J, full_matrices=False)
+            self.U, self.sig = U[:, ::-1][:, :2].copy(), s[::-1][:2].copy()
+            c = U[:, :-2].T @ x
+            self.sigma_o = math.sqrt(c @ c) / math.sqrt((c / s[:-2]) @ (c / s[:-2]))
+        U, m = self.U, J.shape[0]
+        x_norm = math.sqrt(x @ x)
+        s = U.T @ x
+        xo = x - U @ s
+        xo_norm = math.sqrt(xo @ xo)
+        s0, s1 = s.tolist()
+        sizes = [abs(s0), abs(s1), xo_norm]
+        sig = self.sig.tolist() + [self.sigma_o]
+        budget = (0.99 * self.qdot_max * x_norm) ** 2
+        open_ = [j for j in range(3) if sizes[j] > 1e-12 * x_norm]
+        beta = math.inf
+        while open_:
+            beta = math.sqrt(max(budget, 0.0) / sum(sizes[j] ** 2 for j in open_))
+            fits = [j for j in open_ if beta * sig[j] >= 1.0]
+            if not fits:
+                break
+            for j in fits:
+                budget -= (sizes[j] / sig[j]) ** 2
+                open_.remove(j)
+        d = [0.0, 0.0, 0.0]
+        for j in open_:
+            d[j] = budget_damping(sig[j], beta, self.lambda_max)
+        lam = d[2]
+        alphas = [min(math.sqrt(max(d[i] ** 2 - lam * lam, 0.0)), self.lambda_max) for i in (0, 1)]
+        JJt = J @ J.T
+        A = JJt.copy()
+        if lam > 0.0:
+            A.flat[:: m + 1] += lam * lam
+        if alphas[0] or alphas[1]:
+            Ua = U * np.array(alphas)
+            A += Ua @ Ua.T
+        c, _ = dpotrf(A, lower=0, clean=0, overwrite_a=1)
+        rhs = np.empty((m, 3))
+        rhs[:, 0], rhs[:, 1:] = x, U
+        Z, _ = dpotrs(c, rhs, lower=0, overwrite_b=1)
+        z, W = Z[:, 0], Z[:, 1:]
+        self.U, self.sig = ritz_update(JJt, W)
+        zo = z - W @ s
+        so_sq = xo_norm / math.sqrt(zo @ zo) - lam * lam
+        self.sigma_o = max(math.sqrt(max(so_sq, 0.0)), float(self.sig[-1]))
+        qdot = J.T @ z
+        self.over = math.sqrt(qdot @ qdot) > self.qdot_max * x_norm * (1 + 1e-9)
+        r = x - J @ qdot
+        self.error = math.sqrt(r @ r) / x_norm
+        return qdot
+
+
+def flat_deviation(name: str = 'ur5', samples: int = 1000) -> float:
+    """Return max |θ̇_flat − θ̇_default| [rad/s] along the benchmark path (0 up to round-off)."""
+    kin = robots.load(name)
+    qs, xs = joint_path(kin, robots.home(name), samples), commands(samples)
+    flat, lib = make_stepper('default_flat', kin), make_stepper('default', kin)
+    worst = 0.0
+    for q, x in zip(qs, xs):
+        J = kin.forward_and_jacobian(q)[2]
+        worst = max(worst, float(np.max(np.abs(flat.step(J, x) - lib.step(J, x).qdot))))
+    return worst
+
+
 def make_stepper(method: str, kin) -> Callable:
     """Return a fresh stepper for `method` (MoveIt-style recomputes J at a perturbed q)."""
     if method == 'moveit_style':
@@ -135,6 +220,8 @@ def make_stepper(method: str, kin) -> Callable:
         return KdlWdls(WdlsConfig.from_qdot_max(QDOT_MAX))
     if method == 'floor':
         return FloorFilter(QDOT_MAX)
+    if method == 'default_flat':
+        return FlatDefault(QDOT_MAX, LAMBDA_MAX)
     bound = {'qdot_max': QDOT_MAX, 'lambda_max': LAMBDA_MAX}
     if method == 'default':
         return Solver(SolverConfig(**bound))
@@ -255,9 +342,14 @@ def ratios(rows: list[CostRow]) -> str:
     by = {(r.robot, r.method): r.median_us for r in rows}
     out = []
     for robot in dict.fromkeys(r.robot for r in rows):
-        d, f, k1 = (by.get((robot, m)) for m in ('default', 'floor', 'default_k1'))
+        d, f, k1, flat = (
+            by.get((robot, m)) for m in ('default', 'floor', 'default_k1', 'default_flat')
+        )
         if d and f and k1:
-            out.append(f'{robot}: default/floor = {d / f:.2f}, k=2/k=1 = {d / k1:.2f}')
+            line = f'{robot}: default/floor = {d / f:.2f}, k=2/k=1 = {d / k1:.2f}'
+            if flat:
+                line += f', default_flat/floor = {flat / f:.2f}'
+            out.append(line)
     return '; '.join(out)
 
 
@@ -271,6 +363,7 @@ def main(argv=None) -> int:
     rows = measure(tuple(args.robots.split(',')), samples=args.samples, rounds=args.rounds)
     print(table(rows))
     print(ratios(rows))
+    print(f'default_flat vs default, max |Δθ̇| along the UR5 path: {flat_deviation():.3g} rad/s')
     return 0
 
 

@@ -47,6 +47,12 @@ def _cross_field_reasons(v: Mapping[str, Any]) -> list[str]:
                 f'would not hold near a singularity; raise lambda_max to >= {needed:g} or '
                 'set 0 to derive it'
             )
+    if v['estimator'] != 'ritz' and v['singular_directions'] != 1:
+        reasons.append(
+            f'estimator={v["estimator"]!r} (eq. 25) estimates one direction only, but '
+            f'singular_directions={v["singular_directions"]}: set singular_directions to 1 '
+            'or estimator to ritz'
+        )
     period = 1.0 / float(v['rate_hz'])
     for name in ('command_timeout', 'joint_state_timeout'):
         if v[name] <= period:
@@ -99,6 +105,7 @@ def solver_config(values: Mapping[str, Any]) -> SolverConfig:
         residual_max=float(v['residual_max']),
         kappa_max=float(v['kappa_max']),
         estimator=v['estimator'],
+        directions=int(v['singular_directions']),
         same_cycle_correction=bool(v['same_cycle_correction']),
     ).validate()
 

@@ -1,16 +1,17 @@
 """
-Damping-zone share per arm: the shipped settings against those derived from the arm.
+Damping-zone share per arm: the settings shipped before against those derived from the arm.
 
     python -m benchmarks.damping_zone [--samples N]
 
-For each arm (PUMA 560 with config/puma560.yaml, the planar 2-link with
-config/planar_2link.yaml, UR5 with config/ur5.yaml, Panda from example-robot-data with the
-node's defaults and L = 0.2 m) the share of poses drawn uniformly within the joint limits that
-lie inside the damping zone σ_min < 1/θ̇_max, and the share at full damping
-σ_min < 1/(2θ̇_max), with the shipped L and θ̇_max, then with `derive_arm_defaults`
-(L = reach, θ̇_max = 1/σ_z with σ_z the 10 % quantile). The shares are measured on a fresh
-sample (another seed than the derivation's), so the derived row shows what the construction
-generalises to, not its own quantile back.
+For each arm (PUMA 560 with the paper's settings, now config/puma560_paper.yaml; the planar
+2-link with config/planar_2link_paper.yaml; UR5 with the earlier config/ur5.yaml, L = 0.2 m;
+Panda from example-robot-data with the earlier node defaults and L = 0.2 m) the share of
+poses drawn uniformly within the joint limits that lie inside the damping zone
+σ_min < 1/θ̇_max, and the share at full damping σ_min < 1/(2θ̇_max), with those L and
+θ̇_max, then with `derive_arm_defaults`, the node's default (L = reach, θ̇_max = 1/σ_z with
+σ_z the 10 % quantile). The shares are measured on a fresh sample (another seed than the
+derivation's), so the derived row shows what the construction generalises to, not its own
+quantile back.
 
 Then, at each arm's home pose, the tool's response to axis-aligned 2 cm/s linear and
 0.1 rad/s angular twists held for 2 s, through the core controller at 250 Hz (velocity
@@ -23,7 +24,6 @@ from __future__ import annotations
 
 import argparse
 import math
-from pathlib import Path
 import sys
 
 from benchmarks import robots
@@ -35,34 +35,19 @@ from singular_filter.core.models import HOME_POSES
 from singular_filter.core.presets import derive_arm_defaults, sample_poses, zone_shares
 from singular_filter.core.solver import SolverConfig
 from singular_filter.core.task_space import TaskSpace
-from singular_filter.ros import filter_params
-import yaml
 
-CONFIG = Path(__file__).resolve().parents[1] / 'config'
 ARMS = {
-    # name: (kinematics loader, task axes, shipped config file or None for the node defaults)
-    'puma560': (lambda: robots.load('puma560'), 'vx,vy,vz,wx,wy,wz', 'puma560.yaml'),
+    # name: (kinematics loader, task axes, (L [m], qdot_max [rad/m]) shipped before issue 8:
+    # the paper's values, now config/*_paper.yaml, and config/ur5.yaml's L = 0.2 m)
+    'puma560': (lambda: robots.load('puma560'), 'vx,vy,vz,wx,wy,wz', (1.0, 6.25)),
     'planar_2link': (
         lambda: ArmKinematics.from_builtin('planar_2link'),
         'vx,vy',
-        'planar_2link.yaml',
+        (1.0, 2.0),
     ),
-    'ur5': (lambda: robots.load('ur5'), 'vx,vy,vz,wx,wy,wz', 'ur5.yaml'),
-    'panda': (lambda: robots.load('panda'), 'vx,vy,vz,wx,wy,wz', None),
+    'ur5': (lambda: robots.load('ur5'), 'vx,vy,vz,wx,wy,wz', (0.2, 6.25)),
+    'panda': (lambda: robots.load('panda'), 'vx,vy,vz,wx,wy,wz', (0.2, 6.25)),
 }
-PANDA_LENGTH = 0.2  # m, as in the issue's measurement (no shipped Panda config)
-
-
-def shipped(config_file) -> tuple[float, float]:
-    """Return (L, qdot_max) of a shipped config file, node defaults for what it omits."""
-    values = {'characteristic_length': filter_params.SPEC_BY_NAME['characteristic_length'].default}
-    values['max_joint_speed_ratio'] = filter_params.SPEC_BY_NAME['max_joint_speed_ratio'].default
-    if config_file is None:
-        values['characteristic_length'] = PANDA_LENGTH
-    else:
-        text = yaml.safe_load((CONFIG / config_file).read_text())
-        values.update(text['/**/singular_filter']['ros__parameters'])
-    return float(values['characteristic_length']), float(values['max_joint_speed_ratio'])
 
 
 HOME = {'planar_2link': np.array(HOME_POSES['planar_2link'])}
@@ -105,15 +90,14 @@ def twists(axes: str) -> list[tuple[str, np.ndarray]]:
 
 
 def run(samples: int = 2000) -> list[dict]:
-    """One row per arm and settings (shipped, derived): shares and home-pose response."""
+    """One row per arm and settings (previous, derived): shares and home-pose response."""
     rows = []
-    for name, (load, axes, config_file) in ARMS.items():
+    for name, (load, axes, (previous_length, previous_qdot_max)) in ARMS.items():
         kin = load()
         fresh = sample_poses(kin, samples, seed=1)
         derived = derive_arm_defaults(kin, axes.split(','), samples=samples, seed=0)
-        shipped_length, shipped_qdot_max = shipped(config_file)
         for label, length, qdot_max, lam in (
-            ('shipped', shipped_length, shipped_qdot_max, None),
+            ('previous', previous_length, previous_qdot_max, None),
             ('derived', derived.characteristic_length, derived.qdot_max, derived.lambda_max),
         ):
             task = TaskSpace.parse(axes, length)

@@ -1,7 +1,6 @@
-# singular_filter on the built-in two-link planar arm of the paper's Figure 2
-# (links 1.10 m and 1.00 m, motion in the base x-y plane).
-# The paper's 2-link settings converted from cm to m: normalised solution norm 0.02 rad/cm
-# = 2 rad/m, so eq. 10 gives lambda_max = 1/(2*2) = 0.25 m/rad (the paper's 25 cm/rad).
+# singular_filter on the built-in two-link planar arm of the paper's Figure 2 (links 1.10 m
+# and 1.00 m, motion in the base x-y plane), with the library's defaults: the bound derived
+# from the arm at start-up (logged). config/planar_2link_paper.yaml holds the paper's.
 #   ros2 run singular_filter filter_node --ros-args --params-file config/planar_2link.yaml
 /**/singular_filter:
   ros__parameters:
@@ -9,12 +8,4 @@
     base_frame: base_link
     tip_frame: tool
     task_axes: "vx,vy"             # two joints: only the planar linear velocity
-    formulation: filtered
-    damping_law: joint_speed
-    max_joint_speed_ratio: 2.0                  # rad/m
-    lambda_max: 0.0                # 0 = derive from eq. 10 (0.25 m/rad)
-    alpha_law: joint_speed         # alpha from eq. 14 at the estimated sigma_min, as in the paper
-    same_cycle_correction: true   # ours: keeps the joint-speed bound where the paper's
-                                  # one-cycle lag does not (docs/reproduction.md)
-    alpha_max: 0.0                 # 0 = the lambda_max in force
     rate_hz: 250.0

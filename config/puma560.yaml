@@ -1,5 +1,7 @@
-# singular_filter on the built-in PUMA 560 (Maciejewski & Klein 1988, Table I).
-# Solver settings of the paper's PUMA simulations (section VI): lambda_max 0.08, alpha 0.01.
+# singular_filter on the built-in PUMA 560 (Maciejewski & Klein 1988, Table I), with the
+# library's defaults: the joint-speed bound and the characteristic length derived from the
+# arm at start-up (logged; 75 rad/m and 0.93 m), so only 10 % of its poses are damped.
+# config/puma560_paper.yaml holds the paper's own settings.
 #   ros2 run singular_filter filter_node --ros-args --params-file config/puma560.yaml
 /**/singular_filter:
   ros__parameters:
@@ -7,16 +9,6 @@
     base_frame: base_link
     tip_frame: tool
     task_axes: "vx,vy,vz,wx,wy,wz"
-    characteristic_length: 1.0     # m; the paper's unscaled Jacobian
-    formulation: filtered
-    damping_law: joint_speed
-    max_joint_speed_ratio: 6.25                 # rad/m; eq. 10 gives lambda_max = 1/(2*6.25) = 0.08 m/rad
-    lambda_max: 0.08               # m/rad, the paper's value (equal to the eq. 10 value)
-    alpha_law: constant            # the paper's PUMA runs use a fixed filter gain
-    same_cycle_correction: true   # ours: keeps the joint-speed bound where the paper's
-                                  # one-cycle lag does not (docs/reproduction.md)
-    alpha_max: 0.01                # m/rad
     rate_hz: 250.0
     command_timeout: 0.75          # s; teleop_twist_keyboard key-repeat delay (see README)
     joint_state_timeout: 0.1
-    velocity_limit_scale: 1.0

@@ -1,37 +1,56 @@
 """The demo scenario checked with the ROS-free core: home poses and what the scripts do."""
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 import pytest
+from singular_filter.core.controller import TeleopController
 from singular_filter.core.errors import ConfigError
 from singular_filter.core.kinematics import ArmKinematics
 from singular_filter.core.models import HOME_POSES
-from singular_filter.core.solver import Solver, SolverConfig
-from singular_filter.ros.filter_params import SPEC_BY_NAME
+from singular_filter.ros import filter_config
 from singular_filter.tools.demo_scenario import get_script, SCRIPTS, TwistSegment
 
-#: the filter node's default bound, so the check matches what the demo runs
-QDOT_MAX = SPEC_BY_NAME['max_joint_speed_ratio'].default
 DT = 1.0 / 250.0
 
 
-def _run(script, formulation, rows):
-    """Open-loop Euler integration of the solver's joint speeds along the script."""
+class Run(NamedTuple):
+    """One integrated script: poses, speeds, task-unit command norms, bound, velocity scales."""
+
+    kin: ArmKinematics
+    qs: np.ndarray
+    speeds: np.ndarray
+    cmd: np.ndarray
+    bound: float
+    velocity_scales: np.ndarray
+
+
+def _run(script, formulation, axes):
+    """
+    Integrate the joint speeds of the node's own cycle along the script (open loop, Euler).
+
+    The controller gets the filter node's default configuration for the script's arm (the
+    bound and L derived from the arm, the velocity limits), so the check matches the demo.
+    """
     kin = ArmKinematics.from_builtin(script.robot_model)
-    solver = Solver(SolverConfig(formulation=formulation, qdot_max=QDOT_MAX))
+    values = {'robot_model': script.robot_model, 'formulation': formulation, 'task_axes': axes}
+    config = filter_config.build_config(values, kin)
+    controller = TeleopController(kin, config)
     q = np.array(HOME_POSES[script.robot_model])
     qs, speeds, cmd_norms = [q.copy()], [], []
+    scales = []
     t = 0.0
     while (seg := script.twist_at(t)) is not None:
-        xdot = np.r_[seg.linear, seg.angular][rows]
-        out = solver.step(kin.jacobian(q)[rows], xdot)
+        out = controller.update(q, np.r_[seg.linear, seg.angular], 'base', DT, 0.0)
         q = q + out.qdot * DT
         qs.append(q.copy())
         speeds.append(out.qdot)
-        cmd_norms.append(np.linalg.norm(xdot))
+        scales.append(out.velocity_scale)
+        cmd_norms.append(np.linalg.norm(config.task.twist_to_task(seg.linear, seg.angular)))
         t += DT
-    return kin, np.array(qs), np.array(speeds), np.array(cmd_norms)
+    bound = config.solver.joint_speed_bound
+    return Run(kin, np.array(qs), np.array(speeds), np.array(cmd_norms), bound, np.array(scales))
 
 
 def _sign_changes(x):
@@ -78,28 +97,27 @@ def test_wrist_script_crosses_theta5_with_the_filter_but_blows_up_the_pseudoinve
     """
     script = get_script('wrist_singularity')
     j5 = 4
-    kin, qs, speeds, cmd = _run(script, 'filtered', slice(None))
+    kin, qs, speeds, cmd, bound, _ = _run(script, 'filtered', 'vx,vy,vz,wx,wy,wz')
     assert _sign_changes(qs[:, j5]) == 2
     assert np.all(qs >= kin.lower) and np.all(qs <= kin.upper)
     norms = np.linalg.norm(speeds, axis=1)
-    bound = SolverConfig(qdot_max=QDOT_MAX).joint_speed_bound
-    # the estimate lags one cycle, so allow 5 % over the exact-sigma bound
-    assert np.all(norms <= 1.05 * bound * cmd + 1e-12)
-    assert np.all(np.abs(speeds) <= kin.velocity_limits)
+    # the bound guard checks the bound on each result, so it holds exactly
+    assert np.all(norms <= bound * cmd * (1 + 1e-9) + 1e-12)
+    assert np.all(np.abs(speeds) <= kin.velocity_limits * (1 + 1e-12))
 
-    _, qs_p, speeds_p, _ = _run(script, 'pseudoinverse', slice(None))
-    assert np.max(np.abs(speeds_p) / kin.velocity_limits) > 2.0
-    assert _sign_changes(qs_p[:, j5]) == 0  # it flips the wrist instead of crossing
+    pinv = _run(script, 'pseudoinverse', 'vx,vy,vz,wx,wy,wz')
+    # the controller scales it into the velocity limits: it asked for more than twice them
+    assert np.min(pinv.velocity_scales) < 0.5
+    assert _sign_changes(pinv.qs[:, j5]) == 0  # it flips the wrist instead of crossing
 
 
 def test_reach_script_drives_the_two_link_arm_into_its_elbow_singularity():
     """reach_out takes the 2-link elbow to within a few degrees of theta_2 = 0 under the filter."""
     script = get_script('reach_out')
-    kin, qs, speeds, cmd = _run(script, 'filtered', [0, 1])
+    kin, qs, speeds, cmd, bound, _ = _run(script, 'filtered', 'vx,vy')
     assert np.min(np.abs(qs[:, 1])) < math.radians(5.0)
     assert np.all(np.isfinite(speeds))
-    bound = SolverConfig(qdot_max=QDOT_MAX).joint_speed_bound
-    assert np.all(np.linalg.norm(speeds, axis=1) <= 1.05 * bound * cmd + 1e-12)
+    assert np.all(np.linalg.norm(speeds, axis=1) <= bound * cmd * (1 + 1e-9) + 1e-12)
 
 
 def test_every_script_names_a_known_model_and_joint():

@@ -195,7 +195,7 @@ def test_parameter_storm_while_moving(ros):
         assert result.successful == accepted, (name, value, result.reason)
     assert rig.node.values == expected
     assert rig.node.controller.config == filter_config.build_config(
-        expected, rig.node.kinematics.n
+        expected, rig.node.kinematics
     )
     ros.spin_for(0.1)
     assert_safe(rig)

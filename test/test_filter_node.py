@@ -165,7 +165,7 @@ class Rig:
     def reference(self):
         """Return a fresh TeleopController with the node's current model and configuration."""
         kin = robot_params.load_kinematics(self.node.values)
-        return TeleopController(kin, filter_config.build_config(self.node.values, kin.n))
+        return TeleopController(kin, filter_config.build_config(self.node.values, kin))
 
 
 def replay_matches(events, controller):
@@ -230,7 +230,7 @@ def test_commands_are_ordered_as_joint_names(ros):
     assert rig.moving()
     assert np.array_equal(rig.calls[-1][0], [Q_FREE[n] for n in order])
     kin = robot_params.load_kinematics({})  # chain order joint1..joint6
-    ref = TeleopController(kin, filter_config.build_config({}, kin.n))
+    ref = TeleopController(kin, filter_config.build_config({}, kin))
     perm = [kin.joint_names.index(n) for n in order]  # order[i] == kin.joint_names[perm[i]]
     for q, twist, frame, out, timing in rig.calls:
         q_chain = np.empty_like(q)
@@ -257,7 +257,8 @@ def test_filter_state_and_diagnostics_carry_the_core_values(ros):
 
     Near the wrist singularity the diagnostics say so at WARN level.
     """
-    rig = Rig(ros, {'diagnostics_period': 0.2}, q=Q_WRIST)
+    # the paper's bound: the derived one (75 rad/m) damps only much closer to theta5 = 0
+    rig = Rig(ros, {'diagnostics_period': 0.2, 'max_joint_speed_ratio': 6.25}, q=Q_WRIST)
     # A rotation about x that the wrist near theta5 = 0 cannot follow: the budget laws track
     # a pure translation there within 1 %, and then no warning is the right answer.
     rig.twist = ((0.0, 0.05, 0.0), (0.05, 0.0, 0.0))
@@ -391,7 +392,7 @@ def test_descriptors_come_from_the_table(ros):
 @pytest.mark.parametrize(
     'values,needle',
     [
-        ({'lambda_max': 0.01}, 'lambda_max'),  # cross-field rule (eq. 10)
+        ({'lambda_max': 0.001}, 'lambda_max'),  # below eq. 10 for the derived bound
         ({'formulation': 'magic'}, 'formulation'),  # choices
         ({'stamp_max_age': 5.0}, 'stamp_max_age'),  # exceeds command_timeout
         ({'max_joint_speed_ratio': 'fast'}, 'max_joint_speed_ratio'),  # not a number
@@ -461,7 +462,7 @@ def test_params_file_with_wildcard_node_name(ros):
     [
         (['-p', 'robot_model:=no_such_model'], 'robot_model'),
         (['-p', 'robot_model:=planar_2link'], 'task_axes'),  # 6 task axes, 2 joints
-        (['-p', 'lambda_max:=0.01'], 'lambda_max'),
+        (['-p', 'lambda_max:=0.001'], 'lambda_max'),
         (['-p', 'tip_frame:=no_such_link'], 'tip_frame'),
         (['-p', "robot_description:=<robot name='x'><link"], 'robot_description'),
     ],

@@ -134,10 +134,10 @@ def test_sim_launch_drives_the_builtin_arm_and_ctrl_c_ends_cleanly(env, domain, 
         assert len(run_.commands[-1][1].data) == joints.n
         got = run(
             ['ros2', 'param', 'get', '--no-daemon', '--timeout', '15', '/singular_filter',
-             'max_joint_speed_ratio'],
+             'base_frame'],
             run_.env,
         )  # fmt: skip
-        assert 'Double value is: 6.25' in got.output, got  # config/puma560.yaml
+        assert 'String value is: base_link' in got.output, got  # config/puma560.yaml
         run_.ctrl_c()
         run_.assert_clean_exit(['filter_node', 'simulator_node'])
     finally:

@@ -12,12 +12,15 @@ import sysconfig
 import pytest
 from singular_filter.core.damping import lambda_max_from_qdot_max
 from singular_filter.core.errors import ConfigError, ModelError
+from singular_filter.core.kinematics import ArmKinematics
+from singular_filter.core.presets import derive_arm_defaults
 from singular_filter.ros import filter_config, filter_params, param_schema, robot_params
 from singular_filter.tools import param_docs
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / 'config'
+PUMA = ArmKinematics.from_builtin('puma560')
 UR5_URDF = (
     Path(sysconfig.get_paths()['purelib'])
     / 'cmeel.prefix'
@@ -211,7 +214,7 @@ def test_build_config_carries_every_value():
         'damping_law': 'residual',
         'residual_max': 0.1,
     }
-    cfg = filter_config.build_config(values, 6)
+    cfg = filter_config.build_config(values, PUMA)
     assert cfg.task.axes == ('vx', 'vy', 'wz') and cfg.task.characteristic_length == 0.3
     assert (cfg.twist_scale_linear, cfg.twist_scale_angular) == (0.5, 2.0)
     assert cfg.velocity_limits == (1.0, 2.0, 3.0, 4.0, 5.0, 6.0)
@@ -222,21 +225,47 @@ def test_build_config_carries_every_value():
         'residual',
         0.1,
     )
-    assert filter_config.build_config({}, 6).velocity_limits is None  # empty list: URDF limits
+    assert filter_config.build_config({}, PUMA).velocity_limits is None  # empty list: URDF limits
 
 
 @pytest.mark.parametrize(
     'update,n,name',
     [
-        ({}, 2, 'task_axes'),  # 6 axes, 2 joints
-        ({'velocity_limits': [1.0, 1.0]}, 6, 'velocity_limits'),
-        ({'max_joint_speed_ratio': 5.0, 'lambda_max': 0.05}, 6, 'lambda_max'),
+        ({}, 'planar_2link', 'task_axes'),  # 6 axes, 2 joints
+        ({'velocity_limits': [1.0, 1.0]}, 'puma560', 'velocity_limits'),
+        ({'max_joint_speed_ratio': 5.0, 'lambda_max': 0.05}, 'puma560', 'lambda_max'),
+        ({'lambda_max': 1e-4}, 'puma560', 'lambda_max'),  # below eq. 10 for the derived bound
     ],
 )
 def test_build_config_rejects_naming_the_parameter(update, n, name):
-    """Rules that need the joint count (and every validate rule) raise ConfigError by name."""
+    """Rules that need the arm (and every validate rule) raise ConfigError by name."""
     with pytest.raises(ConfigError, match=name):
-        filter_config.build_config(update, n)
+        filter_config.build_config(update, ArmKinematics.from_builtin(n))
+
+
+def test_zero_means_derived_from_the_arm():
+    """Check that 0 for the bound and L gives derive_arm_defaults' values, and given ones stay."""
+    derived = derive_arm_defaults(PUMA)
+    cfg = filter_config.build_config({}, PUMA)
+    assert cfg.solver.qdot_max == derived.qdot_max
+    assert cfg.task.characteristic_length == derived.characteristic_length
+    assert cfg.solver.lambda_cap == pytest.approx(derived.lambda_max)
+    given = filter_config.build_config(
+        {'max_joint_speed_ratio': 6.25, 'characteristic_length': 0.5}, PUMA
+    )
+    assert (given.solver.qdot_max, given.task.characteristic_length) == (6.25, 0.5)
+    only_length = filter_config.build_config({'characteristic_length': 0.5}, PUMA)
+    expected = derive_arm_defaults(PUMA, characteristic_length=0.5).qdot_max
+    assert only_length.solver.qdot_max == expected
+
+
+def test_small_nonzero_bound_or_length_is_refused():
+    """Check that values between 0 (derive) and the smallest sensible value are refused."""
+    assert filter_config.validate({'max_joint_speed_ratio': 1e-3})
+    assert filter_config.validate({'characteristic_length': 1e-4})
+    assert (
+        filter_config.validate({'max_joint_speed_ratio': 0.0, 'characteristic_length': 0.0}) == []
+    )
 
 
 def test_model_source_prefers_robot_description():
@@ -249,7 +278,7 @@ def test_default_model_loads_with_default_config():
     """The defaults describe a usable arm: the PUMA 560 with six joints and a full 6-D task."""
     kin = robot_params.load_kinematics({})
     assert kin.n == 6 and (kin.base_frame, kin.tip_frame) == ('base_link', 'tool')
-    filter_config.build_config({}, kin.n)
+    filter_config.build_config({}, kin)
 
 
 def test_bad_model_names_the_parameter():
@@ -269,14 +298,16 @@ def _yaml_params(name):
     return node['ros__parameters']
 
 
-@pytest.mark.parametrize('name', ['puma560.yaml', 'planar_2link.yaml'])
+@pytest.mark.parametrize(
+    'name', ['puma560.yaml', 'planar_2link.yaml', 'puma560_paper.yaml', 'planar_2link_paper.yaml']
+)
 def test_builtin_config_files_are_valid(name):
     """The built-in robots' YAML files hold only known parameters and build a config."""
     values = _yaml_params(name)
     assert set(values) <= set(filter_params.SPEC_BY_NAME)
     assert filter_config.validate(values) == []
     kin = robot_params.load_kinematics(values)
-    filter_config.build_config(values, kin.n)
+    filter_config.build_config(values, kin)
 
 
 def test_ur5_config_needs_a_urdf_and_works_with_one():
@@ -291,7 +322,7 @@ def test_ur5_config_needs_a_urdf_and_works_with_one():
     assert filter_config.validate(values) == []
     kin = robot_params.load_kinematics(values)
     assert list(kin.joint_names) == values['joint_names']
-    filter_config.build_config(values, kin.n)
+    filter_config.build_config(values, kin)
 
 
 # ------------------------------------------------------------------ README table

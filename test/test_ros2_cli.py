@@ -27,7 +27,7 @@ FILTER = '/singular_filter'
 #: a double parameter with a range, used for the accepted and refused ``ros2 param set``
 GAIN = 'max_joint_speed_ratio'
 #: the configuration the filter runs with here, as installed by colcon
-CONFIG = 'puma560.yaml'
+CONFIG = 'puma560_paper.yaml'  # it sets the bound, so a refused set can be checked against it
 #: discovery of a new participant takes 3-5 s on a loaded 2-core machine
 DISCOVERY = 30.0
 

@@ -3,28 +3,57 @@ Checking a set of filter-node parameter values, and turning it into the core's c
 
 :func:`validate` gives every reason a set is unusable (per-field and cross-field) in one
 place, so a rejected ``ros2 param set`` names all of them and leaves the old set in force;
-:func:`build_config` gives the :class:`~singular_filter.core.controller.ControllerConfig`.
+:func:`build_config` gives the :class:`~singular_filter.core.controller.ControllerConfig`
+for an arm, after :func:`resolve` has replaced the "derive" zeros of
+``max_joint_speed_ratio`` and ``characteristic_length`` by the values
+:func:`~singular_filter.core.presets.derive_arm_defaults` computes from that arm.
 """
 
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import Any, Mapping
 
 from singular_filter.core.controller import ControllerConfig
 from singular_filter.core.damping import lambda_max_from_qdot_max
 from singular_filter.core.errors import ConfigError
+from singular_filter.core.kinematics import ArmKinematics
+from singular_filter.core.presets import ArmDefaults, derive_arm_defaults
 from singular_filter.core.solver import SolverConfig
 from singular_filter.core.task_space import TaskSpace
-from singular_filter.ros.filter_params import SPECS
+from singular_filter.ros.filter_params import DERIVE, SPECS
 from singular_filter.ros.param_schema import check_fields, defaults
 from singular_filter.ros.robot_params import robot_reasons
+
+
+def _lambda_reasons(v: Mapping[str, Any]) -> list[str]:
+    """Eq. 10's rule: lambda_max, when given, must be enough for the bound in force."""
+    if (
+        v['damping_law'] != 'joint_speed'
+        or v['formulation'] in ('pseudoinverse', 'constant')
+        or not v['lambda_max'] > 0.0
+    ):
+        return []
+    ratio = float(v['max_joint_speed_ratio'])
+    needed = lambda_max_from_qdot_max(ratio)
+    if v['lambda_max'] >= needed:
+        return []
+    return [
+        f'lambda_max={v["lambda_max"]:g} is below 1/(2*max_joint_speed_ratio)='
+        f'{needed:g} (eq. 10): the joint-speed bound max_joint_speed_ratio={ratio:g} '
+        f'would not hold near a singularity; raise lambda_max to >= {needed:g} or '
+        'set 0 to derive it'
+    ]
 
 
 def _cross_field_reasons(v: Mapping[str, Any]) -> list[str]:
     """Rules that involve several parameters; ``v`` has passed the per-field checks."""
     reasons = robot_reasons(v)
+    for name, low in (('max_joint_speed_ratio', 1e-2), ('characteristic_length', 1e-3)):
+        if v[name] != DERIVE and v[name] < low:
+            reasons.append(f'{name}={v[name]:g} must be 0 (derive from the arm) or >= {low:g}')
     try:
-        TaskSpace.parse(v['task_axes'], float(v['characteristic_length']))
+        TaskSpace.parse(v['task_axes'], float(v['characteristic_length'] or 1.0))
     except ConfigError as exc:
         reasons.append(f'task_axes={v["task_axes"]!r}: {exc}')
     bad_limits = [x for x in v['velocity_limits'] if not (float(x) > 0.0)]
@@ -33,20 +62,8 @@ def _cross_field_reasons(v: Mapping[str, Any]) -> list[str]:
             f'velocity_limits={list(v["velocity_limits"])} must all be > 0 '
             f"(got {bad_limits}); leave it out to use the URDF's limits"
         )
-    if (
-        v['damping_law'] == 'joint_speed'
-        and v['formulation'] not in ('pseudoinverse', 'constant')
-        and v['lambda_max'] > 0.0
-    ):
-        ratio = float(v['max_joint_speed_ratio'])
-        needed = lambda_max_from_qdot_max(ratio)
-        if v['lambda_max'] < needed:
-            reasons.append(
-                f'lambda_max={v["lambda_max"]:g} is below 1/(2*max_joint_speed_ratio)='
-                f'{needed:g} (eq. 10): the joint-speed bound max_joint_speed_ratio={ratio:g} '
-                f'would not hold near a singularity; raise lambda_max to >= {needed:g} or '
-                'set 0 to derive it'
-            )
+    if v['max_joint_speed_ratio'] != DERIVE:
+        reasons += _lambda_reasons(v)
     if v['estimator'] != 'ritz' and v['singular_directions'] != 1:
         reasons.append(
             f'estimator={v["estimator"]!r} (eq. 25) estimates one direction only, but '
@@ -92,9 +109,53 @@ def _complete(values: Mapping[str, Any]) -> dict[str, Any]:
     return {**defaults(SPECS), **values}
 
 
-def solver_config(values: Mapping[str, Any]) -> SolverConfig:
-    """Return the :class:`SolverConfig` of a parameter set (0 -> None for the derived caps)."""
+@lru_cache(maxsize=16)
+def _arm_defaults(
+    kinematics: ArmKinematics, axes: tuple[str, ...], share: float, length: float | None
+) -> ArmDefaults:
+    # 2000 poses, about 40 ms: cached, so a parameter change that keeps these is free
+    return derive_arm_defaults(kinematics, axes, share, characteristic_length=length)
+
+
+def arm_defaults(values: Mapping[str, Any], kinematics: ArmKinematics) -> ArmDefaults:
+    """Return the settings derived from the arm for a parameter set (axes, zone share, L)."""
+    v = {**defaults(SPECS), **values}
+    axes = TaskSpace.parse(v['task_axes'], 1.0).axes
+    length = float(v['characteristic_length']) or None
+    return _arm_defaults(kinematics, axes, float(v['damping_zone_share']), length)
+
+
+def resolve(values: Mapping[str, Any], kinematics: ArmKinematics) -> dict[str, Any]:
+    """
+    Return the values in force: 0 ("derive") replaced by what the arm gives.
+
+    ``characteristic_length`` 0 becomes the arm's reach; ``max_joint_speed_ratio`` 0 becomes
+    1/sigma_z, sigma_z the ``damping_zone_share`` quantile of sigma_min over poses drawn
+    within the joint limits (with the given or derived L). Raises ConfigError from
+    :func:`validate`, and for a given lambda_max too small for the derived bound.
+    """
     v = _complete(values)
+    if v['max_joint_speed_ratio'] == DERIVE or v['characteristic_length'] == DERIVE:
+        derived = arm_defaults(v, kinematics)
+        if v['characteristic_length'] == DERIVE:
+            v['characteristic_length'] = derived.characteristic_length
+        if v['max_joint_speed_ratio'] == DERIVE:
+            v['max_joint_speed_ratio'] = derived.qdot_max
+            reasons = _lambda_reasons(v)
+            if reasons:
+                raise ConfigError('; '.join(reasons) + ' (the bound derived from the arm)')
+    return v
+
+
+def solver_config(values: Mapping[str, Any]) -> SolverConfig:
+    """
+    Return the :class:`SolverConfig` of a resolved parameter set (0 -> None for the caps).
+
+    ``max_joint_speed_ratio`` must be resolved (not 0): see :func:`resolve`.
+    """
+    v = _complete(values)
+    if v['max_joint_speed_ratio'] == DERIVE:
+        raise ConfigError('max_joint_speed_ratio=0 means "derive from the arm": resolve first')
     return SolverConfig(
         formulation=v['formulation'],
         damping_law=v['damping_law'],
@@ -110,15 +171,16 @@ def solver_config(values: Mapping[str, Any]) -> SolverConfig:
     ).validate()
 
 
-def build_config(values: Mapping[str, Any], n: int) -> ControllerConfig:
+def build_config(values: Mapping[str, Any], kinematics: ArmKinematics) -> ControllerConfig:
     """
-    Build the core's :class:`ControllerConfig` for an arm of ``n`` joints.
+    Build the core's :class:`ControllerConfig` for an arm.
 
     Raises ConfigError whose message lists every reason (the same reasons as
-    :func:`validate`, plus those that need ``n``: more task axes than joints, a
+    :func:`validate`, plus those that need the arm: more task axes than joints, a
     ``velocity_limits`` list of the wrong length, and any rule of ``ControllerConfig.validate``).
     """
-    v = _complete(values)
+    v = resolve(values, kinematics)
+    n = kinematics.n
     task = TaskSpace.parse(v['task_axes'], float(v['characteristic_length']))
     task.validate_for(n)
     limits = [float(x) for x in v['velocity_limits']]

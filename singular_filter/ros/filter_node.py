@@ -161,7 +161,7 @@ class FilterNode(Node):
         values['velocity_limits'] = declare_derived(
             self, table['velocity_limits'], self.kinematics.velocity_limits.tolist()
         )
-        config = filter_config.build_config(values, self.kinematics.n)
+        config = filter_config.build_config(values, self.kinematics)
         self.controller = TeleopController(self.kinematics, config)
         self.values = values
         self.joint_names = tuple(self.kinematics.joint_names)
@@ -205,6 +205,17 @@ class FilterNode(Node):
             f'filtering {self.kinematics.base_frame}->{self.kinematics.tip_frame}, joints '
             f'{list(self.joint_names)}, {config.solver.formulation} at {values["rate_hz"]:g} Hz'
         )
+        self._log_bound(config)
+
+    def _log_bound(self, config) -> None:
+        """Log the bound and length in force, and where the velocity limits take over."""
+        ratio = config.solver.qdot_max
+        speed = float(np.min(self.controller.velocity_limits)) / ratio
+        self.get_logger().info(
+            f'joint-speed bound {ratio:.3g} rad/m (lambda_max {config.solver.lambda_cap:.3g} '
+            f'm/rad), characteristic length {config.task.characteristic_length:.3g} m; '
+            f'commands above {speed:.3g} m/s are slowed by the velocity limits'
+        )
 
     # ------------------------------------------------------------------ parameters
     def _check_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
@@ -226,7 +237,7 @@ class FilterNode(Node):
         table = filter_params.SPEC_BY_NAME
         prospective = {k: coerce(table[k], x) for k, x in prospective.items()}
         try:
-            config = filter_config.build_config(prospective, self.kinematics.n)
+            config = filter_config.build_config(prospective, self.kinematics)
         except ConfigError as exc:
             return self._refuse(str(exc))
         self._pending = (prospective, config)
@@ -441,6 +452,11 @@ class FilterNode(Node):
             settings={
                 'formulation': self.values['formulation'],
                 'rate_hz': repr(float(self.values['rate_hz'])),
+                # the values in force when the parameters say 0 = "derive from the arm"
+                'max_joint_speed_ratio_in_force': repr(self.controller.config.solver.qdot_max),
+                'characteristic_length_in_force': repr(
+                    self.controller.config.task.characteristic_length
+                ),
             },
             achieved_rate_hz=achieved,
             rate_hz=self.values['rate_hz'],

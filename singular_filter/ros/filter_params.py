@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from singular_filter.core.controller import ControllerConfig
 from singular_filter.core.damping import DAMPING_LAWS
+from singular_filter.core.presets import ZONE_SHARE
 from singular_filter.core.solver import ALPHA_LAWS, ESTIMATORS, FORMULATIONS
 from singular_filter.core.task_space import AXES
 from singular_filter.ros.param_schema import (
@@ -34,6 +35,9 @@ from singular_filter.ros.param_schema import (
 from singular_filter.ros.robot_params import ROBOT_SPECS
 
 EXECUTORS = ('events', 'single_threaded')
+
+#: the value of max_joint_speed_ratio and characteristic_length that means "from the arm"
+DERIVE = 0.0
 
 # the library's defaults are the node's defaults: one source
 _CONTROLLER = ControllerConfig()
@@ -53,11 +57,13 @@ SPECS: tuple[ParamSpec, ...] = ROBOT_SPECS + (
     ParamSpec(
         'characteristic_length',
         DOUBLE,
-        _CONTROLLER.task.characteristic_length,
+        DERIVE,
         'L [m]: one radian of tool rotation counts like L metres of travel, so singular '
-        "values of the scaled Jacobian are in m/rad. Default 1.0 reproduces the paper's "
-        'unscaled Jacobian; the tool length (0.1-0.3 m) protects orientation less.',
-        ParamRange(1e-3, 100.0),
+        "values of the scaled Jacobian are in m/rad. 0 (default): the arm's reach, the "
+        'largest base-to-tip distance over poses drawn within the joint limits (0.93 m for '
+        "the PUMA, near the paper's 1 m); logged and on /diagnostics. Values below 0.001 "
+        'other than 0 are refused.',
+        ParamRange(0.0, 100.0),
     ),
     # --- solver (Maciejewski & Klein 1988) ---
     ParamSpec(
@@ -84,12 +90,27 @@ SPECS: tuple[ParamSpec, ...] = ROBOT_SPECS + (
     ParamSpec(
         'max_joint_speed_ratio',
         DOUBLE,
-        6.25,
+        DERIVE,
         'Bound on the joint-speed norm per unit task speed [rad/m, i.e. rad/s per m/s] '
-        'that eqs. 10 and 14 enforce. Default 6.25 gives lambda_max = 1/(2*6.25) = 0.08 '
-        "m/rad from eq. 10, the paper's PUMA value; damping starts below sigma = "
-        '1/max_joint_speed_ratio = 0.16 m/rad.',
-        ParamRange(1e-2, 1e4),
+        "that eqs. 10 and 14 enforce (the paper's qdot_max); damping starts below sigma = "
+        '1/max_joint_speed_ratio. 0 (default): derived from the arm, so that only '
+        'damping_zone_share of the poses drawn within the joint limits are damped (75.2 for '
+        "the PUMA, 127 for the UR5; logged and on /diagnostics). The paper's PUMA value "
+        '6.25 (lambda_max 0.08) damps 74-100 % of all poses of the arms we measured: the '
+        'damp-everything solver the filter replaces. Commands faster than '
+        'min(velocity limit)/max_joint_speed_ratio (logged) are slowed by the common '
+        'velocity scaling, direction kept. Values below 0.01 other than 0 are refused.',
+        ParamRange(0.0, 1e4),
+    ),
+    ParamSpec(
+        'damping_zone_share',
+        DOUBLE,
+        ZONE_SHARE,
+        'Share [1] of the poses drawn uniformly within the joint limits that lie in the '
+        'damping zone when max_joint_speed_ratio is derived (0): the zone edge is this '
+        'quantile of sigma_min over the sample. Default 0.10, below the 15 % we allow for a '
+        'fresh sample (benchmarks.damping_zone).',
+        ParamRange(0.01, 0.5),
     ),
     ParamSpec(
         'lambda_max',

@@ -123,7 +123,7 @@ NAMES = ['a', 'b', 'c', 'd']
 
 @st.composite
 def joint_state(draw):
-    """A JointState-like (names, positions, velocities): well-formed, or with one defect."""
+    """Draw a JointState-like (names, positions, velocities): well-formed, or with one defect."""
     extras = draw(st.permutations(NAMES[2:]))[: draw(st.integers(0, 2))]
     names = draw(st.permutations(['a', 'b'] + extras))
     positions = draw(st.lists(st.floats(-3.0, 3.0), min_size=len(names), max_size=len(names)))

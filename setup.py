@@ -16,6 +16,7 @@ setup(
         ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE}']),
         (f'share/{PACKAGE}', ['package.xml']),
         (f'share/{PACKAGE}/config', sorted(glob('config/*.yaml'))),
+        (f'share/{PACKAGE}/launch', sorted(glob('launch/*.launch.py'))),
         (f'share/{PACKAGE}/models', sorted(glob(f'{PACKAGE}/core/models/*.urdf'))),
     ],
     # rclpy and the message packages are deliberately absent: on a ROS machine they come
@@ -25,15 +26,17 @@ setup(
     zip_safe=False,
     maintainer='singular_filter maintainers',
     maintainer_email='maintainer@example.com',
-    description='Teleoperate a robot arm through kinematic singularities (Maciejewski & Klein 1988).',
+    description=(
+        'Teleoperate a robot arm through kinematic singularities (Maciejewski & Klein 1988).'
+    ),
     license='Apache-2.0',
     python_requires='>=3.10',
     tests_require=['pytest', 'hypothesis'],
     entry_points={
         'console_scripts': [
-            f'filter_node = {PACKAGE}.ros.filter_node:main',
-            f'simulator_node = {PACKAGE}.ros.simulator_node:main',
-            f'scripted_teleop = {PACKAGE}.ros.scripted_teleop:main',
+            f'filter_node = {PACKAGE}.ros.entry:filter_node',
+            f'simulator_node = {PACKAGE}.ros.entry:simulator_node',
+            f'scripted_teleop = {PACKAGE}.ros.entry:scripted_teleop',
             f'singular_filter_demo = {PACKAGE}.tools.demo:main',
             f'reproduce_paper = {PACKAGE}.tools.reproduction.cli:main',
         ],

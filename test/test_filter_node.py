@@ -1,8 +1,8 @@
 """
 In-process tests of the filter node.
 
-It is a translation of the core, so what it publishes must be what a TeleopController fed
-the same inputs computes.
+The node is a translation of the core, so what it publishes must be what a
+TeleopController fed the same inputs computes.
 """
 
 import os
@@ -165,14 +165,14 @@ class Rig:
     def reference(self):
         """Return a fresh TeleopController with the node's current model and configuration."""
         kin = robot_params.load_kinematics(self.node.values)
-        return TeleopController(kin, filter_config.build_config(self.node.values, kin.n))
+        return TeleopController(kin, filter_config.build_config(self.node.values, kin))
 
 
 def replay_matches(events, controller):
     """
     Feed the recorded inputs (and resets) to ``controller`` in order.
 
-    True if every output is equal.
+    Return True if every output is equal.
     """
     for event in events:
         if event == 'reset':
@@ -201,7 +201,7 @@ def ros():
 
 def test_command_is_the_core_output_for_the_inputs_sent(ros):
     """
-    Commands equal the core's output.
+    Check that commands equal the core's output for the inputs that were sent.
 
     The core saw exactly the joint state (mapped by name from a shuffled message with extra
     joints) and the twist that were sent.
@@ -230,7 +230,7 @@ def test_commands_are_ordered_as_joint_names(ros):
     assert rig.moving()
     assert np.array_equal(rig.calls[-1][0], [Q_FREE[n] for n in order])
     kin = robot_params.load_kinematics({})  # chain order joint1..joint6
-    ref = TeleopController(kin, filter_config.build_config({}, kin.n))
+    ref = TeleopController(kin, filter_config.build_config({}, kin))
     perm = [kin.joint_names.index(n) for n in order]  # order[i] == kin.joint_names[perm[i]]
     for q, twist, frame, out, timing in rig.calls:
         q_chain = np.empty_like(q)
@@ -253,12 +253,15 @@ def test_tip_frame_twist_is_passed_as_tip(ros):
 
 def test_filter_state_and_diagnostics_carry_the_core_values(ros):
     """
-    ~/filter_state rows and /diagnostics values are the numbers of a core cycle.
+    Check that ~/filter_state rows and /diagnostics values are the numbers of a core cycle.
 
     Near the wrist singularity the diagnostics say so at WARN level.
     """
-    rig = Rig(ros, {'diagnostics_period': 0.2}, q=Q_WRIST)
-    rig.twist = ((0.0, 0.05, 0.0), (0.0, 0.0, 0.0))
+    # the paper's bound: the derived one (75 rad/m) damps only much closer to theta5 = 0
+    rig = Rig(ros, {'diagnostics_period': 0.2, 'max_joint_speed_ratio': 6.25}, q=Q_WRIST)
+    # A rotation about x that the wrist near theta5 = 0 cannot follow: the budget laws track
+    # a pure translation there within 1 %, and then no warning is the right answer.
+    rig.twist = ((0.0, 0.05, 0.0), (0.05, 0.0, 0.0))
     assert rig.moving()
     start = len(rig.diagnostics)
     assert ros.spin_until(lambda: len(rig.diagnostics) > start, 3.0)
@@ -327,9 +330,9 @@ def _set(ros, client, **values):
 
 def test_parameter_service_changes_take_effect(ros):
     """
-    A set through the parameter service is applied to the core within the next cycles.
+    Check that a set through the parameter service reaches the core within a few cycles.
 
-    That is what `ros2 param set` calls, here with an integer for a double; rate_hz retimes
+    The set is what `ros2 param set` calls, with an integer for a double; rate_hz retimes
     the loop.
     """
     rig = Rig(ros)
@@ -353,7 +356,7 @@ def test_parameter_service_changes_take_effect(ros):
 
 def test_velocity_limits_set_as_integers_tighten_the_urdf(ros):
     """
-    An integer array for velocity_limits is accepted.
+    Check that an integer array for velocity_limits is accepted and tightens the URDF's.
 
     The limits in force are the smaller of it and the URDF's, and the commands respect them.
     """
@@ -381,14 +384,15 @@ def test_descriptors_come_from_the_table(ros):
         d = node.describe_parameter(spec.name)
         assert d.description.startswith(spec.description) and d.read_only == spec.read_only
         if spec.bounds is not None:
-            (r,) = d.floating_point_range
+            integer = spec.kind == param_schema.INTEGER
+            (r,) = d.integer_range if integer else d.floating_point_range
             assert (r.from_value, r.to_value) == (spec.bounds.low, spec.bounds.high)
 
 
 @pytest.mark.parametrize(
     'values,needle',
     [
-        ({'lambda_max': 0.01}, 'lambda_max'),  # cross-field rule (eq. 10)
+        ({'lambda_max': 0.001}, 'lambda_max'),  # below eq. 10 for the derived bound
         ({'formulation': 'magic'}, 'formulation'),  # choices
         ({'stamp_max_age': 5.0}, 'stamp_max_age'),  # exceeds command_timeout
         ({'max_joint_speed_ratio': 'fast'}, 'max_joint_speed_ratio'),  # not a number
@@ -458,7 +462,7 @@ def test_params_file_with_wildcard_node_name(ros):
     [
         (['-p', 'robot_model:=no_such_model'], 'robot_model'),
         (['-p', 'robot_model:=planar_2link'], 'task_axes'),  # 6 task axes, 2 joints
-        (['-p', 'lambda_max:=0.01'], 'lambda_max'),
+        (['-p', 'lambda_max:=0.001'], 'lambda_max'),
         (['-p', 'tip_frame:=no_such_link'], 'tip_frame'),
         (['-p', "robot_description:=<robot name='x'><link"], 'robot_description'),
     ],
@@ -502,9 +506,9 @@ class _Peer:
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
 def test_main_publishes_zeros_when_signalled(ros, sig):
     """
-    The console entry point sends a final zero command and exits 0 when stopped.
+    Check that the entry point, when signalled, sends a final zero command and exits 0.
 
-    Stopped by Ctrl-C (SIGINT) or kill/launch (SIGTERM) while the arm moves.
+    The signal is Ctrl-C (SIGINT) or kill/launch (SIGTERM), sent while the arm moves.
     """
     rig = _Peer(ros).rig
     proc = subprocess.Popen(

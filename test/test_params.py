@@ -1,6 +1,8 @@
 """
-Tests of the parameter table (no ROS): defaults, per-field and cross-field rules, config
-building, the shipped YAML files and the generated README table.
+Tests of the parameter table (no ROS).
+
+Covered: defaults, per-field and cross-field rules, config building, the shipped YAML files
+and the generated README table.
 """
 
 import math
@@ -10,12 +12,15 @@ import sysconfig
 import pytest
 from singular_filter.core.damping import lambda_max_from_qdot_max
 from singular_filter.core.errors import ConfigError, ModelError
+from singular_filter.core.kinematics import ArmKinematics
+from singular_filter.core.presets import derive_arm_defaults
 from singular_filter.ros import filter_config, filter_params, param_schema, robot_params
 from singular_filter.tools import param_docs
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / 'config'
+PUMA = ArmKinematics.from_builtin('puma560')
 UR5_URDF = (
     Path(sysconfig.get_paths()['purelib'])
     / 'cmeel.prefix'
@@ -68,8 +73,9 @@ def test_descriptions_state_units(spec):
 )
 def test_descriptions_explain_every_choice(spec):
     """
-    Each allowed string is explained in the description (catches a choice added in the core
-    but not documented here).
+    Each allowed string is explained in the description.
+
+    This catches a choice added in the core but not documented here.
     """
     for choice in spec.choices:
         assert choice.replace('_exact', '') in spec.description, choice
@@ -143,6 +149,7 @@ CROSS_FIELD = [
         ['command_timeout', 'rate_hz'],
     ),
     ({'command_timeout': 0.2, 'stamp_max_age': 0.3}, ['stamp_max_age', 'command_timeout']),
+    ({'estimator': 'norm', 'singular_directions': 2}, ['estimator', 'singular_directions']),
 ]
 
 
@@ -162,6 +169,7 @@ def test_cross_field_rule_rejects_naming_the_parameters(update, names):
         {'max_joint_speed_ratio': 5.0, 'lambda_max': 0.05, 'formulation': 'constant'},
         {'rate_hz': 20.0, 'joint_state_timeout': 0.06},
         {'command_timeout': 0.3, 'stamp_max_age': 0.3},
+        {'estimator': 'norm', 'singular_directions': 1},
     ],
 )
 def test_cross_field_rules_admit_their_boundary(update):
@@ -173,8 +181,10 @@ def test_lambda_rule_is_eq10():
     """The lambda_max rule's threshold is eq. 10's 1/(2 qdot_max): at it passes, below fails."""
     for ratio in (0.5, 2.0, 6.25, 40.0):
         lam = lambda_max_from_qdot_max(ratio)
-        assert filter_config.validate({'max_joint_speed_ratio': ratio, 'lambda_max': lam * (1 + 1e-9)}) == []
-        assert filter_config.validate({'max_joint_speed_ratio': ratio, 'lambda_max': lam * (1 - 1e-6)})
+        at_threshold = {'max_joint_speed_ratio': ratio, 'lambda_max': lam * (1 + 1e-9)}
+        below_threshold = {'max_joint_speed_ratio': ratio, 'lambda_max': lam * (1 - 1e-6)}
+        assert filter_config.validate(at_threshold) == []
+        assert filter_config.validate(below_threshold)
 
 
 def test_solver_config_derives_caps_from_zero():
@@ -182,7 +192,9 @@ def test_solver_config_derives_caps_from_zero():
     cfg = filter_config.solver_config({'max_joint_speed_ratio': 4.0})
     assert cfg.lambda_max is None and cfg.alpha_max is None
     assert cfg.lambda_cap == pytest.approx(1.0 / 8.0) and cfg.alpha_cap == cfg.lambda_cap
-    cfg = filter_config.solver_config({'max_joint_speed_ratio': 4.0, 'lambda_max': 0.2, 'alpha_max': 0.01})
+    cfg = filter_config.solver_config(
+        {'max_joint_speed_ratio': 4.0, 'lambda_max': 0.2, 'alpha_max': 0.01}
+    )
     assert (cfg.lambda_cap, cfg.alpha_cap) == (0.2, 0.01)
 
 
@@ -202,7 +214,7 @@ def test_build_config_carries_every_value():
         'damping_law': 'residual',
         'residual_max': 0.1,
     }
-    cfg = filter_config.build_config(values, 6)
+    cfg = filter_config.build_config(values, PUMA)
     assert cfg.task.axes == ('vx', 'vy', 'wz') and cfg.task.characteristic_length == 0.3
     assert (cfg.twist_scale_linear, cfg.twist_scale_angular) == (0.5, 2.0)
     assert cfg.velocity_limits == (1.0, 2.0, 3.0, 4.0, 5.0, 6.0)
@@ -213,21 +225,47 @@ def test_build_config_carries_every_value():
         'residual',
         0.1,
     )
-    assert filter_config.build_config({}, 6).velocity_limits is None  # empty list: URDF limits
+    assert filter_config.build_config({}, PUMA).velocity_limits is None  # empty list: URDF limits
 
 
 @pytest.mark.parametrize(
     'update,n,name',
     [
-        ({}, 2, 'task_axes'),  # 6 axes, 2 joints
-        ({'velocity_limits': [1.0, 1.0]}, 6, 'velocity_limits'),
-        ({'max_joint_speed_ratio': 5.0, 'lambda_max': 0.05}, 6, 'lambda_max'),
+        ({}, 'planar_2link', 'task_axes'),  # 6 axes, 2 joints
+        ({'velocity_limits': [1.0, 1.0]}, 'puma560', 'velocity_limits'),
+        ({'max_joint_speed_ratio': 5.0, 'lambda_max': 0.05}, 'puma560', 'lambda_max'),
+        ({'lambda_max': 1e-4}, 'puma560', 'lambda_max'),  # below eq. 10 for the derived bound
     ],
 )
 def test_build_config_rejects_naming_the_parameter(update, n, name):
-    """Rules that need the joint count (and every validate rule) raise ConfigError by name."""
+    """Rules that need the arm (and every validate rule) raise ConfigError by name."""
     with pytest.raises(ConfigError, match=name):
-        filter_config.build_config(update, n)
+        filter_config.build_config(update, ArmKinematics.from_builtin(n))
+
+
+def test_zero_means_derived_from_the_arm():
+    """Check that 0 for the bound and L gives derive_arm_defaults' values, and given ones stay."""
+    derived = derive_arm_defaults(PUMA)
+    cfg = filter_config.build_config({}, PUMA)
+    assert cfg.solver.qdot_max == derived.qdot_max
+    assert cfg.task.characteristic_length == derived.characteristic_length
+    assert cfg.solver.lambda_cap == pytest.approx(derived.lambda_max)
+    given = filter_config.build_config(
+        {'max_joint_speed_ratio': 6.25, 'characteristic_length': 0.5}, PUMA
+    )
+    assert (given.solver.qdot_max, given.task.characteristic_length) == (6.25, 0.5)
+    only_length = filter_config.build_config({'characteristic_length': 0.5}, PUMA)
+    expected = derive_arm_defaults(PUMA, characteristic_length=0.5).qdot_max
+    assert only_length.solver.qdot_max == expected
+
+
+def test_small_nonzero_bound_or_length_is_refused():
+    """Check that values between 0 (derive) and the smallest sensible value are refused."""
+    assert filter_config.validate({'max_joint_speed_ratio': 1e-3})
+    assert filter_config.validate({'characteristic_length': 1e-4})
+    assert (
+        filter_config.validate({'max_joint_speed_ratio': 0.0, 'characteristic_length': 0.0}) == []
+    )
 
 
 def test_model_source_prefers_robot_description():
@@ -240,7 +278,7 @@ def test_default_model_loads_with_default_config():
     """The defaults describe a usable arm: the PUMA 560 with six joints and a full 6-D task."""
     kin = robot_params.load_kinematics({})
     assert kin.n == 6 and (kin.base_frame, kin.tip_frame) == ('base_link', 'tool')
-    filter_config.build_config({}, kin.n)
+    filter_config.build_config({}, kin)
 
 
 def test_bad_model_names_the_parameter():
@@ -260,14 +298,16 @@ def _yaml_params(name):
     return node['ros__parameters']
 
 
-@pytest.mark.parametrize('name', ['puma560.yaml', 'planar_2link.yaml'])
+@pytest.mark.parametrize(
+    'name', ['puma560.yaml', 'planar_2link.yaml', 'puma560_paper.yaml', 'planar_2link_paper.yaml']
+)
 def test_builtin_config_files_are_valid(name):
     """The built-in robots' YAML files hold only known parameters and build a config."""
     values = _yaml_params(name)
     assert set(values) <= set(filter_params.SPEC_BY_NAME)
     assert filter_config.validate(values) == []
     kin = robot_params.load_kinematics(values)
-    filter_config.build_config(values, kin.n)
+    filter_config.build_config(values, kin)
 
 
 def test_ur5_config_needs_a_urdf_and_works_with_one():
@@ -282,7 +322,7 @@ def test_ur5_config_needs_a_urdf_and_works_with_one():
     assert filter_config.validate(values) == []
     kin = robot_params.load_kinematics(values)
     assert list(kin.joint_names) == values['joint_names']
-    filter_config.build_config(values, kin.n)
+    filter_config.build_config(values, kin)
 
 
 # ------------------------------------------------------------------ README table
@@ -311,5 +351,6 @@ def test_readme_table_is_up_to_date():
             'yet; paste the output of `python -m singular_filter.tools.param_docs` there'
         )
     assert current == param_docs.table(), (
-        'README parameter table is stale: regenerate with python -m singular_filter.tools.param_docs'
+        'README parameter table is stale: regenerate with '
+        'python -m singular_filter.tools.param_docs'
     )

@@ -51,8 +51,8 @@ def float_vector(field: str, value, length: int | None = None) -> np.ndarray:
     """
     Convert ``value`` to a 1-D float array.
 
-    Raises InputError (not numeric) or ShapeError (not 1-D, or not ``length`` long); used
-    for message fields and for the limits' inputs.
+    Raises InputError (not numeric) or ShapeError (not 1-D, or not ``length`` long); used for
+    message fields and for the limits' inputs.
     """
     try:
         arr = np.asarray(value, dtype=float)

@@ -17,14 +17,17 @@ joint-speed norm [rad/s] allowed per 1 m/s of commanded task speed (the paper's
 
 from __future__ import annotations
 
+from singular_filter.core.controller import ControllerConfig
 from singular_filter.core.damping import DAMPING_LAWS
-from singular_filter.core.solver import ALPHA_LAWS, ESTIMATORS, FORMULATIONS, SolverConfig
+from singular_filter.core.presets import ZONE_SHARE
+from singular_filter.core.solver import ALPHA_LAWS, ESTIMATORS, FORMULATIONS
 from singular_filter.core.task_space import AXES
 from singular_filter.ros.param_schema import (
     BOOL,
     by_name,
     DOUBLE,
     DOUBLE_ARRAY,
+    INTEGER,
     ParamRange,
     ParamSpec,
     STRING,
@@ -33,7 +36,12 @@ from singular_filter.ros.robot_params import ROBOT_SPECS
 
 EXECUTORS = ('events', 'single_threaded')
 
-_SOLVER = SolverConfig()  # the library's defaults are the node's defaults
+#: the value of max_joint_speed_ratio and characteristic_length that means "from the arm"
+DERIVE = 0.0
+
+# the library's defaults are the node's defaults: one source
+_CONTROLLER = ControllerConfig()
+_SOLVER = _CONTROLLER.solver
 
 #: The table. Order is the README order: model, task, solver, loop, input, limits, output.
 SPECS: tuple[ParamSpec, ...] = ROBOT_SPECS + (
@@ -41,7 +49,7 @@ SPECS: tuple[ParamSpec, ...] = ROBOT_SPECS + (
     ParamSpec(
         'task_axes',
         STRING,
-        'vx,vy,vz,wx,wy,wz',
+        ','.join(_CONTROLLER.task.axes),
         'Commanded twist components, comma separated, among ' + ','.join(AXES) + '; at '
         'most as many as joints (e.g. vx,vy for a planar arm). Other components of the '
         'command are ignored. Default: the full 6-D twist.',
@@ -49,11 +57,13 @@ SPECS: tuple[ParamSpec, ...] = ROBOT_SPECS + (
     ParamSpec(
         'characteristic_length',
         DOUBLE,
-        1.0,
+        DERIVE,
         'L [m]: one radian of tool rotation counts like L metres of travel, so singular '
-        "values of the scaled Jacobian are in m/rad. Default 1.0 reproduces the paper's "
-        'unscaled Jacobian; the tool length (0.1-0.3 m) protects orientation less.',
-        ParamRange(1e-3, 100.0),
+        "values of the scaled Jacobian are in m/rad. 0 (default): the arm's reach, the "
+        'largest base-to-tip distance over poses drawn within the joint limits (0.93 m for '
+        "the PUMA, near the paper's 1 m); logged and on /diagnostics. Values below 0.001 "
+        'other than 0 are refused.',
+        ParamRange(0.0, 100.0),
     ),
     # --- solver (Maciejewski & Klein 1988) ---
     ParamSpec(
@@ -80,12 +90,27 @@ SPECS: tuple[ParamSpec, ...] = ROBOT_SPECS + (
     ParamSpec(
         'max_joint_speed_ratio',
         DOUBLE,
-        6.25,
+        DERIVE,
         'Bound on the joint-speed norm per unit task speed [rad/m, i.e. rad/s per m/s] '
-        'that eqs. 10 and 14 enforce. Default 6.25 gives lambda_max = 1/(2*6.25) = 0.08 '
-        "m/rad from eq. 10, the paper's PUMA value; damping starts below sigma = "
-        '1/max_joint_speed_ratio = 0.16 m/rad.',
-        ParamRange(1e-2, 1e4),
+        "that eqs. 10 and 14 enforce (the paper's qdot_max); damping starts below sigma = "
+        '1/max_joint_speed_ratio. 0 (default): derived from the arm, so that only '
+        'damping_zone_share of the poses drawn within the joint limits are damped (75.2 for '
+        "the PUMA, 127 for the UR5; logged and on /diagnostics). The paper's PUMA value "
+        '6.25 (lambda_max 0.08) damps 74-100 % of all poses of the arms we measured: the '
+        'damp-everything solver the filter replaces. Commands faster than '
+        'min(velocity limit)/max_joint_speed_ratio (logged) are slowed by the common '
+        'velocity scaling, direction kept. Values below 0.01 other than 0 are refused.',
+        ParamRange(0.0, 1e4),
+    ),
+    ParamSpec(
+        'damping_zone_share',
+        DOUBLE,
+        ZONE_SHARE,
+        'Share [1] of the poses drawn uniformly within the joint limits that lie in the '
+        'damping zone when max_joint_speed_ratio is derived (0): the zone edge is this '
+        'quantile of sigma_min over the sample. Default 0.10, below the 15 % we allow for a '
+        'fresh sample (benchmarks.damping_zone).',
+        ParamRange(0.01, 0.5),
     ),
     ParamSpec(
         'lambda_max',
@@ -100,13 +125,13 @@ SPECS: tuple[ParamSpec, ...] = ROBOT_SPECS + (
         'alpha_law',
         STRING,
         _SOLVER.alpha_law,
-        'Filter gain alpha of eq. 27: joint_speed = eq. 14 evaluated at the estimated '
-        "minimum singular value (the paper's 2-link runs); constant = alpha_max always "
-        '(its PUMA runs); command = beyond the paper, eq. 14 with the joint-speed budget '
-        'of the whole command given to its singular component, so a command with a small '
-        "singular part is damped less. Default command: on the paper's 2-link internal "
-        'singularity it cuts the error integral from 10.1 cm to 0.5 cm within the bound '
-        '(docs/reproduction.md).',
+        'Filter gain alpha of eq. 27: budget = beyond the paper, alpha and lambda from the '
+        'joint speed the filtered solution really produces (sigma/(sigma^2+alpha^2) per unit '
+        'of the singular component, not 1/sigma as eq. 35 counts it), so the bound holds '
+        "with the least damping; joint_speed = eq. 14 at the estimated sigma (the paper's "
+        '2-link runs); constant = alpha_max always (its PUMA runs); command = eq. 14 with '
+        'the budget of the whole command given to its singular component. Default budget: '
+        'docs/reproduction.md.',
         choices=ALPHA_LAWS,
     ),
     ParamSpec(
@@ -122,19 +147,30 @@ SPECS: tuple[ParamSpec, ...] = ROBOT_SPECS + (
         BOOL,
         _SOLVER.same_cycle_correction,
         "Beyond the paper: when this cycle's estimate of sigma_min needs more damping than "
-        "the previous cycle's estimate gave, factor once more with it, so the joint-speed "
-        "bound holds in this very cycle. Default true: without it the paper's scheme "
-        'exceeded the bound 5.9x where two small singular values cross '
-        '(docs/reproduction.md, modified trajectory C). Costs a second Cholesky only in '
-        'the cycles that need it.',
+        "the previous cycle's estimate gave, factor once more with it. The bound guard of "
+        'the solver (always on in the node) already re-factors whenever the joint-speed '
+        'bound would fail, so this only trades a second Cholesky for damping earlier.',
     ),
     ParamSpec(
         'estimator',
         STRING,
         _SOLVER.estimator,
-        "Estimate of sigma_min from u' = A^-1 u: norm = eq. 25 (1/||u'||), rayleigh = the "
-        "Rayleigh quotient u.u'/||u'||^2, never larger (so never less damping).",
+        'Estimate of the smallest singular values: ritz = Rayleigh-Ritz on J J^T over the '
+        "subspace of inverse iteration (any number of directions); norm = the paper's eq. "
+        "25 (1/||u'|| - alpha^2 - lambda^2, one direction); rayleigh = eq. 25 with "
+        "u.u'/||u'||^2, never larger (one direction).",
         choices=ESTIMATORS,
+    ),
+    ParamSpec(
+        'singular_directions',
+        INTEGER,
+        _SOLVER.directions,
+        'k: how many of the smallest singular directions the filter estimates and damps, '
+        'each with its own alpha (subspace inverse iteration on the same Cholesky factor: k '
+        'extra right-hand sides, no SVD). 1 is the paper; 2 follows two small singular '
+        'values that cross (elbow plus wrist), where one direction loses the minimum. '
+        'Default 2: docs/reproduction.md (choice of k).',
+        ParamRange(1, 3, 1),
     ),
     ParamSpec(
         'residual_max',
@@ -228,21 +264,21 @@ SPECS: tuple[ParamSpec, ...] = ROBOT_SPECS + (
     ParamSpec(
         'twist_scale_linear',
         DOUBLE,
-        1.0,
+        _CONTROLLER.twist_scale_linear,
         'Factor applied to the commanded linear velocity [1] (1 m/s in -> this many m/s).',
         ParamRange(0.0, 100.0),
     ),
     ParamSpec(
         'twist_scale_angular',
         DOUBLE,
-        1.0,
+        _CONTROLLER.twist_scale_angular,
         'Factor applied to the commanded angular velocity [1].',
         ParamRange(0.0, 100.0),
     ),
     ParamSpec(
         'linear_speed_reject_threshold',
         DOUBLE,
-        5.0,
+        _CONTROLLER.max_linear_speed,
         'Absurd-magnitude threshold on an incoming linear velocity norm [m/s]: larger '
         'commands are rejected (not scaled), since they are unit mix-ups or garbage. '
         "Default 5 m/s is ten times teleop_twist_keyboard's default speed.",
@@ -251,7 +287,7 @@ SPECS: tuple[ParamSpec, ...] = ROBOT_SPECS + (
     ParamSpec(
         'angular_speed_reject_threshold',
         DOUBLE,
-        10.0,
+        _CONTROLLER.max_angular_speed,
         'Absurd-magnitude threshold on an incoming angular velocity norm [rad/s]. '
         "Default 10 rad/s is ten times teleop_twist_keyboard's default turn rate.",
         ParamRange(1e-3, 1e3),
@@ -270,7 +306,7 @@ SPECS: tuple[ParamSpec, ...] = ROBOT_SPECS + (
     ParamSpec(
         'velocity_limit_scale',
         DOUBLE,
-        1.0,
+        _CONTROLLER.velocity_limit_scale,
         'Fraction of the velocity limits actually used [1], e.g. 0.5 for a first test on '
         'hardware.',
         ParamRange(1e-3, 1.0),
@@ -278,7 +314,7 @@ SPECS: tuple[ParamSpec, ...] = ROBOT_SPECS + (
     ParamSpec(
         'position_margin',
         DOUBLE,
-        0.02,
+        _CONTROLLER.position_margin,
         'Band inside each position limit [rad or m] in which a joint may only move away '
         'from the limit; approaching it, joints are slowed so that they cannot enter the '
         'band within one cycle, counting the commands sent since the joint state was '

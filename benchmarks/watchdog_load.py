@@ -265,7 +265,8 @@ def _pause_filter(filt: subprocess.Popen, window: float) -> None:
 def run_phase(
     name: str, window: float, logdir: Path, busy_nice: int = BUSY_NICE, tree: Path = REPO
 ) -> Phase:
-    """Start everything, run one phase, stop everything, return its figures.
+    """
+    Start everything, run one phase, stop everything, return its figures.
 
     ``tree``: the source tree the filter node runs from (default this one).
     """

@@ -124,7 +124,7 @@ class JointSimulator(Node):
 
     @property
     def clamp_events(self) -> int:
-        """Number of integration steps in which some joint was held at a position limit."""
+        """Return the number of integration steps in which a joint was held at a limit."""
         return self.integrator.clamp_events
 
 

@@ -287,7 +287,11 @@ class FilterNode(Node):
         self.values = values
         self.counters.parameter_updates += 1
         changed = ', '.join(f'{k}={values[k]!r}' for k in values if values[k] != old[k])
-        self.get_logger().info(f'parameters applied from the next cycle: {changed}')
+        self.get_logger().info(
+            f'parameters applied from the next cycle: {changed}'
+            if changed
+            else 'parameters set to the values already in force'
+        )
         self._watch.configure(values['joint_state_timeout'], 1.0 / values['rate_hz'])
         thresholds = ('linear_speed_reject_threshold', 'angular_speed_reject_threshold')
         if any(values[k] != old[k] for k in thresholds):

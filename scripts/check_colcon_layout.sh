@@ -89,7 +89,7 @@ if [[ -x "$VENV/bin/python" ]] && "$VENV/bin/python" -c 'import rclpy' >/dev/nul
         "$prefix/lib/$PKG/scripted_teleop" --ros-args -p script:=no_such_script 2>&1)"
     rc=$?
     set -e
-    if [[ $rc -ne 1 || "$out" != *"unknown teleop script"* ]]; then
+    if [[ $rc -ne 2 || "$out" != *"is not one of"* ]]; then  # one FATAL line, exit 2
         echo "  installed scripted_teleop did not run as expected (exit $rc): $out" >&2
         failures=$((failures + 1))
     fi

@@ -196,10 +196,11 @@ SPECS: tuple[ParamSpec, ...] = ROBOT_SPECS + (
         'single_threaded',
         'rclpy executor that runs the node (read at start-up by the filter_node '
         "executable): single_threaded = rclpy's SingleThreadedExecutor; events = "
-        'rclpy.experimental.EventsExecutor, which costs less CPU per cycle (benchmarks: '
-        'node loop table) but is experimental in Jazzy (its spin() fired no timers in our '
-        'test; the node drives it with spin_once). Default single_threaded, the '
-        'well-trodden path for a node that commands motors.',
+        'rclpy.experimental.EventsExecutor, which halves the CPU per cycle (docs/'
+        'node_loop.md) but is experimental in Jazzy: its spin() takes no timeout and spins '
+        'holding the GIL, firing no timers (rclpy 7.1.6), so the node drives it with '
+        'spin_once. Default single_threaded, the well-trodden path for a node that commands '
+        'motors.',
         read_only=True,
         choices=EXECUTORS,
     ),

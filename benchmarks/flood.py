@@ -37,12 +37,12 @@ import json
 import math
 import os
 from pathlib import Path
-import signal
 import subprocess
 import sys
 import time
 
-from benchmarks.node_loop import FILTER_MODULE, PUMA_JOINTS, REPO
+from benchmarks.node_loop import FILTER_MODULE, PUMA_JOINTS
+from benchmarks.processes import spawn, stop
 import numpy as np
 
 DOMAIN_ID = int(os.environ.get('SINGULAR_FILTER_BENCH_DOMAIN', '65'))
@@ -63,31 +63,8 @@ _SPECIALS = (
 )
 
 
-def _env() -> dict:
-    env = dict(os.environ)
-    env.update(
-        ROS_DOMAIN_ID=str(DOMAIN_ID),
-        ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-        PYTHONPATH=str(REPO) + os.pathsep + env.get('PYTHONPATH', ''),
-        PYTHONUNBUFFERED='1',
-    )
-    return env
-
-
 def _start(args: list[str], log: Path) -> subprocess.Popen:
-    return subprocess.Popen(
-        args, cwd=REPO, env=_env(), stdout=log.open('w'), stderr=subprocess.STDOUT
-    )
-
-
-def _stop(proc: subprocess.Popen) -> None:
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(5.0)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+    return spawn(args, log, DOMAIN_ID)
 
 
 # ----------------------------------------------------------------------------- content
@@ -495,9 +472,9 @@ def run(messages: int, rate: float, param_sets: int, logdir: Path) -> dict:
     finally:
         rclpy.try_shutdown(context=context)
         if sender is not None:
-            _stop(sender)
-        _stop(filt)
-        _stop(sim)
+            stop(sender)
+        stop(filt)
+        stop(sim)
     return result
 
 

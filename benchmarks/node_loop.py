@@ -53,14 +53,13 @@ from dataclasses import dataclass
 import math
 import os
 from pathlib import Path
-import signal
 import subprocess
 import sys
 import time
 
+from benchmarks.processes import node_command, REPO, spawn, stop
 import numpy as np
 
-REPO = Path(__file__).resolve().parents[1]
 DOMAIN_ID = int(os.environ.get('SINGULAR_FILTER_BENCH_DOMAIN', '63'))
 FILTER_MODULE = 'singular_filter.ros.filter_node'
 FLOOR_MODULE = 'benchmarks.floor_node'
@@ -97,17 +96,6 @@ class LoopRow:
         return 1e4 * self.cpu_pct / self.achieved_hz if self.achieved_hz > 0 else math.nan
 
 
-def _env(tree: Path = REPO) -> dict:
-    env = dict(os.environ)
-    env.update(
-        ROS_DOMAIN_ID=str(DOMAIN_ID),
-        ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-        PYTHONPATH=str(tree) + os.pathsep + env.get('PYTHONPATH', ''),
-        PYTHONUNBUFFERED='1',
-    )
-    return env
-
-
 def _cpu_seconds(pid: int) -> float:
     """Utime + stime [s] of process pid (fields 14 and 15 of /proc/<pid>/stat)."""
     raw = Path(f'/proc/{pid}/stat').read_text()
@@ -117,23 +105,7 @@ def _cpu_seconds(pid: int) -> float:
 
 
 def _start(module: str, params: dict, log: Path, tree: Path = REPO) -> subprocess.Popen:
-    args = [sys.executable, '-m', module, '--ros-args']
-    for k, v in params.items():
-        args += ['-p', f'{k}:={v}']
-    return subprocess.Popen(
-        args, cwd=tree, env=_env(tree), stdout=log.open('w'), stderr=subprocess.STDOUT
-    )
-
-
-def _stop(proc: subprocess.Popen) -> None:
-    """SIGINT (the nodes publish zeros and shut down), then SIGKILL after 5 s."""
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(5.0)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+    return spawn(node_command(module, params), log, DOMAIN_ID, tree)
 
 
 class _Monitor:
@@ -301,8 +273,8 @@ def measure_rate(
         mon.node.destroy_node()
     finally:
         rclpy.try_shutdown(context=context)
-        _stop(filt)
-        _stop(sim)
+        stop(filt)
+        stop(sim)
     cmds = mon.commands[n_cmd0:]
     times = np.array([t for t, _ in cmds])
     proj = np.array([float(c @ d) for _, c in cmds])

@@ -52,6 +52,7 @@ import sys
 import time
 
 from benchmarks.node_loop import _cpu_seconds, FILTER_MODULE, PUMA_JOINTS, REPO
+from benchmarks.processes import node_command, spawn, stop
 import numpy as np
 
 DOMAIN_ID = int(os.environ.get('SINGULAR_FILTER_BENCH_DOMAIN', '64'))
@@ -66,39 +67,12 @@ PAUSE = 0.15  # [s] the filter is frozen this long once a second in the paused p
 BUSY_NICE = 0  # niceness of the busy processes (negative: they outrank the nodes)
 
 
-def _env(tree: Path = REPO) -> dict:
-    env = dict(os.environ)
-    env.update(
-        ROS_DOMAIN_ID=str(DOMAIN_ID),
-        ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-        PYTHONPATH=str(tree) + os.pathsep + env.get('PYTHONPATH', ''),
-        PYTHONUNBUFFERED='1',
-    )
-    return env
-
-
 def _spawn(args: list[str], log: Path, tree: Path = REPO) -> subprocess.Popen:
-    return subprocess.Popen(
-        args, cwd=tree, env=_env(tree), stdout=log.open('w'), stderr=subprocess.STDOUT
-    )
+    return spawn(args, log, DOMAIN_ID, tree)
 
 
 def _node(module: str, params: dict, log: Path, tree: Path = REPO) -> subprocess.Popen:
-    args = [sys.executable, '-m', module, '--ros-args']
-    for k, v in params.items():
-        args += ['-p', f'{k}:={v}']
-    return _spawn(args, log, tree)
-
-
-def _stop(proc: subprocess.Popen) -> None:
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGCONT)
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(5.0)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+    return _spawn(node_command(module, params), log, tree)
 
 
 def set_realtime(pid: int, priority: int = RT_PRIORITY) -> int:
@@ -122,8 +96,8 @@ def observe(out: Path, realtime: bool, twist: bool) -> None:
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
-    stop = []
-    signal.signal(signal.SIGINT, lambda *_: stop.append(1))
+    stopping = []
+    signal.signal(signal.SIGINT, lambda *_: stopping.append(1))
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node(f'observer_{os.getpid()}')
     states, statuses, commands = [], [], []
@@ -156,7 +130,7 @@ def observe(out: Path, realtime: bool, twist: bool) -> None:
         node.create_timer(0.02, send)
     executor = SingleThreadedExecutor()
     executor.add_node(node)
-    while not stop:
+    while not stopping:
         executor.spin_once(timeout_sec=0.05)
     np.savez(
         out,
@@ -332,7 +306,7 @@ def run_phase(
             p.wait(10.0)
     finally:
         for p in reversed(procs):
-            _stop(p)
+            stop(p)
     rt_obs, normal = (np.load(files[k]) for k in ('rt', 'normal'))
     states = _in(rt_obs['states'], t0, t1)
     statuses = _in(rt_obs['statuses'], t0, t1)

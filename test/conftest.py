@@ -44,3 +44,12 @@ def colcon_overlay(tmp_path_factory):
     if shutil.which('colcon') is None:
         pytest.skip(ros2_cli.MISSING_COLCON)
     return ros2_cli.build_overlay(tmp_path_factory.mktemp('colcon_ws'), dict(os.environ))
+
+
+@pytest.fixture
+def ros():
+    """Give each test its own ROS context, executor and nodes, closed afterwards."""
+    from ros_helpers import ros_harness  # imports rclpy: only for the tests that use it
+
+    with ros_harness() as harness:
+        yield harness

@@ -4,20 +4,19 @@ import math
 
 import numpy as np
 import pytest
-from singular_filter.core.status import Status
+from singular_filter.core.status import FILTER_STATE_FIELDS, Status
 from singular_filter.tools.demo_report import (
     format_summary,
     plot_recording,
     Recorder,
     sign_changes,
-    STATE_FIELDS,
     status_line,
     summarize,
 )
 
 NAMES = ('a', 'b')
 LIMITS = (2.0, 4.0)
-LABEL = ','.join(STATE_FIELDS)
+LABEL = ','.join(FILTER_STATE_FIELDS)
 
 
 def _state(sigma=0.1, err=0.0, status=Status.NO_WARNING):

@@ -19,7 +19,6 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile
-from ros_helpers import ros_harness
 from sensor_msgs.msg import JointState
 from singular_filter.ros.filter_node import FilterNode
 from singular_filter.ros.simulator_node import JointSimulator
@@ -29,13 +28,6 @@ import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 PUMA_JOINTS = [f'joint{i}' for i in range(1, 7)]
-
-
-@pytest.fixture
-def ros():
-    """Yield a private in-process ROS harness."""
-    with ros_harness() as harness:
-        yield harness
 
 
 def _dump(ros, peer, node_name):

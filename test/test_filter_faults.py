@@ -14,7 +14,6 @@ import numpy as np
 import pytest
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
-from ros_helpers import ros_harness
 from singular_filter.core.status import Status
 from singular_filter.ros import filter_config, filter_params, param_schema
 from test_filter_node import replay_matches, Rig
@@ -37,13 +36,6 @@ def first_zero_after(rig, t):
         if when > t and not np.any(c):
             return when
     return None
-
-
-@pytest.fixture
-def ros():
-    """Give each test its own ROS context, executor and nodes, closed afterwards."""
-    with ros_harness() as harness:
-        yield harness
 
 
 @pytest.fixture(scope='module', autouse=True)

@@ -22,7 +22,6 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile
-from ros_helpers import ros_harness
 from sensor_msgs.msg import JointState
 from singular_filter.core.controller import TeleopController
 from singular_filter.core.status import Status
@@ -191,12 +190,6 @@ def is_subsequence(received, produced):
     """Return True when the arrays ``received`` appear, exactly and in order, in ``produced``."""
     it = iter(produced)
     return all(any(np.array_equal(r, p) for p in it) for r in received)
-
-
-@pytest.fixture
-def ros():
-    with ros_harness() as harness:
-        yield harness
 
 
 def test_command_is_the_core_output_for_the_inputs_sent(ros):

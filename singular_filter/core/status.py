@@ -170,3 +170,17 @@ def describe(
     if detail:
         parts.append(detail)
     return ', '.join(parts)
+
+
+#: the fields of the filter node's ~/filter_state, in order (the message's
+#: ``layout.dim[0].label``): the solver's numbers of a cycle, then its status code
+FILTER_STATE_FIELDS = (
+    'sigma_min',
+    'lambda',
+    'alpha',
+    'sigma_eff',
+    'tracking_error',
+    'qdot_norm',
+    'velocity_scale',
+    'status',
+)

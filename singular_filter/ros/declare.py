@@ -18,6 +18,7 @@ from typing import Any, Callable, Iterable, Mapping
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from singular_filter.core.errors import ConfigError
 from singular_filter.ros import param_schema as schema
 from singular_filter.ros.param_schema import ParamSpec
 
@@ -79,6 +80,26 @@ def declare(node: Node, specs: Iterable[ParamSpec]) -> dict[str, Any]:
         p = node.declare_parameter(spec.name, default, descriptor_for(spec))
         values[spec.name] = schema.coerce(spec, plain(p.value))
     return values
+
+
+def declare_checked(
+    node: Node, specs: Iterable[ParamSpec], validate: Callable[[dict], list[str]]
+) -> dict[str, Any]:
+    """
+    Declare a node's table, check the whole set, and return it in the promised types.
+
+    The ``derived`` specs are not declared yet (the caller declares them once the model is
+    loaded, :func:`declare_derived`); their value here is the user's, or ``[]``. Raises
+    ConfigError with every reason ``validate(values)`` gives.
+    """
+    specs = tuple(specs)
+    values = declare(node, specs)
+    values.update({spec.name: given(node, spec) or [] for spec in specs if spec.derived})
+    reasons = validate(values)
+    if reasons:
+        raise ConfigError('; '.join(reasons))
+    table = schema.by_name(specs)
+    return {k: schema.coerce(table[k], x) for k, x in values.items()}
 
 
 def given(node: Node, spec: ParamSpec) -> Any | None:

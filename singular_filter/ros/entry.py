@@ -14,6 +14,7 @@ would otherwise kill an already clean process (exit -2; ``benchmarks.shutdown_st
 
 from __future__ import annotations
 
+import importlib
 import signal
 
 from singular_filter.ros.stop import StopRequest
@@ -24,37 +25,26 @@ def _ignore_stop_signals() -> None:
         signal.signal(sig, signal.SIG_IGN)
 
 
-def filter_node(args=None) -> None:
-    """Run the filter node (``ros2 run singular_filter filter_node``)."""
+def _run(module_name: str, args) -> None:
+    """Install the stop request, import the node module, run its ``main``, ignore late signals."""
     stop = StopRequest()
     stop.install()
     try:
-        from singular_filter.ros import filter_node as node_module
-
-        node_module.main(args, stop=stop)
+        importlib.import_module(f'singular_filter.ros.{module_name}').main(args, stop=stop)
     finally:
         _ignore_stop_signals()
+
+
+def filter_node(args=None) -> None:
+    """Run the filter node (``ros2 run singular_filter filter_node``)."""
+    _run('filter_node', args)
 
 
 def simulator_node(args=None) -> None:
     """Run the joint simulator (``ros2 run singular_filter simulator_node``)."""
-    stop = StopRequest()
-    stop.install()
-    try:
-        from singular_filter.ros import simulator_node as node_module
-
-        node_module.main(args, stop=stop)
-    finally:
-        _ignore_stop_signals()
+    _run('simulator_node', args)
 
 
 def scripted_teleop(args=None) -> None:
     """Run the scripted teleop (``ros2 run singular_filter scripted_teleop``)."""
-    stop = StopRequest()
-    stop.install()
-    try:
-        from singular_filter.ros import scripted_teleop as node_module
-
-        node_module.main(args, stop=stop)
-    finally:
-        _ignore_stop_signals()
+    _run('scripted_teleop', args)

@@ -113,7 +113,7 @@ def _complete(values: Mapping[str, Any]) -> dict[str, Any]:
 def _arm_defaults(
     kinematics: ArmKinematics, axes: tuple[str, ...], share: float, length: float | None
 ) -> ArmDefaults:
-    # 2000 poses, about 40 ms: cached, so a parameter change that keeps these is free
+    # 2000 poses, 43-61 ms for the PUMA: cached, so a parameter change that keeps these is free
     return derive_arm_defaults(kinematics, axes, share, characteristic_length=length)
 
 
@@ -156,6 +156,11 @@ def solver_config(values: Mapping[str, Any]) -> SolverConfig:
     v = _complete(values)
     if v['max_joint_speed_ratio'] == DERIVE:
         raise ConfigError('max_joint_speed_ratio=0 means "derive from the arm": resolve first')
+    return _solver_config_of(v)
+
+
+def _solver_config_of(v: Mapping[str, Any]) -> SolverConfig:
+    """Return the SolverConfig of a complete, checked and resolved set (no second check)."""
     return SolverConfig(
         formulation=v['formulation'],
         damping_law=v['damping_law'],
@@ -190,7 +195,7 @@ def build_config(values: Mapping[str, Any], kinematics: ArmKinematics) -> Contro
             'joints: give one limit per joint in joint_names order, or none'
         )
     config = ControllerConfig(
-        solver=solver_config(v),
+        solver=_solver_config_of(v),
         task=task,
         twist_scale_linear=float(v['twist_scale_linear']),
         twist_scale_angular=float(v['twist_scale_angular']),

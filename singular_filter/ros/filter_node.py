@@ -63,7 +63,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from singular_filter.core.controller import TeleopController
 from singular_filter.core.errors import ConfigError, InputError, SingularFilterError
-from singular_filter.core.status import describe, Status
+from singular_filter.core.status import describe, FILTER_STATE_FIELDS, Status
 from singular_filter.core.validation import (
     check_stamp,
     check_twist,
@@ -74,9 +74,8 @@ from singular_filter.core.watchdog import Freshness, JointStateWatchdog
 from singular_filter.ros import filter_config, filter_params
 from singular_filter.ros.declare import (
     coerce_integers,
-    declare,
+    declare_checked,
     declare_derived,
-    given,
     plain,
 )
 from singular_filter.ros.diagnostics import (
@@ -92,17 +91,6 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 NODE_NAME = 'singular_filter'
 
-#: fields of ~/filter_state, in order
-FILTER_STATE_FIELDS = (
-    'sigma_min',
-    'lambda',
-    'alpha',
-    'sigma_eff',
-    'tracking_error',
-    'qdot_norm',
-    'velocity_scale',
-    'status',
-)
 
 _THROTTLE_S = 2.0  # seconds between repeats of one warning
 
@@ -163,13 +151,7 @@ class FilterNode(Node):
     def _setup(self) -> None:
         self.counters = Counters()
         table = filter_params.SPEC_BY_NAME
-        values = declare(self, filter_params.SPECS)
-        derived = [spec for spec in filter_params.SPECS if spec.derived]
-        values.update({spec.name: given(self, spec) or [] for spec in derived})
-        reasons = filter_config.validate(values)
-        if reasons:
-            raise ConfigError('; '.join(reasons))
-        values = {k: coerce(table[k], x) for k, x in values.items()}
+        values = declare_checked(self, filter_params.SPECS, filter_config.validate)
         self.kinematics = load_kinematics(values)
         # declared with what is in force, so a dump shows it and loads back unchanged
         values['joint_names'] = declare_derived(
@@ -258,13 +240,10 @@ class FilterNode(Node):
             updates[p.name] = plain(p.value)
         if not updates:
             return SetParametersResult(successful=True)
-        prospective = {**self.values, **updates}
-        reasons = filter_config.validate(prospective)
-        if reasons:
-            return self._refuse('; '.join(reasons))
         table = filter_params.SPEC_BY_NAME
+        prospective = {**self.values, **updates}
         prospective = {k: coerce(table[k], x) for k, x in prospective.items()}
-        try:
+        try:  # validates the whole set first; its message lists every reason
             config = filter_config.build_config(prospective, self.kinematics)
         except ConfigError as exc:
             return self._refuse(str(exc))

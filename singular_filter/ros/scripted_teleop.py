@@ -23,9 +23,8 @@ import time
 
 from geometry_msgs.msg import Twist, TwistStamped
 from rclpy.node import Node
-from singular_filter.core.errors import ConfigError
 from singular_filter.ros import teleop_params
-from singular_filter.ros.declare import declare
+from singular_filter.ros.declare import declare_checked
 from singular_filter.ros.param_schema import check_fields
 from singular_filter.ros.publish import publish_unless_shutting_down
 from singular_filter.ros.runner import main_exit, run
@@ -39,11 +38,13 @@ class ScriptedTeleop(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__(NODE_NAME, **kwargs)
-        values = declare(self, teleop_params.SPECS)
-        reasons = check_fields(teleop_params.SPECS, values)
-        if reasons:
+        try:
+            values = declare_checked(
+                self, teleop_params.SPECS, lambda v: check_fields(teleop_params.SPECS, v)
+            )
+        except BaseException:
             super().destroy_node()
-            raise ConfigError('; '.join(reasons))
+            raise
         name, rate = values['script'], values['rate_hz']
         self.loop, self.scale = values['loop'], values['speed_scale']
         self.stamped, self.frame_id = values['stamped'], values['frame_id']

@@ -25,12 +25,11 @@ import time
 import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from singular_filter.core.errors import ConfigError, SingularFilterError
+from singular_filter.core.errors import SingularFilterError
 from singular_filter.core.joint_integrator import JointIntegrator
 from singular_filter.core.models import HOME_POSES
 from singular_filter.ros import simulator_params
-from singular_filter.ros.declare import declare, declare_derived, given
-from singular_filter.ros.param_schema import coerce
+from singular_filter.ros.declare import declare_checked, declare_derived
 from singular_filter.ros.publish import publish_unless_shutting_down
 from singular_filter.ros.robot_params import load_kinematics
 from singular_filter.ros.runner import main_exit, run
@@ -62,14 +61,7 @@ class JointSimulator(Node):
 
     def _setup(self) -> None:
         table = simulator_params.SPEC_BY_NAME
-        values = declare(self, simulator_params.SPECS)
-        for spec in simulator_params.SPECS:
-            if spec.derived:
-                values[spec.name] = given(self, spec) or []
-        reasons = simulator_params.validate(values)
-        if reasons:
-            raise ConfigError('; '.join(reasons))
-        values = {k: coerce(table[k], x) for k, x in values.items()}
+        values = declare_checked(self, simulator_params.SPECS, simulator_params.validate)
         self.kinematics = k = load_kinematics(values)
         values['joint_names'] = declare_derived(self, table['joint_names'], list(k.joint_names))
         from_description = bool(values['robot_description'].strip())

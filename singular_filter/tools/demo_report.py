@@ -19,19 +19,7 @@ from pathlib import Path
 from typing import Sequence
 
 import numpy as np
-from singular_filter.core.status import Status
-
-#: the fields of the filter node's ~/filter_state, in the order it documents
-STATE_FIELDS = (
-    'sigma_min',
-    'lambda',
-    'alpha',
-    'sigma_eff',
-    'tracking_error',
-    'qdot_norm',
-    'velocity_scale',
-    'status',
-)
+from singular_filter.core.status import FILTER_STATE_FIELDS, Status
 
 
 class Recorder:
@@ -58,10 +46,10 @@ class Recorder:
 
     def add_state(self, t: float, labels: str, data: Sequence[float]) -> None:
         """Add a filter_state sample; ``labels`` is layout.dim[0].label (comma separated)."""
-        names = [s.strip() for s in labels.split(',')] if labels else list(STATE_FIELDS)
+        names = [s.strip() for s in labels.split(',')] if labels else list(FILTER_STATE_FIELDS)
         values = dict(zip(names, data))
         self.state_t.append(t)
-        self.state.append(tuple(float(values.get(f, math.nan)) for f in STATE_FIELDS))
+        self.state.append(tuple(float(values.get(f, math.nan)) for f in FILTER_STATE_FIELDS))
 
     def add_joint_state(self, t: float, names: Sequence[str], positions, velocities) -> None:
         """Add a joint_states sample, mapped by name (other joints ignored, missing ones NaN)."""
@@ -95,12 +83,12 @@ class Recorder:
 
     # ------------------------------------------------------------------ views
     def state_array(self) -> np.ndarray:
-        """(k, len(STATE_FIELDS)) array of filter_state samples."""
-        return np.array(self.state, dtype=float).reshape(-1, len(STATE_FIELDS))
+        """(k, len(FILTER_STATE_FIELDS)) array of filter_state samples."""
+        return np.array(self.state, dtype=float).reshape(-1, len(FILTER_STATE_FIELDS))
 
     def field(self, name: str) -> np.ndarray:
         """One filter_state field over time."""
-        return self.state_array()[:, STATE_FIELDS.index(name)]
+        return self.state_array()[:, FILTER_STATE_FIELDS.index(name)]
 
     def position_array(self) -> np.ndarray:
         return np.array(self.positions, dtype=float).reshape(-1, len(self.joint_names))
@@ -242,7 +230,7 @@ def status_line(rec: Recorder, t: float, singular_joint: str = '') -> str:
     """One line describing the latest samples (for the live display)."""
     if not rec.state:
         return f't={t:5.1f} s  waiting for the filter...'
-    s = dict(zip(STATE_FIELDS, rec.state[-1]))
+    s = dict(zip(FILTER_STATE_FIELDS, rec.state[-1]))
     parts = [
         f't={t:5.1f} s',
         f'σ̂min={s["sigma_min"]:.4f}',

@@ -189,6 +189,34 @@ def run(args: list[str], env: dict[str, str], timeout: float = 30.0, cwd=None) -
     return Result(args, proc.returncode, output)
 
 
+#: attempts of a ``ros2 param`` call before a hang counts as a failure (see call_service)
+SERVICE_ATTEMPTS = 3
+
+
+def call_service(args: list[str], env: dict[str, str], timeout: float = 30.0) -> Result:
+    """
+    Run a ``ros2 param`` command; run it again (up to SERVICE_ATTEMPTS in all) if it hangs.
+
+    ros2param waits for a service response without a timeout (``spin_until_future_complete``
+    in ros2param/api), and Fast DDS can drop a response when the server has not yet matched
+    the new client's response reader (ros2/system_tests#420: parameter clients "waiting
+    forever for a service response"). One such hang in about 60 calls was seen in CI. The
+    calls used here are idempotent, so a second call is what a user does; a node that does
+    not answer at all still fails, after every attempt has hung.
+    """
+    hangs = []
+    for _ in range(SERVICE_ATTEMPTS):
+        try:
+            result = run(args, env, timeout)
+        except AssertionError as hang:
+            hangs.append(str(hang))
+            continue
+        if hangs:
+            result.output += f'\n[{len(hangs)} attempt(s) hung before the node answered this one]'
+        return result
+    raise AssertionError(f'{len(hangs)} attempts hung:\n' + '\n'.join(hangs))
+
+
 def wait_until(predicate: Callable[[], bool], timeout: float, period: float = 0.05) -> bool:
     """Poll ``predicate`` until it holds or ``timeout`` seconds pass; return whether it held."""
     deadline = time.monotonic() + timeout
@@ -339,13 +367,18 @@ def requires(tool: str, reason: str):
     return pytest.mark.skipif(shutil.which(tool) is None, reason=reason)
 
 
-def run_all(commands: list[list[str]], env: dict[str, str], timeout: float = 60.0) -> list[Result]:
+def run_all(
+    commands: list[list[str]],
+    env: dict[str, str],
+    timeout: float = 60.0,
+    runner: Callable[..., Result] = run,
+) -> list[Result]:
     """Run several commands at once (each costs seconds of start-up and discovery)."""
     from concurrent.futures import ThreadPoolExecutor
 
     _sigint_not_ignored()
     with ThreadPoolExecutor(max_workers=len(commands)) as pool:
-        return list(pool.map(lambda args: run(args, env, timeout), commands))
+        return list(pool.map(lambda args: runner(args, env, timeout), commands))
 
 
 def parse_dump(text: str, node: str) -> dict:

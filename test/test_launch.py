@@ -13,7 +13,7 @@ import time
 from geometry_msgs.msg import Twist
 import pytest
 import ros2_cli
-from ros2_cli import Background, run, run_all, wait_until
+from ros2_cli import Background, call_service, run_all, wait_until
 from sensor_msgs.msg import JointState
 from singular_filter.core.kinematics import ArmKinematics
 from singular_filter.core.models import HOME_POSES
@@ -132,7 +132,7 @@ def test_sim_launch_drives_the_builtin_arm_and_ctrl_c_ends_cleanly(env, domain, 
         run_.wait_moving()
         joints = ArmKinematics.load('puma560', base_frame='base_link', tip_frame='tool')
         assert len(run_.commands[-1][1].data) == joints.n
-        got = run(
+        got = call_service(
             ['ros2', 'param', 'get', '--no-daemon', '--timeout', '15', '/singular_filter',
              'base_frame'],
             run_.env,

@@ -14,7 +14,7 @@ import time
 from geometry_msgs.msg import Twist
 import pytest
 import ros2_cli
-from ros2_cli import Background, REPO, run, run_all, wait_until
+from ros2_cli import Background, call_service, REPO, run_all, wait_until
 from singular_filter.core.kinematics import ArmKinematics
 from singular_filter.core.status import Status
 from std_msgs.msg import Float64MultiArray
@@ -163,8 +163,10 @@ REFUSALS = {
 @pytest.fixture(scope='module')
 def refusals(arm, env):
     """Return, per case, the ros2 param set result and the ros2 param get after it."""
-    sets = run_all([_param('set', n, v) for n, v, _ in REFUSALS.values()], env)
-    after = run_all([_param('get', name) for name, _, _ in REFUSALS.values()], env)
+    sets = run_all([_param('set', n, v) for n, v, _ in REFUSALS.values()], env,
+                   runner=call_service)
+    after = run_all([_param('get', name) for name, _, _ in REFUSALS.values()], env,
+                    runner=call_service)
     return dict(zip(REFUSALS, zip(sets, after)))
 
 
@@ -186,9 +188,9 @@ def test_param_set_refused_says_why_and_keeps_the_value(refusals, case):
 
 def test_param_set_accepted_takes_effect(arm, env):
     """An accepted ros2 param set prints success and ros2 param get returns the new value."""
-    result = run(_param('set', GAIN, '8.0'), env)
+    result = call_service(_param('set', GAIN, '8.0'), env)
     assert result.returncode == 0 and 'Set parameter successful' in result.output, result
-    got = run(_param('get', GAIN), env)
+    got = call_service(_param('get', GAIN), env)
     assert 'Double value is: 8.0' in got.output, got
 
 
@@ -198,7 +200,7 @@ def test_param_set_accepted_takes_effect(arm, env):
 @pytest.fixture(scope='module')
 def dumped(arm, env):
     """Return the text and the parameters of ``ros2 param dump`` of the running filter."""
-    result = run(_param('dump'), env)
+    result = call_service(_param('dump'), env)
     assert result.returncode == 0, result
     return result.output, ros2_cli.parse_dump(result.output, FILTER)
 
@@ -240,7 +242,7 @@ def test_dump_loads_back_with_params_file_and_gives_the_same_values(env, share, 
     )  # fmt: skip
     second = None
     try:
-        dump = run(_param('dump'), first_env)  # waits for the node to be discovered
+        dump = call_service(_param('dump'), first_env)  # waits for the node to be discovered
         assert dump.returncode == 0, f'{dump}\n{first.output()}'
         values = ros2_cli.parse_dump(dump.output, FILTER)
         assert values.get('joint_names') == joints and values.get(GAIN) == 7.5, dump.output
@@ -253,7 +255,7 @@ def test_dump_loads_back_with_params_file_and_gives_the_same_values(env, share, 
             second_env,
             logs / 'reloaded_filter.log',
         )
-        again = run(_param('dump'), second_env)
+        again = call_service(_param('dump'), second_env)
         assert again.returncode == 0, f'the dumped file does not load:\n{second.output()}'
         assert ros2_cli.parse_dump(again.output, FILTER) == values, again
     finally:
@@ -417,7 +419,7 @@ def test_ctrl_c_ends_the_ros2_run_nodes_cleanly_after_param_calls(arm, env, obse
     is zeros. (Last in this module: it stops the nodes the other tests share.)
     """
     filt, sim = arm
-    got = run(_param('get', GAIN), env)
+    got = call_service(_param('get', GAIN), env)
     assert 'Double value is:' in got.output, got
     observer.twist.msg = Twist()
     observer.twist.msg.linear.y = 0.05

@@ -104,3 +104,15 @@ def test_launch_file_imports_are_exec_depends(path):
     # yaml (python3-yaml) is not declared on its own: launch depends on it and loads YAML too
     ros_packages = imported - set(sys.stdlib_module_names) - {'yaml'}
     assert ros_packages <= deps, sorted(ros_packages - deps)
+
+
+def test_a_service_call_that_hangs_is_run_again_and_one_that_always_hangs_fails(tmp_path):
+    """call_service runs a hung command again; it fails only when every attempt hung."""
+    marker = tmp_path / 'answered_once'
+    # hangs on its first run, answers on the next: the lost-response case
+    once = ['sh', '-c', f'if [ -e {marker} ]; then echo answer; else touch {marker}; sleep 30; fi']
+    result = ros2_cli.call_service(once, dict(os.environ), timeout=1.0)
+    assert result.returncode == 0 and 'answer' in result.output
+    assert '1 attempt(s) hung' in result.output
+    with pytest.raises(AssertionError, match=f'{ros2_cli.SERVICE_ATTEMPTS} attempts hung'):
+        ros2_cli.call_service(['sleep', '30'], dict(os.environ), timeout=0.5)

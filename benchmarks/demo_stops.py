@@ -4,10 +4,16 @@ False stops of the demo: JOINT_STATE_STALE cycles in runs where the simulator ne
 Runs ``python -m singular_filter.tools.demo --speedup S --no-plot`` (what the
 ``singular_filter_demo`` entry point runs) ``--runs`` times for this tree and for any
 ``--trees NAME=PATH``, interleaved, and reads each run's summary: its status counts say how
-many cycles were JOINT_STATE_STALE (the demo's simulator publishes throughout, so every one
-is a false stop) and deferred cycles are not statuses (nothing is published then).
+many cycles were JOINT_STATE_STALE (nothing in the demo stops the simulator, so each is a stop
+nobody asked for: the filter misjudged, or the simulator's stream really stalled, which
+``benchmarks.new_participants`` tells apart) and deferred cycles are not statuses (nothing is
+published then).
 
-``python -m benchmarks.demo_stops [--runs 10] [--speedup 2] [--trees base=/tmp/base]``
+Each run uses the demo's ``--dds`` transport; ``--dds udp-loopback default`` interleaves both
+(the default transport's shared memory stalls the simulator when the teleop starts).
+
+``python -m benchmarks.demo_stops [--runs 10] [--speedup 2] [--trees base=/tmp/base]
+[--dds udp-loopback default]``
 """
 
 from __future__ import annotations
@@ -23,7 +29,7 @@ import tempfile
 REPO = Path(__file__).resolve().parents[1]
 
 
-def run_once(tree: Path, speedup: float, domain: int) -> dict:
+def run_once(tree: Path, speedup: float, domain: int, dds: str = 'udp-loopback') -> dict:
     """Run the demo once from `tree`; return its summary."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / 'summary.json'
@@ -41,6 +47,8 @@ def run_once(tree: Path, speedup: float, domain: int) -> dict:
             str(out),
             '--domain-id',
             str(domain),
+            '--dds',
+            dds,
         ]
         proc = subprocess.run(cmd, cwd=tree, env=env, capture_output=True, text=True, timeout=300)
         if not out.exists():
@@ -55,17 +63,22 @@ def main(argv=None) -> int:
     ap.add_argument('--speedup', type=float, default=1.0)
     ap.add_argument('--domain', type=int, default=66)
     ap.add_argument('--trees', nargs='*', default=[])
+    ap.add_argument(
+        '--dds', nargs='+', default=['udp-loopback'], choices=('udp-loopback', 'default')
+    )
     args = ap.parse_args(argv)
     trees = [('this tree', REPO)] + [
         (t.split('=', 1)[0], Path(t.split('=', 1)[1])) for t in args.trees
     ]
-    tally = {name: [] for name, _ in trees}
+    tally = {f'{name}, dds {dds}': [] for name, _ in trees for dds in args.dds}
     for _ in range(args.runs):
         for name, tree in trees:
-            summary = run_once(tree, args.speedup, args.domain)
-            tally[name].append(int(summary.get('statuses', {}).get('JOINT_STATE_STALE', 0)))
-            print(name, tally[name][-1], summary.get('error', ''), flush=True)
-    print('| tree | runs | runs with a false stop | JOINT_STATE_STALE cycles per run |')
+            for dds in args.dds:
+                summary = run_once(tree, args.speedup, args.domain, dds)
+                key = f'{name}, dds {dds}'
+                tally[key].append(int(summary.get('statuses', {}).get('JOINT_STATE_STALE', 0)))
+                print(key, tally[key][-1], summary.get('error', ''), flush=True)
+    print('| tree, DDS | runs | runs with a false stop | JOINT_STATE_STALE cycles per run |')
     print('|---|---:|---:|---|')
     for name, counts in tally.items():
         print(

@@ -15,10 +15,16 @@ import subprocess
 import sys
 
 REPO = Path(__file__).resolve().parents[1]
+#: the nodes' DDS transport: 'default' (Fast DDS's shared memory and UDP) or 'udp-loopback'
+#: (config/fastdds_udp_loopback.xml); a benchmark's ``--dds`` sets it
+DDS = {'mode': 'default'}
+DDS_MODES = ('default', 'udp-loopback')
 
 
 def node_env(domain_id: int, tree: Path = REPO) -> dict:
     """Return this process's environment for a node on ``domain_id`` run from ``tree``."""
+    from singular_filter.ros.dds_profile import udp_loopback_environment
+
     env = dict(os.environ)
     env.update(
         ROS_DOMAIN_ID=str(domain_id),
@@ -26,6 +32,8 @@ def node_env(domain_id: int, tree: Path = REPO) -> dict:
         PYTHONPATH=str(tree) + os.pathsep + env.get('PYTHONPATH', ''),
         PYTHONUNBUFFERED='1',
     )
+    if DDS['mode'] == 'udp-loopback':
+        env = udp_loopback_environment(env)[0]
     return env
 
 

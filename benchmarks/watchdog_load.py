@@ -35,8 +35,12 @@ not scheduled, the case the watchdog must not call a stale joint state. ``--busy
 sets the busy processes' niceness (negative: they outrank the nodes, so the filter is not
 scheduled for longer).
 
-``python -m benchmarks.watchdog_load [--window S] [--phases idle load load_rt]`` (as root,
-for SCHED_FIFO). ``SINGULAR_FILTER_BENCH_DOMAIN`` sets the ROS domain (default 64).
+``--dds default udp-loopback`` runs every phase with Fast DDS's shared memory and again with
+``config/fastdds_udp_loopback.xml`` (UDP only), interleaved.
+
+``python -m benchmarks.watchdog_load [--window S] [--phases idle load load_rt]
+[--dds default udp-loopback]`` (as root, for SCHED_FIFO). ``SINGULAR_FILTER_BENCH_DOMAIN``
+sets the ROS domain (default 64).
 """
 
 from __future__ import annotations
@@ -52,7 +56,7 @@ import sys
 import time
 
 from benchmarks.node_loop import _cpu_seconds, FILTER_MODULE, PUMA_JOINTS, REPO
-from benchmarks.processes import node_command, spawn, stop
+from benchmarks.processes import DDS, DDS_MODES, node_command, spawn, stop
 import numpy as np
 
 DOMAIN_ID = int(os.environ.get('SINGULAR_FILTER_BENCH_DOMAIN', '64'))
@@ -383,6 +387,14 @@ def main(argv=None) -> int:
     ap.add_argument(
         '--trees', nargs='*', default=[], help='NAME=PATH: also run the filter of this tree'
     )
+    ap.add_argument(
+        '--dds',
+        nargs='+',
+        choices=DDS_MODES,
+        default=['default'],
+        help="every process's DDS transport, interleaved if several (udp-loopback: "
+        'config/fastdds_udp_loopback.xml)',
+    )
     ap.add_argument('--observe', type=Path, help=argparse.SUPPRESS)
     ap.add_argument('--realtime', action='store_true', help=argparse.SUPPRESS)
     ap.add_argument('--twist', action='store_true', help=argparse.SUPPRESS)
@@ -394,13 +406,16 @@ def main(argv=None) -> int:
         (t.split('=', 1)[0], Path(t.split('=', 1)[1])) for t in args.trees
     ]
     phases = []
-    for name in args.phases:  # the trees interleaved, phase by phase
+    for name in args.phases:  # the trees and transports interleaved, phase by phase
         for label, tree in trees:
-            phase = run_phase(
-                name, args.window, args.logs / label.replace(' ', '_'), args.busy_nice, tree
-            )
-            phase.name = f'{name}, filter of {label}'
-            phases.append(phase)
+            for dds in args.dds:
+                DDS['mode'] = dds
+                logs = args.logs / f'{label.replace(" ", "_")}_{dds}'
+                phase = run_phase(name, args.window, logs, args.busy_nice, tree)
+                phase.name = f'{name}, filter of {label}' + (
+                    f', dds {dds}' if len(args.dds) > 1 else ''
+                )
+                phases.append(phase)
     print(report(phases))
     return 0
 

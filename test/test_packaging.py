@@ -139,7 +139,8 @@ def test_data_files_exist_and_cover_the_ament_conventions(monkeypatch):
     """
     data_files exist and cover the ament conventions.
 
-    They install the ament index marker, package.xml, every config YAML and URDF.
+    They install the ament index marker, package.xml, every config YAML, the Fast DDS
+    profile, and every URDF.
     """
     kwargs = _setup_kwargs(monkeypatch)
     installed = {(dest, src) for dest, files in kwargs['data_files'] for src in files}
@@ -149,6 +150,7 @@ def test_data_files_exist_and_cover_the_ament_conventions(monkeypatch):
     assert (f'share/{PACKAGE}', 'package.xml') in installed
     for yaml in (REPO / 'config').glob('*.yaml'):
         assert (f'share/{PACKAGE}/config', f'config/{yaml.name}') in installed
+    assert (f'share/{PACKAGE}/config', 'config/fastdds_udp_loopback.xml') in installed
     urdfs = sorted((REPO / PACKAGE / 'core' / 'models').glob('*.urdf'))
     assert urdfs
     for urdf in urdfs:

@@ -12,7 +12,8 @@ Three real ROS 2 processes talk over real DDS, exactly as on a robot:
 plus a monitor node in this process that records ``joint_states``,
 ``singular_filter/filter_state``, ``commands`` and ``cmd_vel``, prints a live status line,
 and at the end prints a summary and saves a plot. The processes run on their own
-``ROS_DOMAIN_ID`` (random unless ``--domain-id``) with localhost-only discovery, so the demo
+``ROS_DOMAIN_ID`` (random unless ``--domain-id``) with localhost-only discovery (over UDP on
+the loopback, no shared memory: ``--dds``), so the demo
 neither hears nor disturbs another ROS graph. Their logs go to ``<output dir>/demo_logs``.
 
 Sequence: start the filter and the simulator; wait until the filter reports a finite
@@ -46,6 +47,7 @@ from sensor_msgs.msg import JointState
 from singular_filter.core.errors import SingularFilterError
 from singular_filter.core.kinematics import ArmKinematics
 from singular_filter.core.solver import FORMULATIONS
+from singular_filter.ros import dds_profile
 from singular_filter.tools.demo_report import (
     format_summary,
     plot_recording,
@@ -118,6 +120,15 @@ def parse_args(argv=None) -> argparse.Namespace:
         default=[],
         metavar='NAME:=VALUE',
         help='extra parameter for the filter node, e.g. max_joint_speed_ratio:=10 (repeatable)',
+    )
+    p.add_argument(
+        '--dds',
+        default='udp-loopback',
+        choices=('udp-loopback', 'default'),
+        help='Fast DDS transport of every process of the demo: udp-loopback (default) is '
+        'config/fastdds_udp_loopback.xml, UDP on this machine without shared memory, whose '
+        'port set-up stalls publishers when a process starts (README, "DDS transport"); '
+        "default is Fast DDS's shared memory and UDP",
     )
     p.add_argument('--no-plot', action='store_true', help='skip the PNG')
     p.add_argument(
@@ -244,7 +255,6 @@ class _Display:
 def _child_env(domain_id: int) -> dict:
     env = dict(os.environ)
     env['ROS_DOMAIN_ID'] = str(domain_id)
-    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     env['PYTHONUNBUFFERED'] = '1'
     # So that the children import this very package, installed or from a source tree.
     env['PYTHONPATH'] = os.pathsep.join(
@@ -290,6 +300,9 @@ def run(args: argparse.Namespace) -> int:
     kin = ArmKinematics.from_builtin(script.robot_model)
     domain_id = args.domain_id if args.domain_id is not None else random.randint(1, 101)
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    transport = 'Fast DDS defaults (shared memory and UDP)'
+    if args.dds == 'udp-loopback':  # for this process's participant and the children's
+        transport = dds_profile.apply_to_this_process()
     env = _child_env(domain_id)
     output = Path(args.output)
     log_dir = output.parent / 'demo_logs'
@@ -303,7 +316,7 @@ def run(args: argparse.Namespace) -> int:
     print(
         f'singular_filter demo: script {script.name!r} on {script.robot_model} '
         f'({script.description}); formulation {args.formulation!r}; '
-        f'ROS_DOMAIN_ID={domain_id}; logs in {log_dir}',
+        f'ROS_DOMAIN_ID={domain_id}; DDS: {transport}; logs in {log_dir}',
         flush=True,
     )
 

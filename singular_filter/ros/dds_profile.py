@@ -1,0 +1,60 @@
+"""
+The Fast DDS profile without shared memory that the demo runs with, and its environment.
+
+Fast DDS 2.14 (ROS 2 Jazzy's default RMW) holds a participant-wide send lock while it opens
+the shared-memory port of a participant it meets, and that open waits on a mutex the other
+process holds while it starts up. Every publish of a running node then waits: the demo's
+simulator measured 0.33 s without a joint state when the teleop process started, and the
+filter rightly sent zeros (``config/fastdds_udp_loopback.xml`` says more;
+``benchmarks/new_participants.py`` measures it). UDP on the loopback has no such lock.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+PROFILE = 'fastdds_udp_loopback.xml'
+_PACKAGE = 'singular_filter'
+
+
+def profile_path() -> Path | None:
+    """
+    Return the installed or checked-out profile file, or None if neither is there.
+
+    A colcon install puts it in ``<prefix>/share/singular_filter/config``; a source checkout
+    (editable install) has it in ``config/`` beside the package.
+    """
+    here = Path(__file__).resolve()
+    candidates = [here.parents[2] / 'config' / PROFILE]
+    candidates += [p / 'share' / _PACKAGE / 'config' / PROFILE for p in here.parents]
+    return next((c for c in candidates if c.is_file()), None)
+
+
+def udp_loopback_environment(env: dict[str, str]) -> tuple[dict[str, str], str]:
+    """
+    Return ``env`` set to run Fast DDS over UDP on the loopback only, and what was done.
+
+    Leaves ``env`` as it is when it names another RMW or its own Fast DDS profile file (the
+    user's configuration wins), or when the profile file cannot be found.
+    """
+    rmw = env.get('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp')
+    if rmw != 'rmw_fastrtps_cpp':
+        return env, f'RMW_IMPLEMENTATION={rmw}: its own transport settings'
+    if env.get('FASTRTPS_DEFAULT_PROFILES_FILE'):
+        return env, f'the Fast DDS profile {env["FASTRTPS_DEFAULT_PROFILES_FILE"]} given'
+    path = profile_path()
+    if path is None:
+        return env, f'Fast DDS defaults ({PROFILE} not found)'
+    out = dict(env)
+    # LOCALHOST makes rmw_fastrtps configure shared memory itself, over any profile
+    out['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'SYSTEM_DEFAULT'
+    out['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(path)
+    return out, f'UDP on the loopback only ({path})'
+
+
+def apply_to_this_process() -> str:
+    """Set this process's environment as `udp_loopback_environment` does (before rclpy.init)."""
+    env, what = udp_loopback_environment(dict(os.environ))
+    os.environ.update(env)
+    return what

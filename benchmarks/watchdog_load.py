@@ -27,8 +27,9 @@ processes with the simulator at raised priority too (as a real driver runs). The
 ends with five real stops: the simulator is frozen (SIGSTOP) for 0.6 s, then resumed, and the
 time from the last state the prioritised observer heard to the first JOINT_STATE_STALE
 status it receives is reported for each (target: ``joint_state_timeout`` + two cycles).
-Phase *load_rt_filter* raises the filter too (SCHED_FIFO 19), which tells the watchdog's
-own delay from the filter's scheduling; the idle phase ends with the same five stops.
+Phase *load_rt_filter* raises the filter too (SCHED_FIFO 19, through its own
+``thread_priority`` parameter), which tells the watchdog's own delay from the filter's
+scheduling; the idle phase ends with the same five stops.
 Phase *paused* freezes the filter itself for 0.15 s once a second
 (SIGSTOP/SIGCONT) on an idle machine: the stream stays continuous and only the filter is
 not scheduled, the case the watchdog must not call a stale joint state. ``--busy-nice``
@@ -266,6 +267,8 @@ def run_phase(
                 'rate_hz': FILTER_HZ,
                 'joint_names': '[' + ','.join(PUMA_JOINTS) + ']',
                 'joint_state_timeout': TIMEOUT,
+                # the node's own thread_priority parameter raises every one of its threads
+                'thread_priority': RT_PRIORITY - 1 if name == 'load_rt_filter' else 0,
             },
             logdir / f'filter_{name}.log',
             tree,
@@ -283,8 +286,6 @@ def run_phase(
         time.sleep(6.0)  # start-up and discovery
         if rt:
             set_realtime(sim.pid)
-        if name == 'load_rt_filter':
-            set_realtime(filt.pid, RT_PRIORITY - 1)
         busy = []
         if loaded:
             busy = [_busy(cpu, busy_nice) for cpu in range(2)]

@@ -71,7 +71,7 @@ from singular_filter.core.validation import (
     resolve_frame,
 )
 from singular_filter.core.watchdog import Freshness, JointStateWatchdog
-from singular_filter.ros import filter_config, filter_params
+from singular_filter.ros import filter_config, filter_params, scheduling
 from singular_filter.ros.declare import (
     coerce_integers,
     declare_checked,
@@ -226,6 +226,27 @@ class FilterNode(Node):
             f'm/rad), characteristic length {config.task.characteristic_length:.3g} m; '
             f'commands above {speed:.3g} m/s are slowed by the velocity limits'
         )
+
+    def apply_thread_priority(self) -> None:
+        """
+        Apply ``thread_priority`` to this process (scheduling.py); a refusal is a warning.
+
+        The entry point calls it once the executor exists, so that every thread is there; a
+        FilterNode built in another process (a test, a composed program) leaves it alone.
+        """
+        priority = self.values['thread_priority']
+        if priority <= 0:
+            return
+        raised, refused = scheduling.raise_to_fifo(priority)
+        if refused:
+            self.get_logger().warning(
+                f'thread_priority {priority} not applied ({raised} threads raised first): '
+                f'{refused}; running at normal priority'
+            )
+            if raised:  # half the threads raised would be worse than none
+                scheduling.back_to_normal()
+        else:
+            self.get_logger().info(f'running at SCHED_FIFO {priority} ({raised} threads)')
 
     # ------------------------------------------------------------------ parameters
     def _check_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
@@ -566,14 +587,19 @@ def make_executor(node: FilterNode):
     """
     Build the executor the node's ``executor`` parameter names (filter_params: measured cost).
 
+    Then applies ``thread_priority``: every thread of the process exists by now.
+
     The runner drives it with ``spin_once``: the EventsExecutor of rclpy 7.1.6 (Jazzy) never
     fired timers from ``spin()`` in our test, but does from ``spin_once``.
     """
     if node.values['executor'] == 'events':
         from rclpy.experimental import EventsExecutor
 
-        return EventsExecutor()
-    return SingleThreadedExecutor()
+        executor = EventsExecutor()
+    else:
+        executor = SingleThreadedExecutor()
+    node.apply_thread_priority()
+    return executor
 
 
 def main(args=None, stop=None) -> None:

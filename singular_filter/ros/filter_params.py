@@ -205,6 +205,20 @@ SPECS: tuple[ParamSpec, ...] = ROBOT_SPECS + (
         choices=EXECUTORS,
     ),
     ParamSpec(
+        'thread_priority',
+        INTEGER,
+        0,
+        'SCHED_FIFO priority of every thread of the node (read at start-up): 0 = normal '
+        'scheduling. Beside busy processes a normal-priority node runs late, and the zeros '
+        'of a real joint-state stop take up to 166 ms instead of joint_state_timeout plus '
+        'two cycles; at SCHED_FIFO 19 they took 104-105 ms (README, joint-state watchdog '
+        'under load). Needs CAP_SYS_NICE or an rtprio limit (ulimit -r); if refused, the '
+        'node warns and runs at normal priority. Default 0: most machines refuse it to '
+        'a user, and the driver of the arm needs it first.',
+        ParamRange(0, 99, 1),
+        read_only=True,
+    ),
+    ParamSpec(
         'rate_hz',
         DOUBLE,
         250.0,

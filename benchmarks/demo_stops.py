@@ -6,7 +6,7 @@ Runs ``python -m singular_filter.tools.demo --speedup S --no-plot`` (what the
 ``--trees NAME=PATH``, interleaved, and reads each run's summary: its status counts say how
 many cycles were JOINT_STATE_STALE (nothing in the demo stops the simulator, so each is a stop
 nobody asked for: the filter misjudged, or the simulator's stream really stalled, which
-``benchmarks.new_participants`` tells apart) and deferred cycles are not statuses (nothing is
+``benchmarks.dds_stalls`` tells apart) and deferred cycles are not statuses (nothing is
 published then).
 
 Each run uses the demo's ``--dds`` transport; ``--dds udp-loopback default`` interleaves both

@@ -2,11 +2,13 @@
 <!--
   Fast DDS participant profile: UDP on the loopback interface only, no shared memory.
 
-  Why: Fast DDS 2.14 (ROS 2 Jazzy) opens the shared-memory port of each participant it meets
-  under a cross-process mutex while holding its own participant-wide send lock, so every
-  publish of a running node can wait while another participant starts up. The demo measured
-  0.33 s gaps in joint_states when its teleop process started (benchmarks/new_participants.py
-  measures it; README, "DDS transport"). UDP on the loopback has no such lock.
+  Why: Fast DDS 2.14 (ROS 2 Jazzy) makes a running node's publishes wait in its shared-memory
+  transport (1) while it opens the port of a participant that is starting, under a
+  cross-process mutex, holding its participant-wide send lock: the demo measured 0.33 s
+  gaps in joint_states when its teleop process started; (2) while a subscriber is frozen
+  holding its own port's mutex: the filter sent no commands, zeros included, while another
+  subscriber of commands was stopped. UDP on the loopback has neither
+  (benchmarks/dds_stalls.py measures both; README, "DDS transport").
 
   Use (every process of the graph that should not stall):
     export ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT   # else rmw adds shared memory back

@@ -1,12 +1,13 @@
 """
 The Fast DDS profile without shared memory that the demo runs with, and its environment.
 
-Fast DDS 2.14 (ROS 2 Jazzy's default RMW) holds a participant-wide send lock while it opens
-the shared-memory port of a participant it meets, and that open waits on a mutex the other
-process holds while it starts up. Every publish of a running node then waits: the demo's
-simulator measured 0.33 s without a joint state when the teleop process started, and the
-filter rightly sent zeros (``config/fastdds_udp_loopback.xml`` says more;
-``benchmarks/new_participants.py`` measures it). UDP on the loopback has no such lock.
+Fast DDS 2.14 (ROS 2 Jazzy's default RMW) makes a running node's publishes wait in its
+shared-memory transport in two cases: while it opens the port of a participant that is
+starting (the demo's simulator: 0.33 s without a joint state when the teleop started, and
+the filter rightly sent zeros), and while a subscriber is frozen holding its port's mutex
+(the filter: no commands, zeros included, while another subscriber of ``commands`` was
+frozen). ``config/fastdds_udp_loopback.xml`` says more; ``benchmarks/dds_stalls.py``
+measures both. UDP on the loopback has neither.
 """
 
 from __future__ import annotations

@@ -99,13 +99,25 @@ def test_every_thread_of_the_node_runs_at_the_given_fifo_priority():
     assert status == 0, node.output()
 
 
+DROP_SYS_NICE = ['setpriv', '--inh-caps=-sys_nice', '--bounding-set=-sys_nice']
+
+
+def _refused_without_sys_nice() -> bool:
+    """Whether setpriv can drop CAP_SYS_NICE here and SCHED_FIFO is then refused."""
+    if shutil.which('setpriv') is None:
+        return False
+    probe = 'import os; os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))'
+    result = subprocess.run([*DROP_SYS_NICE, sys.executable, '-c', probe], capture_output=True)
+    return result.returncode != 0 and b'PermissionError' in result.stderr
+
+
 @pytest.mark.skipif(
-    shutil.which('setpriv') is None or os.geteuid() != 0,
-    reason='needs setpriv and root to drop CAP_SYS_NICE for the refusal',
+    not _refused_without_sys_nice(),
+    reason='needs setpriv able to drop CAP_SYS_NICE, after which SCHED_FIFO is refused',
 )
 def test_a_refused_priority_is_one_warning_and_the_node_runs_at_normal_priority():
     """Without CAP_SYS_NICE (and rtprio 0): a warning naming the fix; every thread normal."""
-    node = _Node(['setpriv', '--inh-caps=-sys_nice', '--bounding-set=-sys_nice'], 7)
+    node = _Node(DROP_SYS_NICE, 7)
     try:
         out = node.wait_for('thread_priority 7 not applied')
         assert 'CAP_SYS_NICE' in out and 'running at normal priority' in out

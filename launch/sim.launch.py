@@ -7,6 +7,9 @@ Launch the singular_filter node driving the joint simulator: an arm to teleopera
         params_file:=/path/to/arm.yaml
 
 then, in another terminal, ``ros2 run teleop_twist_keyboard teleop_twist_keyboard``.
+``dds:=udp_loopback`` runs both nodes on ``config/fastdds_udp_loopback.xml`` (UDP on this
+machine, no shared memory: Fast DDS's shared memory can stall their publishing, README "DDS
+transport").
 ``ros2 launch singular_filter sim.launch.py --show-args`` lists the arguments.
 
 The filter reads ``params_file`` (by default the shipped ``config/<robot_model>.yaml`` of a
@@ -31,6 +34,8 @@ FILTER_NODE = 'singular_filter'
 DEFAULT_MODEL = 'puma560'
 #: filter parameters the simulator must share, so both nodes mean the same joints
 SHARED = ('robot_model', 'robot_description', 'base_frame', 'tip_frame', 'joint_names')
+DDS_CHOICES = ('default', 'udp_loopback')
+DDS_PROFILE = 'fastdds_udp_loopback.xml'
 
 
 def filter_section(params_file):
@@ -61,12 +66,29 @@ def default_params_file(context, model):
     return path if os.path.isfile(path) else ''
 
 
+def udp_loopback_env(context):
+    """
+    Return the environment that puts a node on the package's UDP-loopback Fast DDS profile.
+
+    The discovery range must be SYSTEM_DEFAULT: under LOCALHOST, rmw_fastrtps adds shared
+    memory back whatever the profile says (singular_filter/ros/dds_profile.py, the same rule).
+    """
+    share = FindPackageShare(PACKAGE).perform(context)
+    return {
+        'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SYSTEM_DEFAULT',
+        'FASTRTPS_DEFAULT_PROFILES_FILE': os.path.join(share, 'config', DDS_PROFILE),
+    }
+
+
 def launch_nodes(context):
     """Resolve the arguments and return the two nodes."""
     model = LaunchConfiguration('robot_model').perform(context)
     description = LaunchConfiguration('robot_description').perform(context)
     params_file = LaunchConfiguration('params_file').perform(context)
     log_level = LaunchConfiguration('log_level').perform(context)
+    dds = LaunchConfiguration('dds').perform(context)
+    if dds not in DDS_CHOICES:
+        raise ValueError(f'dds:={dds!r} is not one of {DDS_CHOICES}')
     if not params_file and not description:
         params_file = default_params_file(context, model or DEFAULT_MODEL)
     from_file = filter_section(params_file)
@@ -83,6 +105,7 @@ def launch_nodes(context):
         if frame in shared:
             shared[frame] = ParameterValue(str(shared[frame]), value_type=str)
     ros_args = ['--log-level', log_level]
+    env = udp_loopback_env(context) if dds == 'udp_loopback' else {}
     return [
         Node(
             package=PACKAGE,
@@ -91,6 +114,7 @@ def launch_nodes(context):
             output='screen',
             parameters=[*([params_file] if params_file else []), robot],
             ros_arguments=ros_args,
+            additional_env=env,
         ),
         Node(
             package=PACKAGE,
@@ -99,6 +123,7 @@ def launch_nodes(context):
             output='screen',
             parameters=[{**robot, **shared}],
             ros_arguments=ros_args,
+            additional_env=env,
         ),
     ]
 
@@ -128,6 +153,14 @@ def generate_launch_description():
                 'log_level',
                 default_value='info',
                 description='Log level of both nodes (debug, info, warn, error, fatal).',
+            ),
+            DeclareLaunchArgument(
+                'dds',
+                default_value='default',
+                choices=list(DDS_CHOICES),
+                description='DDS transport of both nodes: default (your environment) or '
+                'udp_loopback (config/fastdds_udp_loopback.xml: UDP on this machine, no '
+                'shared memory, whose stalls README "DDS transport" measures).',
             ),
             OpaqueFunction(function=launch_nodes),
         ]

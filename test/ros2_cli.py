@@ -121,6 +121,23 @@ class Background:
         """Return whether the process is still running."""
         return self.proc.poll() is None
 
+    def thread_names(self, executable: str) -> list[str]:
+        """Return the thread names of the group's processes whose command line names it."""
+        names = []
+        for pid in filter(str.isdigit, os.listdir('/proc')):
+            try:
+                if os.getpgid(int(pid)) != self.proc.pid:
+                    continue
+                with open(f'/proc/{pid}/cmdline', 'rb') as stream:
+                    if executable.encode() not in stream.read():
+                        continue
+                for tid in os.listdir(f'/proc/{pid}/task'):
+                    with open(f'/proc/{pid}/task/{tid}/comm') as stream:
+                        names.append(stream.read().strip())
+            except (OSError, ProcessLookupError):
+                continue  # ended meanwhile
+        return names
+
     def send_interrupt(self) -> None:
         """Send SIGINT to the whole group, as a terminal's Ctrl-C does."""
         if self.running():

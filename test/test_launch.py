@@ -115,7 +115,7 @@ def test_launch_files_show_their_arguments(env):
         env,
     )
     assert sim.returncode == 0 and real.returncode == 0, (sim, real)
-    for name in ('robot_model', 'robot_description', 'params_file', 'log_level'):
+    for name in ('robot_model', 'robot_description', 'params_file', 'log_level', 'dds'):
         assert f"'{name}':" in sim.output, sim
     for name in ('robot_model', 'robot_description', 'params_file', 'controller', 'log_level'):
         assert f"'{name}':" in real.output, real
@@ -144,22 +144,28 @@ def test_sim_launch_drives_the_builtin_arm_and_ctrl_c_ends_cleanly(env, domain, 
         run_.close()
 
 
-def test_sim_launch_with_a_urdf_and_a_params_file(env, domain, share, logs):
+def test_sim_launch_with_a_urdf_a_params_file_and_the_udp_profile(env, domain, share, logs):
     """
     sim.launch.py with robot_model:=<URDF path> params_file:=<file> runs that robot in both nodes.
 
     The simulator publishes the URDF's joints and the filter commands as many; Ctrl-C ends both.
+    With dds:=udp_loopback both nodes run without a shared-memory thread, and this test's
+    participant (Fast DDS defaults) still reaches them.
     """
     urdf = share / 'models' / 'planar_2link.urdf'
     params = share / 'config' / 'planar_2link.yaml'
     run_ = LaunchRun(
         env,
         domain + 1,
-        ['sim.launch.py', f'robot_model:={urdf}', f'params_file:={params}'],
+        ['sim.launch.py', f'robot_model:={urdf}', f'params_file:={params}', 'dds:=udp_loopback'],
         logs / 'sim_urdf_launch.log',
     )
     try:
         run_.wait_moving()
+        for node in ('filter_node', 'simulator_node'):
+            threads = run_.launch.thread_names(node)
+            assert any(t.startswith('dds.udp') for t in threads), (node, threads)
+            assert not any(t.startswith('dds.shm') for t in threads), (node, threads)
         joints = list(ArmKinematics.load(str(urdf)).joint_names)
         assert wait_until(lambda: run_.joint_states, DISCOVERY), 'no joint_states'
         assert list(run_.joint_states[-1][1].name) == joints

@@ -48,10 +48,10 @@ from benchmarks.node_loop import _cpu_seconds, FILTER_MODULE
 from benchmarks.processes import node_command, node_env, stop
 from benchmarks.watchdog_load import false_stale, Gaps, set_realtime
 import numpy as np
-from singular_filter.ros.dds_profile import udp_loopback_environment
+from singular_filter.ros.dds_profile import DEFAULT, UDP_LOOPBACK
 
 DOMAIN_ID = int(os.environ.get('SINGULAR_FILTER_BENCH_DOMAIN', '63'))
-TRANSPORTS = {'default (SHM + UDP)': False, 'UDP loopback profile': True}
+TRANSPORTS = {'default (SHM + UDP)': DEFAULT, 'UDP loopback profile': UDP_LOOPBACK}
 SCENARIOS = ('probes', 'frozen')
 PROBE = (
     'import rclpy, time\n'
@@ -65,23 +65,17 @@ PROBE = (
 )
 
 
-def _env(udp_only: bool) -> dict:
-    env = node_env(DOMAIN_ID)
-    env.pop('FASTRTPS_DEFAULT_PROFILES_FILE', None)
-    return udp_loopback_environment(env)[0] if udp_only else env
-
-
 def _start(args: list[str], log: Path, env: dict) -> subprocess.Popen:
     return subprocess.Popen(args, env=env, stdout=log.open('w'), stderr=subprocess.STDOUT)
 
 
 def session(
-    scenario: str, udp_only: bool, window: float, every: float, freeze: float, logdir: Path
+    scenario: str, dds: str, window: float, every: float, freeze: float, logdir: Path
 ) -> dict:
-    """Run the nodes with or without shared memory through `scenario`; return the figures."""
+    """Run the nodes on transport `dds` through `scenario`; return the figures."""
     logdir.mkdir(parents=True, exist_ok=True)
-    tag = f'{scenario}_{"udp" if udp_only else "default"}'
-    env = _env(udp_only)
+    tag = f'{scenario}_{dds}'
+    env = node_env(DOMAIN_ID, dds=dds)
     obs_file = logdir / f'obs_{tag}.npz'
     obs_file.unlink(missing_ok=True)
     procs = []
@@ -103,7 +97,7 @@ def session(
         realtime = os.geteuid() == 0 and scenario == 'probes'
         observe = [sys.executable, '-m', 'benchmarks.watchdog_load', '--observe', str(obs_file)]
         observe += ['--twist'] + (['--realtime'] if realtime else [])
-        obs_env = _env(True) if scenario == 'probes' else env
+        obs_env = node_env(DOMAIN_ID, dds=UDP_LOOPBACK) if scenario == 'probes' else env
         observer = _start(observe, logdir / f'obs_{tag}.log', obs_env)
         procs.append(observer)
         if scenario == 'frozen':  # a subscriber of commands on the nodes' transport
@@ -125,12 +119,13 @@ def session(
                 frozen.send_signal(signal.SIGCONT)
                 time.sleep(every)
                 continue
-            probe = _start([sys.executable, '-c', PROBE], logdir / f'probe_{tag}.log', _env(False))
+            probe_env = node_env(DOMAIN_ID)  # a user's tool: Fast DDS defaults
+            probe = _start([sys.executable, '-c', PROBE], logdir / f'probe_{tag}.log', probe_env)
             time.sleep(every)
             probe.wait(30.0)
         t1 = time.monotonic()
         cpu = {p.pid: (_cpu_seconds(p.pid) - cpu0[p.pid]) / (t1 - t0) for p in (sim, filt)}
-        observer.send_signal(2)
+        observer.send_signal(signal.SIGINT)
         observer.wait(10.0)
     finally:
         for p in reversed(procs):
@@ -172,8 +167,8 @@ def main(argv=None) -> int:
     print('|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|')
     for scenario in args.scenario:
         for run in range(args.repeats):
-            for name, udp_only in TRANSPORTS.items():
-                r = session(scenario, udp_only, args.window, args.every, args.freeze, args.logs)
+            for name, dds in TRANSPORTS.items():
+                r = session(scenario, dds, args.window, args.every, args.freeze, args.logs)
                 s, c = r['states'], r['commands']
                 print(
                     f'| {scenario} | {name} | {run + 1} | {r["events"]} | {s.max_ms:.0f} | '

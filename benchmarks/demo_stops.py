@@ -9,11 +9,11 @@ nobody asked for: the filter misjudged, or the simulator's stream really stalled
 ``benchmarks.dds_stalls`` tells apart) and deferred cycles are not statuses (nothing is
 published then).
 
-Each run uses the demo's ``--dds`` transport; ``--dds udp-loopback default`` interleaves both
+Each run uses the demo's ``--dds`` transport; ``--dds udp_loopback default`` interleaves both
 (the default transport's shared memory stalls the simulator when the teleop starts).
 
 ``python -m benchmarks.demo_stops [--runs 10] [--speedup 2] [--trees base=/tmp/base]
-[--dds udp-loopback default]``
+[--dds udp_loopback default]``
 """
 
 from __future__ import annotations
@@ -26,10 +26,12 @@ import subprocess
 import sys
 import tempfile
 
+from singular_filter.ros.dds_profile import MODES, UDP_LOOPBACK
+
 REPO = Path(__file__).resolve().parents[1]
 
 
-def run_once(tree: Path, speedup: float, domain: int, dds: str = 'udp-loopback') -> dict:
+def run_once(tree: Path, speedup: float, domain: int, dds: str = UDP_LOOPBACK) -> dict:
     """Run the demo once from `tree`; return its summary."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / 'summary.json'
@@ -64,7 +66,7 @@ def main(argv=None) -> int:
     ap.add_argument('--domain', type=int, default=66)
     ap.add_argument('--trees', nargs='*', default=[])
     ap.add_argument(
-        '--dds', nargs='+', default=['udp-loopback'], choices=('udp-loopback', 'default')
+        '--dds', nargs='+', default=[UDP_LOOPBACK], choices=MODES
     )
     args = ap.parse_args(argv)
     trees = [('this tree', REPO)] + [

@@ -14,27 +14,27 @@ import signal
 import subprocess
 import sys
 
+from singular_filter.ros import dds_profile
+
 REPO = Path(__file__).resolve().parents[1]
-#: the nodes' DDS transport: 'default' (Fast DDS's shared memory and UDP) or 'udp-loopback'
-#: (config/fastdds_udp_loopback.xml); a benchmark's ``--dds`` sets it
-DDS = {'mode': 'default'}
-DDS_MODES = ('default', 'udp-loopback')
 
 
-def node_env(domain_id: int, tree: Path = REPO) -> dict:
-    """Return this process's environment for a node on ``domain_id`` run from ``tree``."""
-    from singular_filter.ros.dds_profile import udp_loopback_environment
+def node_env(domain_id: int, tree: Path = REPO, dds: str = dds_profile.DEFAULT) -> dict:
+    """
+    Return this process's environment for a node on ``domain_id`` run from ``tree``.
 
+    ``dds`` is the transport (`dds_profile.MODES`). A Fast DDS profile file of the caller's
+    is not passed on: the benchmarks compare Fast DDS's own transports.
+    """
     env = dict(os.environ)
+    env.pop('FASTRTPS_DEFAULT_PROFILES_FILE', None)
     env.update(
         ROS_DOMAIN_ID=str(domain_id),
         ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
         PYTHONPATH=str(tree) + os.pathsep + env.get('PYTHONPATH', ''),
         PYTHONUNBUFFERED='1',
     )
-    if DDS['mode'] == 'udp-loopback':
-        env = udp_loopback_environment(env)[0]
-    return env
+    return dds_profile.environment(dds, env)[0]
 
 
 def node_command(module: str, params: dict) -> list[str]:
@@ -45,12 +45,14 @@ def node_command(module: str, params: dict) -> list[str]:
     return args
 
 
-def spawn(args: list[str], log: Path, domain_id: int, tree: Path = REPO) -> subprocess.Popen:
-    """Start ``args`` with its output (both streams) in ``log``."""
+def spawn(
+    args: list[str], log: Path, domain_id: int, tree: Path = REPO, dds: str = dds_profile.DEFAULT
+) -> subprocess.Popen:
+    """Start ``args`` with its output (both streams) in ``log``, on transport ``dds``."""
     return subprocess.Popen(
         args,
         cwd=tree,
-        env=node_env(domain_id, tree),
+        env=node_env(domain_id, tree, dds),
         stdout=log.open('w'),
         stderr=subprocess.STDOUT,
     )

@@ -160,15 +160,7 @@ def tracking_findings(rows: list) -> list[str]:
     by_case: dict[str, dict] = {}
     for r in rows:
         by_case.setdefault(r.case, {})[r.method] = r
-    bounded = (
-        'constant',
-        'moveit_style',
-        'kdl_wdls',
-        'variable',
-        'filtered',
-        'previous_node',
-        'default',
-    )
+    bounded = [m for m in tracking.METHODS if m != 'pseudoinverse']  # all but the undamped
     over = [
         (c, m.method, m.n_over_bound, m.max_ratio / m.bound)
         for c, d in by_case.items()

@@ -36,11 +36,11 @@ not scheduled, the case the watchdog must not call a stale joint state. ``--busy
 sets the busy processes' niceness (negative: they outrank the nodes, so the filter is not
 scheduled for longer).
 
-``--dds default udp-loopback`` runs every phase with Fast DDS's shared memory and again with
+``--dds default udp_loopback`` runs every phase with Fast DDS's shared memory and again with
 ``config/fastdds_udp_loopback.xml`` (UDP only), interleaved.
 
 ``python -m benchmarks.watchdog_load [--window S] [--phases idle load load_rt]
-[--dds default udp-loopback]`` (as root, for SCHED_FIFO). ``SINGULAR_FILTER_BENCH_DOMAIN``
+[--dds default udp_loopback]`` (as root, for SCHED_FIFO). ``SINGULAR_FILTER_BENCH_DOMAIN``
 sets the ROS domain (default 64).
 """
 
@@ -57,8 +57,9 @@ import sys
 import time
 
 from benchmarks.node_loop import _cpu_seconds, FILTER_MODULE, PUMA_JOINTS, REPO
-from benchmarks.processes import DDS, DDS_MODES, node_command, spawn, stop
+from benchmarks.processes import node_command, spawn, stop
 import numpy as np
+from singular_filter.ros import dds_profile
 
 DOMAIN_ID = int(os.environ.get('SINGULAR_FILTER_BENCH_DOMAIN', '64'))
 SIM_HZ = 250.0
@@ -72,12 +73,12 @@ PAUSE = 0.15  # [s] the filter is frozen this long once a second in the paused p
 BUSY_NICE = 0  # niceness of the busy processes (negative: they outrank the nodes)
 
 
-def _spawn(args: list[str], log: Path, tree: Path = REPO) -> subprocess.Popen:
-    return spawn(args, log, DOMAIN_ID, tree)
+def _spawn(args: list[str], log: Path, tree: Path = REPO, dds: str = 'default'):
+    return spawn(args, log, DOMAIN_ID, tree, dds)
 
 
-def _node(module: str, params: dict, log: Path, tree: Path = REPO) -> subprocess.Popen:
-    return _spawn(node_command(module, params), log, tree)
+def _node(module: str, params: dict, log: Path, tree: Path = REPO, dds: str = 'default'):
+    return _spawn(node_command(module, params), log, tree, dds)
 
 
 def set_realtime(pid: int, priority: int = RT_PRIORITY) -> int:
@@ -242,12 +243,18 @@ def _pause_filter(filt: subprocess.Popen, window: float) -> None:
 
 
 def run_phase(
-    name: str, window: float, logdir: Path, busy_nice: int = BUSY_NICE, tree: Path = REPO
+    name: str,
+    window: float,
+    logdir: Path,
+    busy_nice: int = BUSY_NICE,
+    tree: Path = REPO,
+    dds: str = 'default',
 ) -> Phase:
     """
     Start everything, run one phase, stop everything, return its figures.
 
-    ``tree``: the source tree the filter node runs from (default this one).
+    ``tree``: the source tree the filter node runs from (default this one); ``dds``: every
+    process's transport (`dds_profile.MODES`).
     """
     logdir.mkdir(parents=True, exist_ok=True)
     loaded = name in ('load', 'load_rt', 'load_rt_filter')
@@ -258,6 +265,7 @@ def run_phase(
             'singular_filter.ros.simulator_node',
             {'robot_model': 'puma560', 'rate_hz': SIM_HZ},
             logdir / f'sim_{name}.log',
+            dds=dds,
         )
         procs.append(sim)
         filt = _node(
@@ -272,6 +280,7 @@ def run_phase(
             },
             logdir / f'filter_{name}.log',
             tree,
+            dds,
         )
         procs.append(filt)
         files = {k: logdir / f'obs_{k}_{name}.npz' for k in ('rt', 'normal')}
@@ -281,7 +290,7 @@ def run_phase(
             args = [sys.executable, '-m', 'benchmarks.watchdog_load', '--observe', str(path)]
             if kind == 'rt':
                 args += ['--twist', '--realtime']
-            observers[kind] = _spawn(args, logdir / f'obs_{kind}_{name}.log')
+            observers[kind] = _spawn(args, logdir / f'obs_{kind}_{name}.log', dds=dds)
             procs.append(observers[kind])
         time.sleep(6.0)  # start-up and discovery
         if rt:
@@ -391,9 +400,9 @@ def main(argv=None) -> int:
     ap.add_argument(
         '--dds',
         nargs='+',
-        choices=DDS_MODES,
-        default=['default'],
-        help="every process's DDS transport, interleaved if several (udp-loopback: "
+        choices=dds_profile.MODES,
+        default=[dds_profile.DEFAULT],
+        help="every process's DDS transport, interleaved if several (udp_loopback: "
         'config/fastdds_udp_loopback.xml)',
     )
     ap.add_argument('--observe', type=Path, help=argparse.SUPPRESS)
@@ -410,9 +419,8 @@ def main(argv=None) -> int:
     for name in args.phases:  # the trees and transports interleaved, phase by phase
         for label, tree in trees:
             for dds in args.dds:
-                DDS['mode'] = dds
                 logs = args.logs / f'{label.replace(" ", "_")}_{dds}'
-                phase = run_phase(name, args.window, logs, args.busy_nice, tree)
+                phase = run_phase(name, args.window, logs, args.busy_nice, tree, dds)
                 phase.name = f'{name}, filter of {label}' + (
                     f', dds {dds}' if len(args.dds) > 1 else ''
                 )

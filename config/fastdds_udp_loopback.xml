@@ -5,7 +5,7 @@
   Why: Fast DDS 2.14 (ROS 2 Jazzy) makes a running node's publishes wait in its shared-memory
   transport (1) while it opens the port of a participant that is starting, under a
   cross-process mutex, holding its participant-wide send lock: the demo measured 0.33 s
-  gaps in joint_states when its teleop process started; (2) while a subscriber is frozen
+  gaps in joint_states while a new participant's port was opened; (2) while a subscriber is frozen
   holding its own port's mutex: the filter sent no commands, zeros included, while another
   subscriber of commands was stopped. UDP on the loopback has neither
   (benchmarks/dds_stalls.py measures both; README, "DDS transport").

@@ -86,9 +86,7 @@ def launch_nodes(context):
     description = LaunchConfiguration('robot_description').perform(context)
     params_file = LaunchConfiguration('params_file').perform(context)
     log_level = LaunchConfiguration('log_level').perform(context)
-    dds = LaunchConfiguration('dds').perform(context)
-    if dds not in DDS_CHOICES:
-        raise ValueError(f'dds:={dds!r} is not one of {DDS_CHOICES}')
+    dds = LaunchConfiguration('dds').perform(context)  # launch checks it against the choices
     if not params_file and not description:
         params_file = default_params_file(context, model or DEFAULT_MODEL)
     from_file = filter_section(params_file)

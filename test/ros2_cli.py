@@ -217,7 +217,7 @@ def call_service(args: list[str], env: dict[str, str], timeout: float = 30.0) ->
     ros2param waits for a service response without a timeout (``spin_until_future_complete``
     in ros2param/api), and Fast DDS can drop a response when the server has not yet matched
     the new client's response reader (ros2/system_tests#420: parameter clients "waiting
-    forever for a service response"). One such hang in about 60 calls was seen in CI. The
+    forever for a service response"). CI saw one such hang among the ~15 calls of a run. The
     calls used here are idempotent, so a second call is what a user does; a node that does
     not answer at all still fails, after every attempt has hung.
     """

@@ -3,8 +3,8 @@ The Fast DDS profile without shared memory that the demo runs with, and its envi
 
 Fast DDS 2.14 (ROS 2 Jazzy's default RMW) makes a running node's publishes wait in its
 shared-memory transport in two cases: while it opens the port of a participant that is
-starting (the demo's simulator: 0.33 s without a joint state when the teleop started, and
-the filter rightly sent zeros), and while a subscriber is frozen holding its port's mutex
+starting (the demo's simulator: 0.33 s without a joint state while a new participant's
+port was opened, and the filter rightly sent zeros), and while a subscriber is frozen holding its port's mutex
 (the filter: no commands, zeros included, while another subscriber of ``commands`` was
 frozen). ``config/fastdds_udp_loopback.xml`` says more; ``benchmarks/dds_stalls.py``
 measures both. UDP on the loopback has neither.
@@ -16,6 +16,10 @@ import os
 from pathlib import Path
 
 PROFILE = 'fastdds_udp_loopback.xml'
+#: the transport choices of the demo and the benchmarks (and of sim.launch.py's ``dds``)
+UDP_LOOPBACK = 'udp_loopback'
+DEFAULT = 'default'
+MODES = (UDP_LOOPBACK, DEFAULT)
 _PACKAGE = 'singular_filter'
 
 
@@ -54,8 +58,17 @@ def udp_loopback_environment(env: dict[str, str]) -> tuple[dict[str, str], str]:
     return out, f'UDP on the loopback only ({path})'
 
 
-def apply_to_this_process() -> str:
-    """Set this process's environment as `udp_loopback_environment` does (before rclpy.init)."""
-    env, what = udp_loopback_environment(dict(os.environ))
+def environment(mode: str, env: dict[str, str]) -> tuple[dict[str, str], str]:
+    """Return ``env`` for transport ``mode`` (one of `MODES`), and what it is."""
+    if mode == UDP_LOOPBACK:
+        return udp_loopback_environment(env)
+    if mode != DEFAULT:
+        raise ValueError(f'DDS transport {mode!r} is not one of {MODES}')
+    return env, 'Fast DDS defaults (shared memory and UDP)'
+
+
+def apply_to_this_process(mode: str) -> str:
+    """Set this process's environment for transport ``mode`` (before rclpy.init)."""
+    env, what = environment(mode, dict(os.environ))
     os.environ.update(env)
     return what

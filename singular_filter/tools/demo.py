@@ -123,9 +123,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     )
     p.add_argument(
         '--dds',
-        default='udp-loopback',
-        choices=('udp-loopback', 'default'),
-        help='Fast DDS transport of every process of the demo: udp-loopback (default) is '
+        default=dds_profile.UDP_LOOPBACK,
+        choices=dds_profile.MODES,
+        help='Fast DDS transport of every process of the demo: udp_loopback (default) is '
         'config/fastdds_udp_loopback.xml, UDP on this machine without shared memory, whose '
         'port set-up stalls publishers when a process starts (README, "DDS transport"); '
         "default is Fast DDS's shared memory and UDP",
@@ -300,9 +300,8 @@ def run(args: argparse.Namespace) -> int:
     kin = ArmKinematics.from_builtin(script.robot_model)
     domain_id = args.domain_id if args.domain_id is not None else random.randint(1, 101)
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    transport = 'Fast DDS defaults (shared memory and UDP)'
-    if args.dds == 'udp-loopback':  # for this process's participant and the children's
-        transport = dds_profile.apply_to_this_process()
+    # for this process's participant and, through the environment, the children's
+    transport = dds_profile.apply_to_this_process(args.dds)
     env = _child_env(domain_id)
     output = Path(args.output)
     log_dir = output.parent / 'demo_logs'

@@ -4,10 +4,10 @@ The Fast DDS profile without shared memory that the demo runs with, and its envi
 Fast DDS 2.14 (ROS 2 Jazzy's default RMW) makes a running node's publishes wait in its
 shared-memory transport in two cases: while it opens the port of a participant that is
 starting (the demo's simulator: 0.33 s without a joint state while a new participant's
-port was opened, and the filter rightly sent zeros), and while a subscriber is frozen holding its port's mutex
-(the filter: no commands, zeros included, while another subscriber of ``commands`` was
-frozen). ``config/fastdds_udp_loopback.xml`` says more; ``benchmarks/dds_stalls.py``
-measures both. UDP on the loopback has neither.
+port was opened, and the filter rightly sent zeros), and while a subscriber is frozen
+holding its port's mutex (the filter: no commands, zeros included, while another subscriber
+of ``commands`` was frozen). ``config/fastdds_udp_loopback.xml`` says more;
+``benchmarks/dds_stalls.py`` measures both. UDP on the loopback has neither.
 """
 
 from __future__ import annotations

@@ -11,6 +11,7 @@ import pytest
 from singular_filter.core.controller import ControllerConfig, TeleopController
 from singular_filter.core.errors import ConfigError, InputError, ShapeError
 from singular_filter.core.kinematics import ArmKinematics
+from singular_filter.core.presets import derive_arm_defaults
 from singular_filter.core.solver import SolverConfig, StepResult
 from singular_filter.core.status import classify, describe, Status
 from singular_filter.core.task_space import TaskSpace
@@ -82,17 +83,53 @@ def test_outputs_never_exceed_the_velocity_limits(q, twist, formulation):
     )
 
 
+DERIVED = derive_arm_defaults(PUMA)
+DERIVED_TASK = DERIVED.task(('vx', 'vy', 'vz', 'wx', 'wy', 'wz'))
+
+
 def test_velocity_scaling_keeps_the_solver_direction():
-    """With tight limits the output is the unlimited output times the reported scale < 1."""
+    """Outside the damping zone, tight limits give the solver's answer times a scale < 1."""
     twist = np.array([0.4, -0.3, 0.2, 0.5, 0.0, 0.3])
-    loose = fresh().update(Q_GENERIC, twist)
-    tight = fresh(ControllerConfig(velocity_limits=(0.05,) * 6)).update(Q_GENERIC, twist)
+    base = ControllerConfig(solver=DERIVED.solver_config(), task=DERIVED_TASK)
+    sigma = np.linalg.svd(DERIVED_TASK.select(PUMA.jacobian(Q_GENERIC)), compute_uv=False)
+    assert sigma[-1] > DERIVED.zone_sigma  # the pose is outside the damping zone
+    loose = fresh(base).update(Q_GENERIC, twist)
+    tight = fresh(replace(base, velocity_limits=(0.05,) * 6)).update(Q_GENERIC, twist)
     assert tight.velocity_scale < 1.0
-    np.testing.assert_allclose(tight.qdot, tight.velocity_scale * loose.qdot, rtol=1e-12)
+    np.testing.assert_allclose(tight.qdot, tight.velocity_scale * loose.step.qdot, rtol=1e-12)
     assert tight.status == Status.VELOCITY_LIMITED or tight.status in (
         Status.DECELERATE_FOR_APPROACHING_SINGULARITY,
         Status.DECELERATE_FOR_LEAVING_SINGULARITY,
     )
+
+
+def test_inside_the_zone_the_singular_part_gives_way_before_uniform_scaling():
+    """
+    Near the wrist singularity a command with a small singular part keeps the rest at speed.
+
+    The limits are set between what the command's regular part needs and what the unlimited
+    filtered solution needs: damping the singular direction alone fits them, so nothing is
+    scaled, and the achieved motion outside that direction is the command's.
+    """
+    q = np.array([0.0, -0.8, 2.2, 0.3, 1e-3, -0.2])  # theta5 ~ 0: joints 4 and 6 aligned
+    base = ControllerConfig(solver=DERIVED.solver_config(), task=DERIVED_TASK)
+    J = DERIVED_TASK.select(PUMA.jacobian(q))
+    U, sigma, _ = np.linalg.svd(J)
+    assert sigma[-1] < DERIVED.zone_sigma
+    u = U[:, -1]
+    x = np.array([0.02, -0.01, 0.015, 0.0, 0.0, 0.0])
+    x = x - (u @ x) * u + 0.002 * u  # regular part plus a small singular part
+    twist = np.concatenate([x[:3], x[3:] / DERIVED_TASK.characteristic_length])
+    loose = fresh(base).update(q, twist)
+    regular = np.linalg.pinv(J) @ (x - (u @ x) * u)
+    limit = 0.5 * (np.abs(loose.qdot).max() + 2 * np.abs(regular).max())
+    assert np.abs(loose.qdot).max() > limit > 2 * np.abs(regular).max()
+    tight = fresh(replace(base, velocity_limits=(limit,) * 6)).update(q, twist)
+    assert tight.velocity_scale == 1.0
+    assert np.all(np.abs(tight.qdot) <= limit)
+    achieved = J @ tight.qdot
+    rest = x - (u @ x) * u
+    np.testing.assert_allclose(achieved - (u @ achieved) * u, rest, atol=0.05 * np.linalg.norm(x))
     # the slowdown shows in the final tracking error: 1 - s along the solver's direction
     assert tight.tracking_error >= loose.tracking_error
 

@@ -34,12 +34,8 @@ import math
 
 import numpy as np
 from singular_filter.core.errors import ConfigError, InputError, ShapeError
-from singular_filter.core.limits import (
-    blocked_checked,
-    caps_checked,
-    guard_position_limits,
-    scale_checked,
-)
+from singular_filter.core.limit_fit import fit_to_box, inside, joint_box, LimitFit
+from singular_filter.core.limits import blocked_checked, guard_position_limits, VelocityScaling
 from singular_filter.core.solver import Solver, SolverConfig, StepResult
 from singular_filter.core.status import classify, describe, Status
 from singular_filter.core.task_space import TaskSpace
@@ -218,6 +214,7 @@ class TeleopController:
         self._solver = Solver(config.solver)
         self._reduced = Solver(config.solver)
         self._reduced_mask: np.ndarray | None = None
+        self._reduced_J: np.ndarray | None = None
         self._prev_sigma: float | None = None
         self._prev_status: Status | None = None
 
@@ -382,10 +379,18 @@ class TeleopController:
             self._reduced_mask = None
         if not (math.isfinite(period) and period > 0.0):
             raise ConfigError(f'horizon must be a finite time > 0 s, got {period}')
-        caps = caps_checked(q_lim, qdot, lo, hi, margin, period, cont)
-        scaling = scale_checked(qdot, np.minimum(self._limits, caps))
-        qdot = scaling.qdot
-        if step is main and scaling.scale == 1.0:
+        box_lo, box_hi = joint_box(self._limits, q_lim, lo, hi, margin, period, cont)
+        scale = 1.0
+        if not inside(qdot, box_lo, box_hi):
+            solver = self._solver if step is main else self._reduced
+            J_used = J if step is main else self._reduced_J
+            fit = self._fit(solver, step, J_used, x, box_lo, box_hi)
+            qdot, scale = fit.qdot, fit.scale
+            fitted = True
+        else:
+            fitted = False
+        scaling = VelocityScaling(qdot=qdot, scale=scale)
+        if step is main and not fitted:
             error = main.tracking_error  # what is sent is the solver's own answer
         else:
             x_norm = float(np.linalg.norm(x))
@@ -415,6 +420,34 @@ class TeleopController:
             blocked_names=names,
         )
 
+    def _fit(self, solver: Solver, step: StepResult, J, x, box_lo, box_hi) -> LimitFit:
+        """
+        Fit the speeds into the box by damping the singular directions first (limit_fit).
+
+        The system is rebuilt from the step's λ and α and the solver's direction estimate,
+        J Jᵀ + λ²I + Σ αᵢ² ûᵢûᵢᵀ; then the joint-speed bound is checked again, as the solver
+        checks its own result: a uniform factor restores it if the fit had raised ‖θ̇‖.
+        """
+        U = solver.subspace
+        m = J.shape[0]
+        M = J @ J.T
+        M.flat[:: m + 1] += step.lam * step.lam
+        if U is None or step.alphas is None:
+            U = np.zeros((m, 0))
+        else:
+            Ua = U * step.alphas
+            M += Ua @ Ua.T
+            # Only directions inside the damping zone (σ̂ < 1/θ̇_max) are singular parts that
+            # may give way; away from singularities the whole command slows, direction kept.
+            U = U[:, step.sigma_hat * solver.config.qdot_max < 1.0]
+        fit = fit_to_box(J, x, M, U, box_lo, box_hi)
+        bound = solver.config.qdot_max * float(np.linalg.norm(x))
+        norm = float(np.linalg.norm(fit.qdot))
+        if norm > bound:
+            shrink = bound / norm
+            fit = LimitFit(fit.qdot * shrink, fit.removed, fit.scale * shrink)
+        return fit
+
     def _resolve_without(self, J: np.ndarray, x: np.ndarray, blocked: np.ndarray):
         """Solve again with the blocked joints' columns of J zeroed (they get exactly 0)."""
         if self._reduced_mask is None or not np.array_equal(self._reduced_mask, blocked):
@@ -422,6 +455,7 @@ class TeleopController:
             self._reduced_mask = blocked.copy()
         J_red = J.copy()
         J_red[:, blocked] = 0.0
+        self._reduced_J = J_red
         step = self._reduced.step(J_red, x)
         qdot = np.array(step.qdot, dtype=float)
         # J_red^T z is exactly 0 there for the damped forms; the SVD-based pseudoinverse

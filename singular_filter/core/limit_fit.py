@@ -44,7 +44,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from scipy.linalg import cho_factor, cho_solve
+from scipy.linalg.lapack import dpotrf, dpotrs
 
 
 class LimitFit(NamedTuple):
@@ -88,20 +88,21 @@ def inside(qdot: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
 
 
 def _feasible_c(a, b, lo, hi, c_max):
-    """Return [c_lo, c_hi] ∩ [0, c_max] where lo ≤ a + c b ≤ hi, or None if empty."""
+    """
+    Return [c_lo, c_hi] ∩ [0, c_max] where lo ≤ a + c b ≤ hi, or None if empty.
+
+    Python floats: for the 6-7 joints of an arm a loop is cheaper than a dozen numpy calls.
+    """
     c_lo, c_hi = 0.0, c_max
-    with np.errstate(divide='ignore', invalid='ignore'):
-        t_hi = (hi - a) / b  # where a + c b meets hi
-        t_lo = (lo - a) / b
-    pos, neg, flat = b > 0.0, b < 0.0, b == 0.0
-    if np.any(flat & ((a > hi) | (a < lo))):
-        return None
-    if pos.any():
-        c_hi = min(c_hi, float(np.min(t_hi[pos])))
-        c_lo = max(c_lo, float(np.max(t_lo[pos])))
-    if neg.any():
-        c_hi = min(c_hi, float(np.min(t_lo[neg])))
-        c_lo = max(c_lo, float(np.max(t_hi[neg])))
+    for aj, bj, lj, hj in zip(a.tolist(), b.tolist(), lo.tolist(), hi.tolist()):
+        if bj > 0.0:
+            c_hi = min(c_hi, (hj - aj) / bj)
+            c_lo = max(c_lo, (lj - aj) / bj)
+        elif bj < 0.0:
+            c_hi = min(c_hi, (lj - aj) / bj)
+            c_lo = max(c_lo, (hj - aj) / bj)
+        elif aj > hj or aj < lj:
+            return None
     return (c_lo, c_hi) if c_lo <= c_hi else None
 
 
@@ -141,13 +142,11 @@ def _least_overshoot(a, b, lo, hi, c_max, Ja, Jb, xdot) -> float:
 def uniform_scale(qdot: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> float:
     """Largest s in [0, 1] with lo ≤ s qdot ≤ hi (lo ≤ 0 ≤ hi)."""
     s = 1.0
-    with np.errstate(divide='ignore', invalid='ignore'):
-        up = qdot > 0.0
-        down = qdot < 0.0
-        if up.any():
-            s = min(s, float(np.min(hi[up] / qdot[up])))
-        if down.any():
-            s = min(s, float(np.min(lo[down] / qdot[down])))
+    for v, lj, hj in zip(qdot.tolist(), lo.tolist(), hi.tolist()):
+        if v > 0.0 and hj < s * v:
+            s = hj / v
+        elif v < 0.0 and lj > s * v:
+            s = lj / v
     return max(s, 0.0)
 
 
@@ -160,12 +159,16 @@ def fit_to_box(J, xdot, M, U, lo, hi) -> LimitFit:
     lo ≤ 0 ≤ hi (n,). Inputs are checked arrays; raises numpy.linalg.LinAlgError if M is not
     positive definite.
     """
-    factor = cho_factor(M, lower=False, check_finite=False)
+    factor, info = dpotrf(M, lower=0, clean=0)
+    if info != 0:
+        raise np.linalg.LinAlgError(f'the filtered system is not positive definite (info {info})')
     k = U.shape[1]
     rhs = np.empty((M.shape[0], 1 + k))
     rhs[:, 0] = xdot
     rhs[:, 1:] = U
-    Z = cho_solve(factor, rhs, check_finite=False)
+    Z, info = dpotrs(factor, rhs, lower=0)
+    if info != 0:
+        raise np.linalg.LinAlgError(f'back-substitution failed (info {info})')
     z, W = Z[:, 0].copy(), Z[:, 1:].copy()  # W[:, i] = M_i⁻¹ ûᵢ is kept current below
     removed = np.zeros(k)
     qdot = J.T @ z

@@ -1,9 +1,15 @@
 """Tests of singular_filter.core.limit_fit: the joint limits inside the filter."""
 
+import math
+
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
 import numpy as np
+from singular_filter.core.controller import ControllerConfig, TeleopController
+from singular_filter.core.kinematics import ArmKinematics
 from singular_filter.core.limit_fit import fit_to_box, inside, joint_box, uniform_scale
+from singular_filter.core.presets import derive_arm_defaults
 
 
 def _near_singular(seed: int, m: int = 6, n: int = 6, sigma: float = 1e-3):
@@ -132,3 +138,52 @@ def test_joint_box_caps_travel_towards_each_limit():
     lo, hi = joint_box(limits, q, lower, upper, 0.05, 0.1, cont)
     np.testing.assert_allclose(hi, [0.5, 2.0, 2.0])
     np.testing.assert_allclose(lo, [-2.0, -0.5, -2.0])
+
+
+# ------------------------------------------------------------- in the controller, closed loop
+
+_PUMA = ArmKinematics.from_builtin('puma560')
+_DERIVED = derive_arm_defaults(_PUMA)
+_TASK = _DERIVED.task(('vx', 'vy', 'vz', 'wx', 'wy', 'wz'))
+_SINGULAR_POSES = [
+    np.array([0.0, -0.8, 2.2, 0.3, 0.0, -0.2]),  # wrist: θ5 = 0
+    np.array([0.2, -0.6, math.pi / 2, 0.1, 0.7, 0.0]),  # elbow stretched: θ3 = π/2
+    np.array([0.0, -0.785, 2.356, 0.0, 0.524, 0.0]),  # the demo's start
+]
+_twists = arrays(float, 6, elements=st.floats(-0.3, 0.3))
+
+
+@given(
+    st.sampled_from(range(len(_SINGULAR_POSES))),
+    st.lists(st.tuples(_twists, st.integers(1, 25)), min_size=1, max_size=6),
+    st.floats(0.2, 1.0),
+)
+@settings(max_examples=40, deadline=None)
+def test_every_limit_and_the_bound_hold_at_every_cycle(pose, segments, limit_scale):
+    """
+    Switching commands from singular poses: each cycle's speeds fit the box and the bound.
+
+    The box is the velocity limits in force and the travel left to each position margin over
+    the period; the bound is ‖θ̇‖ ≤ θ̇_max ‖x‖. The joints integrate what is sent.
+    """
+    period = 0.004
+    cfg = ControllerConfig(
+        solver=_DERIVED.solver_config(), task=_TASK, velocity_limit_scale=limit_scale
+    )
+    ctl = TeleopController(_PUMA, cfg)
+    q = _SINGULAR_POSES[pose].copy()
+    for twist, cycles in segments:
+        for _ in range(cycles):
+            out = ctl.update(q, twist, 'base', period)
+            qdot = out.qdot
+            assert np.isfinite(qdot).all()
+            lo, hi = joint_box(
+                ctl.velocity_limits, q, _PUMA.lower, _PUMA.upper, cfg.position_margin,
+                period, _PUMA.continuous,
+            )
+            tol = 1e-12 * ctl.velocity_limits
+            assert np.all(qdot <= hi + tol) and np.all(qdot >= lo - tol)
+            assert np.all(np.abs(qdot) <= ctl.velocity_limits + tol)
+            x_norm = np.linalg.norm(out.task_command)
+            assert np.linalg.norm(qdot) <= cfg.solver.qdot_max * x_norm * (1 + 1e-9) + 1e-15
+            q = q + period * qdot

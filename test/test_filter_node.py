@@ -357,11 +357,11 @@ def test_velocity_limits_set_as_integers_tighten_the_urdf(ros):
     client = AsyncParameterClient(rig.peer, 'singular_filter')
     assert client.wait_for_services(5.0)
     urdf = rig.node.kinematics.velocity_limits
-    (result,) = _set(ros, client, velocity_limits=[1, 1, 1, 9, 9, 9])
+    tighter = [1, 1, 1, 3, 3, 3]  # integers, each below the PUMA's 2 / 4 rad/s
+    assert np.all(np.array(tighter) < urdf)
+    (result,) = _set(ros, client, velocity_limits=tighter)
     assert result.successful, result.reason
-    np.testing.assert_array_equal(
-        rig.node.controller.velocity_limits, np.minimum(urdf, [1, 1, 1, 9, 9, 9])
-    )
+    np.testing.assert_array_equal(rig.node.controller.velocity_limits, tighter)
     rig.twist = ((0.5, 0.5, 0.0), (0.0, 0.0, 1.0))  # fast enough to hit the limits
     assert rig.moving()
     assert all(

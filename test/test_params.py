@@ -205,7 +205,7 @@ def test_build_config_carries_every_value():
         'characteristic_length': 0.3,
         'twist_scale_linear': 0.5,
         'twist_scale_angular': 2,
-        'velocity_limits': [1, 2, 3, 4, 5, 6],
+        'velocity_limits': [1, 2, 1.5, 4, 3, 2],  # each at or below the PUMA's 2 / 4 rad/s
         'velocity_limit_scale': 0.7,
         'position_margin': 0.05,
         'linear_speed_reject_threshold': 2.0,
@@ -217,7 +217,7 @@ def test_build_config_carries_every_value():
     cfg = filter_config.build_config(values, PUMA)
     assert cfg.task.axes == ('vx', 'vy', 'wz') and cfg.task.characteristic_length == 0.3
     assert (cfg.twist_scale_linear, cfg.twist_scale_angular) == (0.5, 2.0)
-    assert cfg.velocity_limits == (1.0, 2.0, 3.0, 4.0, 5.0, 6.0)
+    assert cfg.velocity_limits == (1.0, 2.0, 1.5, 4.0, 3.0, 2.0)
     assert (cfg.velocity_limit_scale, cfg.position_margin) == (0.7, 0.05)
     assert (cfg.max_linear_speed, cfg.max_angular_speed) == (2.0, 3.0)
     assert (cfg.solver.formulation, cfg.solver.damping_law, cfg.solver.residual_max) == (

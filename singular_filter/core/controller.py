@@ -39,6 +39,7 @@ from singular_filter.core.limits import (
     caps_checked,
     guard_position_limits,
     scale_checked,
+    tightened_velocity_limits,
 )
 from singular_filter.core.solver import Solver, SolverConfig, StepResult
 from singular_filter.core.status import classify, describe, Status
@@ -58,8 +59,8 @@ class ControllerConfig:
     twist_scale_linear, twist_scale_angular: factors [1] applied to the incoming twist
         (0 disables that part), after the absurd-magnitude check.
     velocity_limits: per-joint limits [rad/s or m/s] in joint order; None takes the URDF's.
-        Explicit limits can only tighten the URDF's (the element-wise minimum is used): the
-        URDF states what the hardware is rated for.
+        Explicit limits can only tighten the URDF's: one above it raises ConfigError when the
+        controller is built or reconfigured (the URDF states what the hardware is rated for).
     velocity_limit_scale: fraction (0, 1] of the limits actually used.
     position_margin: band [rad or m] inside each position limit where a joint may only move
         away from the limit.
@@ -236,9 +237,9 @@ class TeleopController:
         return self._limits.copy()
 
     def _effective_limits(self, config: ControllerConfig) -> np.ndarray:
-        limits = np.asarray(self._kin.velocity_limits, dtype=float).copy()
-        if config.velocity_limits is not None:
-            limits = np.minimum(limits, np.asarray(config.velocity_limits, dtype=float))
+        limits = tightened_velocity_limits(
+            self._kin.velocity_limits, config.velocity_limits, self._kin.joint_names
+        )
         unlimited = [
             name for name, lim in zip(self._kin.joint_names, limits) if not np.isfinite(lim)
         ]

@@ -187,3 +187,50 @@ def blocked_checked(qv, v, lo, hi, margin: float, cont) -> np.ndarray:
     into_upper = (qv >= hi - margin) & (v > 0.0)
     into_lower = (qv <= lo + margin) & (v < 0.0)
     return (into_upper | into_lower) & ~cont
+
+
+def tightened_velocity_limits(rated, configured, joint_names) -> np.ndarray:
+    """
+    Return the velocity limits in force (n,): ``configured`` if given, else ``rated``.
+
+    ``rated`` are the model's limits (URDF ``<limit velocity>``; inf where it gives none);
+    ``configured`` (None or (n,)) may only tighten them: the URDF states what the hardware is
+    rated for, and a higher figure would be shown as configured yet never used. A configured
+    limit above the rated one therefore raises ConfigError naming the joints, both figures
+    and what to do, instead of being silently replaced by the rated one.
+    """
+    rated = np.asarray(rated, dtype=float)
+    if configured is None:
+        return rated.copy()
+    configured = np.asarray(configured, dtype=float)
+    above = [
+        f'{name} {want:g} > {cap:g}'
+        for name, want, cap in zip(joint_names, configured, rated)
+        if want > cap
+    ]
+    if above:
+        raise ConfigError(
+            f'velocity_limits above the URDF limit velocity [rad/s or m/s] for '
+            f'{", ".join(above)}: velocity_limits can only tighten the URDF\'s limits; give at '
+            'most the URDF figure (or fix the URDF if the hardware is rated higher)'
+        )
+    return configured.copy()
+
+
+def never_scaled_task_speed(velocity_limits, solver_config) -> float:
+    """
+    Return the task speed ‖ẋ‖ [m/s] up to which velocity scaling never slows a command.
+
+    A solver whose bound guard holds ‖θ̇‖ ≤ B‖ẋ‖ (B = ``solver_config.joint_speed_bound``
+    [rad/m]; every formulation but the pseudoinverse, see
+    :class:`~singular_filter.core.solver.SolverConfig`) gives every joint |θ̇_i| ≤ ‖θ̇‖ ≤ B‖ẋ‖,
+    so no joint exceeds the smallest limit while ‖ẋ‖ ≤ min(limit)/B, whatever the pose (the
+    guard's round-off slack, 1e-9 relative, is taken off). It is a guarantee, not the speed at
+    which scaling starts: at most poses much faster commands run unscaled. 0 where there is
+    no bound (pseudoinverse, or the guard off).
+    """
+    bound = float(solver_config.joint_speed_bound)
+    guarded = solver_config.bound_guard and solver_config.formulation != 'pseudoinverse'
+    if not (guarded and 0.0 < bound < np.inf):
+        return 0.0
+    return float(np.min(np.asarray(velocity_limits, dtype=float))) / (bound * (1.0 + 1e-9))

@@ -64,7 +64,18 @@ def float_vector(field: str, value, length: int | None = None) -> np.ndarray:
     return arr
 
 
-def check_twist(linear3, angular3, max_linear: float, max_angular: float) -> np.ndarray:
+#: what the absurd-magnitude thresholds of :func:`check_twist` are called by default: the fields
+#: of :class:`~singular_filter.core.controller.ControllerConfig`
+THRESHOLD_NAMES = ('max_linear_speed', 'max_angular_speed')
+
+
+def check_twist(
+    linear3,
+    angular3,
+    max_linear: float,
+    max_angular: float,
+    threshold_names: tuple[str, str] = THRESHOLD_NAMES,
+) -> np.ndarray:
     """
     Return the twist ``[v; w]`` as a (6,) array after rejecting unusable commands.
 
@@ -76,14 +87,17 @@ def check_twist(linear3, angular3, max_linear: float, max_angular: float) -> np.
 
     Raises InputError naming the field (``linear.y``, ``angular`` ...) and its value for a
     non-finite entry or an absurd norm; ShapeError for a wrong length; ConfigError for a
-    non-positive threshold.
+    non-positive threshold. ``threshold_names`` (linear, angular) are what the messages tell
+    the user to raise: the caller's names of the two thresholds (the ROS node passes its
+    parameters' names), so that the advice names something that exists.
     """
-    lin_max = _positive('max_linear_speed', max_linear)
-    ang_max = _positive('max_angular_speed', max_angular)
+    lin_name, ang_name = threshold_names
+    lin_max = _positive(lin_name, max_linear)
+    ang_max = _positive(ang_name, max_angular)
     parts = []
-    for field, value, limit, unit in (
-        ('linear', linear3, lin_max, 'm/s'),
-        ('angular', angular3, ang_max, 'rad/s'),
+    for field, value, limit, unit, name in (
+        ('linear', linear3, lin_max, 'm/s', lin_name),
+        ('angular', angular3, ang_max, 'rad/s', ang_name),
     ):
         arr = float_vector(field, value, 3)
         for axis, entry in zip(_AXES, arr):
@@ -96,7 +110,7 @@ def check_twist(linear3, angular3, max_linear: float, max_angular: float) -> np.
             raise InputError(
                 f'twist {field} norm {norm:.6g} {unit} exceeds the absurd-magnitude threshold '
                 f'{limit:.6g} {unit} (value {arr.tolist()}); check the units of the teleop source '
-                f'or raise max_{field}_speed'
+                f'or raise {name}'
             )
         parts.append(arr)
     return np.concatenate(parts)

@@ -18,6 +18,7 @@ from singular_filter.core.controller import ControllerConfig
 from singular_filter.core.damping import lambda_max_from_qdot_max
 from singular_filter.core.errors import ConfigError
 from singular_filter.core.kinematics import ArmKinematics
+from singular_filter.core.limits import tightened_velocity_limits
 from singular_filter.core.presets import ArmDefaults, derive_arm_defaults
 from singular_filter.core.solver import SolverConfig
 from singular_filter.core.task_space import TaskSpace
@@ -46,8 +47,8 @@ def _lambda_reasons(v: Mapping[str, Any]) -> list[str]:
     ]
 
 
-def _cross_field_reasons(v: Mapping[str, Any]) -> list[str]:
-    """Rules that involve several parameters; ``v`` has passed the per-field checks."""
+def _own_rules(v: Mapping[str, Any]) -> list[str]:
+    """Rules beyond the type and range that one parameter alone breaks, or read-only ones."""
     reasons = robot_reasons(v)
     for name, low in (('max_joint_speed_ratio', 1e-2), ('characteristic_length', 1e-3)):
         if v[name] != DERIVE and v[name] < low:
@@ -62,6 +63,20 @@ def _cross_field_reasons(v: Mapping[str, Any]) -> list[str]:
             f'velocity_limits={list(v["velocity_limits"])} must all be > 0 '
             f"(got {bad_limits}); leave it out to use the URDF's limits"
         )
+    return reasons
+
+
+def order_dependent_reasons(values: Mapping[str, Any]) -> list[str]:
+    """
+    Give the reasons of the rules between parameters that may each be changed at runtime.
+
+    A set that breaks only these can be a step on the way to a good one: ``ros2 param load``
+    sets a dump's parameters one at a time, in the file's (alphabetical) order, so e.g.
+    ``estimator: norm`` arrives while ``singular_directions`` is still 2. ``values`` must
+    have passed the other checks of :func:`validate`.
+    """
+    v = {**defaults(SPECS), **values}
+    reasons = []
     if v['max_joint_speed_ratio'] != DERIVE:
         reasons += _lambda_reasons(v)
     if v['estimator'] != 'ritz' and v['singular_directions'] != 1:
@@ -87,6 +102,14 @@ def _cross_field_reasons(v: Mapping[str, Any]) -> list[str]:
     return reasons
 
 
+def canonical_task_axes(text: str) -> str | None:
+    """Return ``task_axes`` in its one spelling ("vx,wz": commas, base order), None if bad."""
+    try:
+        return ','.join(TaskSpace.parse(text, 1.0).axes)
+    except ConfigError:
+        return None
+
+
 def validate(values: Mapping[str, Any]) -> list[str]:
     """
     Give the reasons why ``values`` is not a usable parameter set (empty list: it is).
@@ -99,7 +122,37 @@ def validate(values: Mapping[str, Any]) -> list[str]:
     reasons = check_fields(SPECS, values)
     if reasons:  # cross-field rules assume well-typed fields
         return reasons
-    return _cross_field_reasons({**defaults(SPECS), **values})
+    v = {**defaults(SPECS), **values}
+    return _own_rules(v) + order_dependent_reasons(v)
+
+
+def arm_reasons(values: Mapping[str, Any], kinematics: ArmKinematics) -> list[str]:
+    """
+    Give the reasons why a set that passed :func:`validate` does not suit the arm.
+
+    More task axes than joints, a ``velocity_limits`` list of the wrong length, or one above
+    the URDF's limits.
+    """
+    v = {**defaults(SPECS), **values}
+    n = kinematics.n
+    reasons = []
+    try:
+        TaskSpace.parse(v['task_axes'], 1.0).validate_for(n)
+    except ConfigError as exc:
+        reasons.append(str(exc))
+    limits = [float(x) for x in v['velocity_limits']]
+    if limits and len(limits) != n:
+        reasons.append(
+            f'velocity_limits has {len(limits)} entries but the arm has {n} '
+            'joints: give one limit per joint in joint_names order, or none'
+        )
+    elif limits:
+        # refused here, in the on-set check, not later in the core where it could only raise
+        try:
+            tightened_velocity_limits(kinematics.velocity_limits, limits, kinematics.joint_names)
+        except ConfigError as exc:
+            reasons.append(str(exc))
+    return reasons
 
 
 def _complete(values: Mapping[str, Any]) -> dict[str, Any]:
@@ -182,18 +235,16 @@ def build_config(values: Mapping[str, Any], kinematics: ArmKinematics) -> Contro
 
     Raises ConfigError whose message lists every reason (the same reasons as
     :func:`validate`, plus those that need the arm: more task axes than joints, a
-    ``velocity_limits`` list of the wrong length, and any rule of ``ControllerConfig.validate``).
+    ``velocity_limits`` list of the wrong length or above the URDF's limits, and any rule of
+    ``ControllerConfig.validate``).
     """
     v = resolve(values, kinematics)
     n = kinematics.n
+    reasons = arm_reasons(v, kinematics)
+    if reasons:
+        raise ConfigError('; '.join(reasons))
     task = TaskSpace.parse(v['task_axes'], float(v['characteristic_length']))
-    task.validate_for(n)
     limits = [float(x) for x in v['velocity_limits']]
-    if limits and len(limits) != n:
-        raise ConfigError(
-            f'velocity_limits has {len(limits)} entries but the arm has {n} '
-            'joints: give one limit per joint in joint_names order, or none'
-        )
     config = ControllerConfig(
         solver=_solver_config_of(v),
         task=task,

@@ -63,6 +63,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from singular_filter.core.controller import TeleopController
 from singular_filter.core.errors import ConfigError, InputError, SingularFilterError
+from singular_filter.core.limits import never_scaled_task_speed
 from singular_filter.core.status import describe, FILTER_STATE_FIELDS, Status
 from singular_filter.core.validation import (
     check_stamp,
@@ -84,6 +85,7 @@ from singular_filter.ros.diagnostics import (
     diagnostic_status,
     LEVELS,
 )
+from singular_filter.ros.param_requests import RequestScope
 from singular_filter.ros.param_schema import coerce
 from singular_filter.ros.robot_params import load_kinematics
 from singular_filter.ros.runner import main_exit, run
@@ -152,6 +154,7 @@ class FilterNode(Node):
         self.counters = Counters()
         table = filter_params.SPEC_BY_NAME
         values = declare_checked(self, filter_params.SPECS, filter_config.validate)
+        self._normalise_task_axes(values)
         self.kinematics = load_kinematics(values)
         # declared with what is in force, so a dump shows it and loads back unchanged
         values['joint_names'] = declare_derived(
@@ -162,7 +165,10 @@ class FilterNode(Node):
         )
         config = filter_config.build_config(values, self.kinematics)
         self.controller = TeleopController(self.kinematics, config)
-        self.values = values
+        self.values = values  # the set in force
+        self._requested = values  # what rclpy stores: the set in force plus any held changes
+        self._held: set[str] = set()  # names changed in the open request, not yet in force
+        self._reverting = False
         self.joint_names = tuple(self.kinematics.joint_names)
         self._pending = None
         self._joint: _Joint | None = None
@@ -208,8 +214,10 @@ class FilterNode(Node):
             values['diagnostics_period'], self._publish_diagnostics
         )
 
-        self.add_pre_set_parameters_callback(coerce_integers(filter_params.SPEC_BY_NAME))
+        self._coerce = coerce_integers(filter_params.SPEC_BY_NAME)
+        self.add_pre_set_parameters_callback(self._prepare_parameters)
         self.add_on_set_parameters_callback(self._check_parameters)
+        self._request = RequestScope(self, self._close_request)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self.get_logger().info(
             f'filtering {self.kinematics.base_frame}->{self.kinematics.tip_frame}, joints '
@@ -218,13 +226,12 @@ class FilterNode(Node):
         self._log_bound(config)
 
     def _log_bound(self, config) -> None:
-        """Log the bound and length in force, and where the velocity limits take over."""
-        ratio = config.solver.qdot_max
-        speed = float(np.min(self.controller.velocity_limits)) / ratio
+        """Log the bound and length in force, and the speeds the velocity limits never slow."""
         self.get_logger().info(
-            f'joint-speed bound {ratio:.3g} rad/m (lambda_max {config.solver.lambda_cap:.3g} '
-            f'm/rad), characteristic length {config.task.characteristic_length:.3g} m; '
-            f'commands above {speed:.3g} m/s are slowed by the velocity limits'
+            f'joint-speed bound {config.solver.qdot_max:.3g} rad/m (lambda_max '
+            f'{config.solver.lambda_cap:.3g} m/rad), characteristic length '
+            f'{config.task.characteristic_length:.3g} m; '
+            + unscaled_speeds(config, self.controller)
         )
 
     def apply_thread_priority(self) -> None:
@@ -249,9 +256,37 @@ class FilterNode(Node):
             self.get_logger().info(f'running at SCHED_FIFO {priority} ({raised} threads)')
 
     # ------------------------------------------------------------------ parameters
+    def _normalise_task_axes(self, values: dict) -> None:
+        """Store task_axes given at start-up in its one spelling, so param get shows that."""
+        canonical = filter_config.canonical_task_axes(values['task_axes'])
+        if canonical is not None and canonical != values['task_axes']:
+            self.set_parameters([Parameter('task_axes', value=canonical)])  # no callbacks yet
+            values['task_axes'] = canonical
+
+    def _prepare_parameters(self, parameters: list[Parameter]) -> list[Parameter]:
+        """Pre-set: integers for doubles become doubles; task_axes takes its one spelling."""
+        out = []
+        for p in self._coerce(parameters):
+            if p.name == 'task_axes' and p.type_ == Parameter.Type.STRING:
+                canonical = filter_config.canonical_task_axes(p.value)
+                if canonical is not None:  # a bad spelling stays, for the check to refuse
+                    p = Parameter('task_axes', value=canonical)
+            out.append(p)
+        return out
+
     def _check_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
-        """On-set: validate the whole prospective set and build its config (nothing applied)."""
+        """
+        On-set: validate the whole prospective set and build its config (nothing applied).
+
+        Inside a ``~/set_parameters`` request (ros2 param set / load) a change that breaks
+        only a rule between parameters (filter_config.order_dependent_reasons) is held: stored
+        but not in force, since a later parameter of the same request may make the set
+        consistent (a dump loads in alphabetical order). :meth:`_close_request` applies or
+        reverts it when the request has been served.
+        """
         self._pending = None
+        if self._reverting:
+            return SetParametersResult(successful=True)
         updates = {}
         for p in parameters:
             if p.name not in filter_params.SPEC_BY_NAME:
@@ -262,14 +297,56 @@ class FilterNode(Node):
         if not updates:
             return SetParametersResult(successful=True)
         table = filter_params.SPEC_BY_NAME
-        prospective = {**self.values, **updates}
+        prospective = {**self._requested, **updates}
         prospective = {k: coerce(table[k], x) for k, x in prospective.items()}
+        reasons = filter_config.validate(prospective)
+        if reasons and self._request.open:
+            if reasons == filter_config.order_dependent_reasons(prospective):
+                arm = filter_config.arm_reasons(prospective, self.kinematics)
+                if arm:
+                    return self._refuse('; '.join(arm))
+                self._pending = (prospective, None)
+                self._held.update(updates)
+                return SetParametersResult(
+                    successful=True,
+                    reason='held until the rest of this request makes the set consistent: '
+                    + '; '.join(reasons),
+                )
         try:  # validates the whole set first; its message lists every reason
             config = filter_config.build_config(prospective, self.kinematics)
         except ConfigError as exc:
             return self._refuse(str(exc))
         self._pending = (prospective, config)
         return SetParametersResult(successful=True)
+
+    def _close_request(self, request, response):
+        """
+        After a ``~/set_parameters`` request: revert changes it left held, and refuse them.
+
+        The set it leaves is consistent (then the held changes are in force already, applied
+        with the parameter that completed the set) or not: then every held change is set back
+        to the value in force and its result becomes a refusal that says why.
+        """
+        if not self._held:
+            return response
+        held, self._held = self._held, set()
+        reasons = '; '.join(filter_config.order_dependent_reasons(self._requested))
+        self._reverting = True  # back to the values in force: nothing to check or apply
+        try:
+            self.set_parameters_atomically(
+                [Parameter(name, value=self.values[name]) for name in sorted(held)]
+            )
+        finally:
+            self._reverting = False
+        self._requested = self.values
+        for i, p in enumerate(request.parameters):
+            if p.name in held and response.results[i].successful:
+                response.results[i] = SetParametersResult(
+                    successful=False,
+                    reason=f'{reasons} (the set this request left; {p.name} kept its value)',
+                )
+        self._refuse(f'{", ".join(sorted(held))} kept their values: {reasons}')
+        return response
 
     def _refuse(self, reason: str) -> SetParametersResult:
         self.counters.parameter_rejections += 1
@@ -282,6 +359,10 @@ class FilterNode(Node):
             return
         values, config = self._pending
         self._pending = None
+        self._requested = values
+        if config is None:  # held: not in force until the request completes the set
+            return
+        self._held = set()
         old = self.values
         self.controller.reconfigure(config)
         self.values = values
@@ -293,8 +374,7 @@ class FilterNode(Node):
             else 'parameters set to the values already in force'
         )
         self._watch.configure(values['joint_state_timeout'], 1.0 / values['rate_hz'])
-        thresholds = ('linear_speed_reject_threshold', 'angular_speed_reject_threshold')
-        if any(values[k] != old[k] for k in thresholds):
+        if any(values[k] != old[k] for k in filter_params.TWIST_THRESHOLDS):
             self._recheck_twist()
         if values['rate_hz'] != old['rate_hz']:
             self._timer.timer_period_ns = int(round(1e9 / values['rate_hz']))
@@ -318,15 +398,15 @@ class FilterNode(Node):
             self._last_warn[key] = now
             self.get_logger().warning(text)
 
-    def _store_twist(self, linear, angular, frame: str, now: float) -> None:
+    def _check_twist(self, linear, angular) -> np.ndarray:
+        """:func:`check_twist` against the thresholds in force, its advice naming them."""
         v = self.values
+        lin, ang = filter_params.TWIST_THRESHOLDS
+        return check_twist(linear, angular, v[lin], v[ang], filter_params.TWIST_THRESHOLDS)
+
+    def _store_twist(self, linear, angular, frame: str, now: float) -> None:
         try:
-            twist = check_twist(
-                linear,
-                angular,
-                v['linear_speed_reject_threshold'],
-                v['angular_speed_reject_threshold'],
-            )
+            twist = self._check_twist(linear, angular)
         except SingularFilterError as exc:
             self._reject_twist(str(exc), now)
             return
@@ -342,14 +422,8 @@ class FilterNode(Node):
         cmd = self._cmd
         if cmd is None or cmd.rejected:
             return
-        v = self.values
         try:
-            check_twist(
-                cmd.twist[:3],
-                cmd.twist[3:],
-                v['linear_speed_reject_threshold'],
-                v['angular_speed_reject_threshold'],
-            )
+            self._check_twist(cmd.twist[:3], cmd.twist[3:])
         except SingularFilterError as exc:
             self._reject_twist(str(exc), cmd.time)
 
@@ -577,6 +651,40 @@ class FilterNode(Node):
         except Exception as exc:  # noqa: BLE001 - shutting down: never mask the destroy
             self.get_logger().error(f'could not publish zeros on shutdown: {exc}')
         super().destroy_node()
+
+
+def _round_down(x: float) -> float:
+    """Return ``x`` > 0 rounded down to 3 significant digits (a guarantee must not round up)."""
+    step = 10.0 ** (math.floor(math.log10(x)) - 2)
+    return math.floor(x / step) * step
+
+
+def unscaled_speeds(config, controller) -> str:
+    """
+    Say which commands the velocity limits never slow (the start-up line's second half).
+
+    :func:`~singular_filter.core.limits.never_scaled_task_speed` in task units, turned into
+    twist speeds: a purely linear command of ‖v‖ gives ‖ẋ‖ = twist_scale_linear·‖v‖, a
+    purely angular one L·twist_scale_angular·‖ω‖.
+    """
+    speed = never_scaled_task_speed(controller.velocity_limits, config.solver)
+    if speed == 0.0:
+        return (
+            f'formulation {config.solver.formulation} bounds no joint speed: near a '
+            'singularity any command may be slowed by the velocity limits'
+        )
+    parts = []
+    for scale, unit, what in (
+        (config.twist_scale_linear, 'm/s', 'linear'),
+        (config.task.characteristic_length * config.twist_scale_angular, 'rad/s', 'angular'),
+    ):
+        if scale > 0.0:
+            parts.append(f'{_round_down(speed / scale):.3g} {unit} {what}')
+    return (
+        f'commands up to {" or ".join(parts)} (||task twist|| {_round_down(speed):.3g} m/s) '
+        'are never slowed by the velocity limits, at any pose; faster ones only where the '
+        'pose needs a joint above its limit'
+    )
 
 
 def _xyz(vector) -> tuple[float, float, float]:

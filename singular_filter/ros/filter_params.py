@@ -36,6 +36,9 @@ from singular_filter.ros.robot_params import ROBOT_SPECS
 
 EXECUTORS = ('events', 'single_threaded')
 
+#: the parameters holding the absurd-magnitude thresholds of a twist (linear, angular)
+TWIST_THRESHOLDS = ('linear_speed_reject_threshold', 'angular_speed_reject_threshold')
+
 #: the value of max_joint_speed_ratio and characteristic_length that means "from the arm"
 DERIVE = 0.0
 
@@ -97,9 +100,11 @@ SPECS: tuple[ParamSpec, ...] = ROBOT_SPECS + (
         'damping_zone_share of the poses drawn within the joint limits are damped (75.2 for '
         "the PUMA, 127 for the UR5; logged and on /diagnostics). The paper's PUMA value "
         '6.25 (lambda_max 0.08) damps 74-100 % of all poses of the arms we measured: the '
-        'damp-everything solver the filter replaces. Commands faster than '
-        'min(velocity limit)/max_joint_speed_ratio (logged) are slowed by the common '
-        'velocity scaling, direction kept. Values below 0.01 other than 0 are refused.',
+        'damp-everything solver the filter replaces. Commands up to '
+        'min(velocity limit)/max_joint_speed_ratio (logged at start-up) are never slowed by '
+        'the velocity limits at any pose; faster ones are slowed (direction kept) only where '
+        'the pose needs joint speeds above a limit. Values below 0.01 other than 0 are '
+        'refused.',
         ParamRange(0.0, 1e4),
     ),
     ParamSpec(
@@ -312,10 +317,11 @@ SPECS: tuple[ParamSpec, ...] = ROBOT_SPECS + (
         'velocity_limits',
         DOUBLE_ARRAY,
         [],
-        'Per-joint speed limits [rad/s or m/s], in joint_names order; they can only '
-        "tighten the URDF's limit velocity attribute (the smaller of the two is used). "
-        "Not given: the URDF's, and the parameter then holds them. All joint speeds are "
-        'scaled by one common factor to respect them, so the tool keeps its direction.',
+        'Per-joint speed limits [rad/s or m/s], in joint_names order; tighten-only: a '
+        "limit above the URDF's limit velocity attribute is refused (at start-up and by "
+        'ros2 param set), since the URDF states what the hardware is rated for. Not given: '
+        "the URDF's, and the parameter then holds them. All joint speeds are scaled by one "
+        'common factor to respect them, so the tool keeps its direction.',
         derived=True,
     ),
     ParamSpec(

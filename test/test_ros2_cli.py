@@ -265,6 +265,42 @@ def test_dump_loads_back_with_params_file_and_gives_the_same_values(env, share, 
                 proc.kill()
 
 
+def test_ros2_param_load_of_a_dump_restores_every_runtime_value(env, logs, domain, dumped):
+    """
+    ros2 param load of the running filter's dump into a default filter restores its values.
+
+    The dump (the paper's configuration) holds estimator norm and singular_directions 1,
+    which ros2 param load sets one at a time in that order: a check of each change alone
+    would refuse the first. Only the read-only parameters fail, as ros2 param load reports
+    for any node; a dump of the loaded filter then equals the source's in everything else.
+    """
+    text, source = dumped
+    assert (source['estimator'], source['singular_directions']) == ('norm', 1), text
+    path = logs / 'load.yaml'
+    path.write_text(text)
+    load_env = _on_domain(env, domain + 1)
+    target = Background(['ros2', 'run', PKG, 'filter_node'], load_env, logs / 'loaded.log')
+    try:
+        before = ros2_cli.parse_dump(call_service(_param('dump'), load_env).output, FILTER)
+        assert before['singular_directions'] == 2, before  # the default: a real change
+        load = call_service(
+            ['ros2', 'param', 'load', '--no-daemon', FILTER, str(path)], load_env
+        )
+        assert load.returncode == 0, f'{load}\n{target.output()}'
+        failed = [line for line in load.output.splitlines() if ' failed' in line]
+        assert failed and all('read-only' in line for line in failed), load
+        for name in ('estimator', 'singular_directions', 'alpha_law', GAIN):
+            assert f'Set parameter {name} successful' in load.output, load
+        after = ros2_cli.parse_dump(call_service(_param('dump'), load_env).output, FILTER)
+        read_only = {name for name in source if f'parameter: {name}' in load.output}
+        differ = {k: (source[k], after.get(k)) for k in source if k not in read_only
+                  and after.get(k) != source[k]}
+        assert not differ, f'{differ}\n{target.output()}'
+    finally:
+        target.interrupt(15.0)
+        target.kill()
+
+
 # ---------------------------------------------------------------------------- start-up errors
 
 _MALFORMED = '/**/singular_filter:\n  ros__parameters: {rate_hz: [1.0,\n'

@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from singular_filter.core.status import FILTER_STATE_FIELDS, Status
+from singular_filter.core.status import FILTER_STATE_LABEL, Status
 from singular_filter.tools.demo_report import (
     format_summary,
     plot_recording,
@@ -16,7 +16,7 @@ from singular_filter.tools.demo_report import (
 
 NAMES = ('a', 'b')
 LIMITS = (2.0, 4.0)
-LABEL = ','.join(FILTER_STATE_FIELDS)
+LABEL = FILTER_STATE_LABEL
 
 
 def _state(sigma=0.1, err=0.0, status=Status.NO_WARNING):
@@ -47,8 +47,8 @@ def test_joint_states_are_mapped_by_name():
 def test_state_labels_reorder_the_fields():
     """filter_state fields are read by their label, not their position."""
     rec = Recorder(NAMES, LIMITS)
-    rec.add_state(0.0, 'status,sigma_min', [3.0, 0.25])
-    assert rec.field('sigma_min')[0] == 0.25 and rec.field('status')[0] == 3.0
+    rec.add_state(0.0, 'status_code[code],sigma_min[m/rad]', [3.0, 0.25])
+    assert rec.field('sigma_min')[0] == 0.25 and rec.field('status_code')[0] == 3.0
     assert math.isnan(rec.field('lambda')[0])
 
 

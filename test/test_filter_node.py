@@ -24,7 +24,7 @@ from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 from singular_filter.core.controller import TeleopController
-from singular_filter.core.status import Status
+from singular_filter.core.status import field_names, Status
 from singular_filter.ros import (
     filter_config,
     filter_node,
@@ -271,8 +271,8 @@ def test_filter_state_and_diagnostics_carry_the_core_values(ros):
         )
         for *_, o, _h in rig.calls
     ]
-    assert rig.states[-1].layout.dim[0].label == ','.join(FILTER_STATE_FIELDS)
-    (status,) = rig.diagnostics[-1].status
+    assert field_names(rig.states[-1].layout.dim[0].label) == list(FILTER_STATE_FIELDS)
+    status, loop = rig.diagnostics[-1].status
     values = {kv.key: kv.value for kv in status.values}
     reported = tuple(float(values[name]) for name in FILTER_STATE_FIELDS[:-1])
     reported += (float(Status[values['status']]),)
@@ -283,7 +283,8 @@ def test_filter_state_and_diagnostics_carry_the_core_values(ros):
     )
     assert status.level == DiagnosticStatus.WARN
     assert 'near singularity' in status.message and 'damping' in status.message
-    assert int(values['twist_rejected']) == 0 and int(values['cycles']) > 0
+    loop_values = {kv.key: kv.value for kv in loop.values}
+    assert int(values['twist_rejected']) == 0 and int(loop_values['cycles']) > 0
 
 
 def test_filter_state_rows_match_core_cycles(ros):

@@ -16,7 +16,7 @@ import pytest
 import ros2_cli
 from ros2_cli import Background, call_service, REPO, run_all, wait_until
 from singular_filter.core.kinematics import ArmKinematics
-from singular_filter.core.status import Status
+from singular_filter.core.status import field_names, Status
 from std_msgs.msg import Float64MultiArray
 import yaml
 
@@ -108,11 +108,11 @@ def arm(env, share, logs, observer):
 
 def _field(msg, name):
     """Return field ``name`` of a ~/filter_state message, found by its layout label."""
-    return msg.data[msg.layout.dim[0].label.split(',').index(name)]
+    return msg.data[field_names(msg.layout.dim[0].label).index(name)]
 
 
 def _status(msg):
-    return Status(int(_field(msg, 'status')))
+    return Status(int(_field(msg, 'status_code')))
 
 
 def _config():
@@ -375,7 +375,7 @@ def test_topic_pub_of_a_nan_twist_gives_zeros_and_input_rejected(arm, env, logs,
         pub.interrupt(10.0)
         pub.kill()
     assert later_states and all(_status(m) == Status.INPUT_REJECTED for m in later_states)
-    assert all(_field(m, 'status') == 13 for m in later_states)  # the documented code
+    assert all(_field(m, 'status_code') == 13 for m in later_states)  # the documented code
     assert later_commands and all(not any(m.data) for m in later_commands)
     assert all(math.isfinite(x) for m in later_commands for x in m.data)
 

@@ -127,10 +127,16 @@ class ControlOutput:
     blocked: (n,) bool, joints held at a position limit.
     status, message: the :class:`~singular_filter.core.status.Status` and a readable line
         (built when read, from the fields: a cycle whose text nobody reads builds none).
-    tracking_error: eq. 37 for what is actually sent, ``||x - J_task qdot|| / ||x||`` with x
-        the task command (0 for a zero command); it includes the effect of blocking and of
-        velocity scaling, unlike ``step.tracking_error``.
+    tracking_error: the direction and shape error [1] of what is sent: eq. 37 against the
+        command scaled as the speeds were, ``||s x - J_task qdot|| / ||s x||`` with x the task
+        command and s = velocity_scale (0 for a zero command). Uniform scaling keeps the
+        direction, so it does not change this figure (velocity_scale reports it); blocking
+        does. NaN for :meth:`TeleopController.zero_output` (nothing was solved).
     task_command: the task vector x (m,) [m/s] the solver was asked for.
+    sigma_min: σ̂_min [m/rad] of the arm's task Jacobian J_task (angular rows times the
+        characteristic length L), the main solver's estimate, also when joints were blocked
+        and ``step`` is the re-solve on fewer columns (whose own σ̂_min is 0); NaN for
+        :meth:`TeleopController.zero_output`.
     blocked_names, detail: the blocked joints' names and any extra text, for the message.
     """
 
@@ -143,6 +149,7 @@ class ControlOutput:
     task_command: np.ndarray
     blocked_names: tuple[str, ...] = ()
     detail: str = ''
+    sigma_min: float = math.nan
 
     @property
     def message(self) -> str:
@@ -150,6 +157,7 @@ class ControlOutput:
         return describe(
             self.status,
             self.step,
+            sigma_min=self.sigma_min,
             velocity_scale=self.velocity_scale,
             blocked_names=self.blocked_names,
             detail=self.detail,
@@ -292,7 +300,7 @@ class TeleopController:
             velocity_scale=1.0,
             blocked=np.zeros(n, dtype=bool),
             status=Status(status),
-            tracking_error=0.0,
+            tracking_error=math.nan,  # nothing was solved: no error to report
             task_command=np.zeros(self._config.task.m),
             detail=detail,
         )
@@ -383,14 +391,14 @@ class TeleopController:
             self._reduced_mask = None
         if not (math.isfinite(period) and period > 0.0):
             raise ConfigError(f'horizon must be a finite time > 0 s, got {period}')
+        if step is main:
+            error = main.tracking_error  # what is sent is the solver's own answer, scaled
+        else:  # eq. 37 before the uniform scaling, which keeps the direction
+            x_norm = float(np.linalg.norm(x))
+            error = float(np.linalg.norm(x - J @ qdot)) / x_norm if x_norm > 0.0 else 0.0
         caps = caps_checked(q_lim, qdot, lo, hi, margin, period, cont)
         scaling = scale_checked(qdot, np.minimum(self._limits, caps))
         qdot = scaling.qdot
-        if step is main and scaling.scale == 1.0:
-            error = main.tracking_error  # what is sent is the solver's own answer
-        else:
-            x_norm = float(np.linalg.norm(x))
-            error = float(np.linalg.norm(x - J @ qdot)) / x_norm if x_norm > 0.0 else 0.0
         if not (np.isfinite(qdot).all() and math.isfinite(error)):
             return self.zero_output(Status.NON_FINITE_OUTPUT, 'non-finite result')
         status = classify(
@@ -414,6 +422,7 @@ class TeleopController:
             tracking_error=error,
             task_command=x,
             blocked_names=names,
+            sigma_min=float(main.sigma_min),
         )
 
     def _resolve_without(self, J: np.ndarray, x: np.ndarray, blocked: np.ndarray):

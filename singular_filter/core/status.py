@@ -17,29 +17,57 @@ if TYPE_CHECKING:  # only for annotations: status must stay importable on its ow
 
 
 class Status(IntEnum):
-    """One code per control cycle; higher-priority conditions win (see :func:`classify`)."""
+    """One code per control cycle (meanings: STATUS_TABLE); see :func:`classify`."""
 
     NO_WARNING = 0
-    #: damping active and the estimated minimum singular value fell since the last cycle
     DECELERATE_FOR_APPROACHING_SINGULARITY = 1
-    #: kept for Servo compatibility; never emitted, the filter damps through singularities
     HALT_FOR_SINGULARITY = 2
-    #: damping active and the estimated minimum singular value rose since the last cycle
     DECELERATE_FOR_LEAVING_SINGULARITY = 3
-    #: at least one joint was blocked at a position limit
     JOINT_BOUND = 6
-    #: joint speeds were scaled down uniformly to respect the velocity limits
     VELOCITY_LIMITED = 10
-    #: no fresh command: zero output
     COMMAND_STALE = 11
-    #: no fresh joint state: zero output
     JOINT_STATE_STALE = 12
-    #: the last command or joint state was rejected by validation: zero output
     INPUT_REJECTED = 13
-    #: the computation produced a non-finite value: zero output
     NON_FINITE_OUTPUT = 14
-    #: no joint state received yet: zero output
     WAITING_FOR_JOINT_STATE = 15
+
+
+#: the level of each status on /diagnostics (a diagnostic_msgs/DiagnosticStatus level name)
+#: and what it means: the one source of those levels and of the README's status table. An
+#: idle operator (COMMAND_STALE) is normal operation, damping near a singularity is worth a
+#: look, losing the joint state is an error.
+STATUS_TABLE: dict[Status, tuple[str, str]] = {
+    Status.NO_WARNING: ('OK', 'the command is tracked as given'),
+    Status.DECELERATE_FOR_APPROACHING_SINGULARITY: (
+        'WARN',
+        'damping near a singularity costs the command more than 1 % tracking error, and the '
+        'estimated sigma_min fell since the last cycle',
+    ),
+    Status.HALT_FOR_SINGULARITY: (
+        'WARN',
+        'kept for MoveIt Servo compatibility; never emitted (the filter damps through '
+        'singularities)',
+    ),
+    Status.DECELERATE_FOR_LEAVING_SINGULARITY: (
+        'WARN',
+        'as code 1, but the estimated sigma_min rose since the last cycle',
+    ),
+    Status.JOINT_BOUND: (
+        'WARN',
+        'at least one joint is held at a position limit; the others make up for it as well '
+        'as they can',
+    ),
+    Status.VELOCITY_LIMITED: (
+        'OK',
+        'joint speeds scaled down by one common factor to respect the velocity limits '
+        '(direction kept)',
+    ),
+    Status.COMMAND_STALE: ('OK', 'no command for command_timeout: zero output'),
+    Status.JOINT_STATE_STALE: ('ERROR', 'no usable joint state for joint_state_timeout: zeros'),
+    Status.INPUT_REJECTED: ('WARN', 'the last command was rejected, reason in the message: zeros'),
+    Status.NON_FINITE_OUTPUT: ('ERROR', 'the computation gave a non-finite value: zero output'),
+    Status.WAITING_FOR_JOINT_STATE: ('WARN', 'no joint state received yet: zero output'),
+}
 
 
 #: relative rounding noise of the sigma_min estimate (about 7 sqrt(eps)), see classify
@@ -140,6 +168,7 @@ def describe(
     status: Status,
     step: 'StepResult | None' = None,
     *,
+    sigma_min: float | None = None,
     velocity_scale: float | None = None,
     blocked_names: Sequence[str] = (),
     detail: str = '',
@@ -149,15 +178,18 @@ def describe(
 
     For example ``"near singularity (approaching), σ̂_min 0.012, damping λ 0.06"``.
 
-    Solver figures are appended when ``step`` is given: sigma_min always, lambda and alpha when
-    non-zero. ``velocity_scale`` < 1, ``blocked_names`` and ``detail`` (e.g. the text of a
-    rejected input) are appended when present.
+    Solver figures are appended when ``step`` is given: sigma_min always (``sigma_min`` if
+    given and finite, else the step's: the arm's estimate when the step is a re-solve with
+    blocked joints), lambda and alpha when non-zero. ``velocity_scale`` < 1,
+    ``blocked_names`` and ``detail`` (e.g. the text of a rejected input) are appended when
+    present.
     """
     parts = [_HEADLINES.get(Status(status), Status(status).name.lower())]
     if blocked_names:
         parts.append('blocked ' + ', '.join(blocked_names))
     if step is not None:
-        parts.append(f'σ̂_min {step.sigma_min:.3g}')
+        sigma = sigma_min if sigma_min is not None and math.isfinite(sigma_min) else step.sigma_min
+        parts.append(f'σ̂_min {sigma:.3g}')
         damping = []
         if step.lam > 0.0:
             damping.append(f'λ {step.lam:.3g}')
@@ -172,8 +204,8 @@ def describe(
     return ', '.join(parts)
 
 
-#: the fields of the filter node's ~/filter_state, in order (the message's
-#: ``layout.dim[0].label``): the solver's numbers of a cycle, then its status code
+#: the fields of the filter node's ~/filter_state, in order: the solver's numbers of a cycle,
+#: then its status code (NaN where the cycle solved nothing: no or stale joint state)
 FILTER_STATE_FIELDS = (
     'sigma_min',
     'lambda',
@@ -182,5 +214,27 @@ FILTER_STATE_FIELDS = (
     'tracking_error',
     'qdot_norm',
     'velocity_scale',
-    'status',
+    'status_code',
 )
+
+#: units (and what the figure is of) of each field, shown in the label after its name. The
+#: singular values and damping are those of the scaled task Jacobian J_task = S W J, whose
+#: angular rows are multiplied by the characteristic length L (task_space), hence m/rad.
+FILTER_STATE_UNITS = {
+    'sigma_min': 'm/rad; of J_task: angular rows x L',
+    'lambda': 'm/rad',
+    'alpha': 'm/rad',
+    'sigma_eff': 'm/rad',
+    'tracking_error': '1; eq. 37 of the sent speeds against the scaled command',
+    'qdot_norm': 'rad/s',
+    'velocity_scale': '1; uniform factor applied for the limits',
+    'status_code': 'singular_filter Status; MoveIt Servo codes 0-6',
+}
+
+#: the ``layout.dim[0].label`` of ~/filter_state: ``name[units]`` per field, comma separated
+FILTER_STATE_LABEL = ','.join(f'{n}[{FILTER_STATE_UNITS[n]}]' for n in FILTER_STATE_FIELDS)
+
+
+def field_names(label: str) -> list[str]:
+    """Return the field names of a ~/filter_state label (the units in brackets dropped)."""
+    return [part.split('[', 1)[0].strip() for part in label.split(',')]

@@ -3,9 +3,10 @@ What the filter node reports on ``/diagnostics``: levels, counters, and the mess
 
 ``/diagnostics`` (diagnostic_msgs/DiagnosticArray) is what rqt_robot_monitor and the
 diagnostic aggregator read, once per ``diagnostics_period``; the per-cycle numbers are on
-``~/filter_state``. The report carries the worst status of the period (an ERROR that lasted
-one cycle is not lost between two reports), the latest cycle's numbers, the event counters
-and the loop rate the node really achieved, with a WARN below 90 % of ``rate_hz``.
+``~/filter_state``. Two entries: the arm's (the worst status of the period, so an ERROR that
+lasted one cycle is not lost between two reports, the latest cycle's numbers and the input
+counters), then the loop's (the rate the node really achieved, with a WARN below 90 % of
+``rate_hz``), so that a busy CPU never hides the state of the arm.
 """
 
 from __future__ import annotations
@@ -15,25 +16,12 @@ import math
 from typing import Mapping, Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from singular_filter.core.status import Status
+from singular_filter.core.status import STATUS_TABLE
 
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 
-#: diagnostic level of each status. An idle operator (COMMAND_STALE) is normal operation,
-#: damping near a singularity is worth a look, losing the joint state is an error.
-LEVELS = {
-    Status.NO_WARNING: OK,
-    Status.VELOCITY_LIMITED: OK,
-    Status.COMMAND_STALE: OK,
-    Status.DECELERATE_FOR_APPROACHING_SINGULARITY: WARN,
-    Status.HALT_FOR_SINGULARITY: WARN,
-    Status.DECELERATE_FOR_LEAVING_SINGULARITY: WARN,
-    Status.JOINT_BOUND: WARN,
-    Status.INPUT_REJECTED: WARN,
-    Status.WAITING_FOR_JOINT_STATE: WARN,
-    Status.JOINT_STATE_STALE: ERROR,
-    Status.NON_FINITE_OUTPUT: ERROR,
-}
+#: diagnostic level of each status, from core.status.STATUS_TABLE (the README's table too)
+LEVELS = {status: getattr(DiagnosticStatus, level) for status, (level, _) in STATUS_TABLE.items()}
 
 #: below this fraction of rate_hz the loop is reported as overloaded
 SLOW_LOOP_FRACTION = 0.9
@@ -63,7 +51,11 @@ class Counters:
         return dict(self.__dict__)
 
 
-def diagnostic_status(
+#: counters that describe the loop, reported with its rate on the loop's own status entry
+LOOP_COUNTERS = ('cycles', 'late_cycles', 'deferred_cycles')
+
+
+def diagnostic_statuses(
     name: str,
     hardware_id: str,
     latest,
@@ -73,42 +65,59 @@ def diagnostic_status(
     settings: Mapping[str, str],
     achieved_rate_hz: float,
     rate_hz: float,
-) -> DiagnosticStatus:
+) -> list[DiagnosticStatus]:
     """
-    Build the node's DiagnosticStatus.
+    Build the node's two DiagnosticStatus entries: the arm first, then the loop.
 
+    The first, ``<name>: arm``, says what matters to the operator: the worst status of the
+    period (singularity, limits, stale or rejected input) and its message, the latest
+    cycle's numbers, the input counters and ``settings``. The second, ``<name>: loop``,
+    carries the loop rate the node achieved, WARN below SLOW_LOOP_FRACTION of ``rate_hz``,
+    and the loop counters: an overloaded CPU is worth knowing, but it is not the arm's state.
     ``latest`` and ``worst`` are the last cycle and the worst of the period (objects with
-    ``status``, ``message`` and ``state``; None before the first cycle); ``state_fields`` name
-    the numbers of ``state``; ``settings`` are extra key/values (formulation, rate).
+    ``status``, ``message`` and ``state``; None before the first cycle); ``state_fields``
+    name the numbers of ``state``.
     """
-    status = DiagnosticStatus(name=name, hardware_id=hardware_id)
+    arm = DiagnosticStatus(name=f'{name}: arm', hardware_id=hardware_id)
     if latest is None:
-        status.level, status.message = WARN, 'no cycle yet'
+        arm.level, arm.message = WARN, 'no cycle yet'
     else:
-        status.level = LEVELS[worst.status]
-        status.message = worst.message
+        arm.level = LEVELS[worst.status]
+        arm.message = worst.message
     values = {
         'status': '' if latest is None else latest.status.name,
         'status_code': '' if latest is None else str(int(latest.status)),
     }
     if latest is not None:
         values.update({k: repr(float(x)) for k, x in zip(state_fields, latest.state)})
-    values.update({k: str(c) for k, c in counters.as_dict().items()})
+    counts = counters.as_dict()
+    values.update({k: str(c) for k, c in counts.items() if k not in LOOP_COUNTERS})
     values.update(settings)
-    values['achieved_rate_hz'] = repr(float(achieved_rate_hz))
+    arm.values = [KeyValue(key=k, value=x) for k, x in values.items()]
+
+    loop = DiagnosticStatus(name=f'{name}: loop', hardware_id=hardware_id, level=OK)
     slow = achieved_rate_hz < SLOW_LOOP_FRACTION * rate_hz
-    if latest is not None and status.level == OK and slow and not math.isnan(achieved_rate_hz):
-        status.level = WARN
-        status.message = (
+    if math.isnan(achieved_rate_hz):
+        loop.message = 'no rate measured yet'
+    elif slow:
+        loop.level = WARN
+        loop.message = (
             f'loop running at {achieved_rate_hz:.0f} Hz of {rate_hz:g} Hz requested '
             '(CPU overloaded?)'
         )
-    status.values = [KeyValue(key=k, value=x) for k, x in values.items()]
-    return status
+    else:
+        loop.message = f'loop running at {achieved_rate_hz:.0f} Hz of {rate_hz:g} Hz requested'
+    loop_values = {
+        'achieved_rate_hz': repr(float(achieved_rate_hz)),
+        'rate_hz': repr(float(rate_hz)),
+        **{k: str(counts[k]) for k in LOOP_COUNTERS},
+    }
+    loop.values = [KeyValue(key=k, value=x) for k, x in loop_values.items()]
+    return [arm, loop]
 
 
-def diagnostic_array(status: DiagnosticStatus, stamp) -> DiagnosticArray:
-    """Wrap one status in a DiagnosticArray stamped ``stamp`` (a builtin_interfaces Time)."""
-    msg = DiagnosticArray(status=[status])
+def diagnostic_array(statuses: Sequence[DiagnosticStatus], stamp) -> DiagnosticArray:
+    """Wrap the statuses in a DiagnosticArray stamped ``stamp`` (a builtin_interfaces Time)."""
+    msg = DiagnosticArray(status=list(statuses))
     msg.header.stamp = stamp
     return msg

@@ -33,11 +33,14 @@ publishers (teleop_twist_keyboard has used both), and a lost message costs at mo
 ``command_timeout``. With ``teleop_twist_keyboard --ros-args -p stamped:=true`` remap its
 ``cmd_vel:=cmd_vel_stamped``.
 
-``~/filter_state`` layout (``layout.dim[0].label`` lists it): sigma_min (the solver's
-estimate), lambda, alpha, sigma_eff [all m/rad, task units], tracking_error [1, eq. 37] and
-qdot_norm [rad/s] of the command actually sent (after position blocking and velocity
-scaling), velocity_scale [1], status (code of :class:`~singular_filter.core.status.Status`). The
-numbers are NaN in a cycle where the solver did not run (no or stale joint state).
+``~/filter_state`` layout (``layout.dim[0].label`` lists it as ``name[units]``,
+:data:`~singular_filter.core.status.FILTER_STATE_LABEL`): sigma_min (the solver's estimate for
+the arm's task Jacobian, angular rows times L), lambda, alpha, sigma_eff [all m/rad, task
+units], tracking_error [1, eq. 37 of the speeds sent against the command scaled as they
+were: direction and shape, not speed] and qdot_norm [rad/s] of the command actually sent
+(after position blocking and velocity scaling), velocity_scale [1], status_code (of
+:class:`~singular_filter.core.status.Status`). The numbers are NaN in a cycle where the solver
+did not run (no or stale joint state, a numerical failure).
 
 After a stale joint state the core's singular-vector estimate is reset (the arm may have
 moved meanwhile), so the first cycle afterwards starts from an exact SVD.
@@ -64,7 +67,12 @@ from sensor_msgs.msg import JointState
 from singular_filter.core.controller import TeleopController
 from singular_filter.core.errors import ConfigError, InputError, SingularFilterError
 from singular_filter.core.limits import never_scaled_task_speed
-from singular_filter.core.status import describe, FILTER_STATE_FIELDS, Status
+from singular_filter.core.status import (
+    describe,
+    FILTER_STATE_FIELDS,
+    FILTER_STATE_LABEL,
+    Status,
+)
 from singular_filter.core.validation import (
     check_stamp,
     check_twist,
@@ -82,7 +90,7 @@ from singular_filter.ros.declare import (
 from singular_filter.ros.diagnostics import (
     Counters,
     diagnostic_array,
-    diagnostic_status,
+    diagnostic_statuses,
     LEVELS,
 )
 from singular_filter.ros.param_requests import RequestScope
@@ -194,7 +202,7 @@ class FilterNode(Node):
         self._clock_handle = self.get_clock().handle
         self._state_msg.layout.dim = [
             MultiArrayDimension(
-                label=','.join(FILTER_STATE_FIELDS),
+                label=FILTER_STATE_LABEL,
                 size=len(FILTER_STATE_FIELDS),
                 stride=len(FILTER_STATE_FIELDS),
             )
@@ -560,14 +568,19 @@ class FilterNode(Node):
             status = Status.NON_FINITE_OUTPUT
             return Tick(zero, status, describe(status, detail=f'core returned {qdot}'), _NAN_STATE)
         s = out.step
-        solver = (s.sigma_min, s.lam, s.alpha, s.sigma_eff) if s is not None else _NAN_STATE[:4]
         qdot_norm = math.sqrt(float(qdot @ qdot))  # what is sent, after limits and blocking
-        state = (
-            *(float(x) for x in solver),
-            float(out.tracking_error),
-            qdot_norm,
-            float(out.velocity_scale),
-        )
+        if s is None:  # the core solved nothing (zeros for a numerical failure): no figures
+            state = (*_NAN_STATE[:5], qdot_norm, math.nan)
+        else:  # sigma_min of the arm, also when the speeds come from a blocked re-solve
+            state = (
+                float(out.sigma_min),
+                float(s.lam),
+                float(s.alpha),
+                float(s.sigma_eff),
+                float(out.tracking_error),
+                qdot_norm,
+                float(out.velocity_scale),
+            )
         if override is None:
             return Tick(qdot, out.status, partial(getattr, out, 'message'), state)
         return Tick(qdot, override, partial(describe, override, detail=detail), state)
@@ -615,8 +628,8 @@ class FilterNode(Node):
         last_time, last_cycles = self._last_diag
         self._last_diag = (now, cycles)
         achieved = (cycles - last_cycles) / (now - last_time) if now > last_time else math.nan
-        status = diagnostic_status(
-            name=f'{self.get_name()}: filter',
+        statuses = diagnostic_statuses(
+            name=self.get_name(),
             hardware_id=f'{self.kinematics.base_frame}->{self.kinematics.tip_frame}',
             latest=tick,
             worst=worst,
@@ -634,7 +647,7 @@ class FilterNode(Node):
             achieved_rate_hz=achieved,
             rate_hz=self.values['rate_hz'],
         )
-        self._diag_pub.publish(diagnostic_array(status, self.get_clock().now().to_msg()))
+        self._diag_pub.publish(diagnostic_array(statuses, self.get_clock().now().to_msg()))
 
     # ------------------------------------------------------------------ shutdown
     def publish_zeros(self) -> None:

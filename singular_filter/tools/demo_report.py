@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Sequence
 
 import numpy as np
-from singular_filter.core.status import FILTER_STATE_FIELDS, Status
+from singular_filter.core.status import field_names, FILTER_STATE_FIELDS, Status
 
 
 class Recorder:
@@ -46,7 +46,7 @@ class Recorder:
 
     def add_state(self, t: float, labels: str, data: Sequence[float]) -> None:
         """Add a filter_state sample; ``labels`` is layout.dim[0].label (comma separated)."""
-        names = [s.strip() for s in labels.split(',')] if labels else list(FILTER_STATE_FIELDS)
+        names = field_names(labels) if labels else list(FILTER_STATE_FIELDS)
         values = dict(zip(names, data))
         self.state_t.append(t)
         self.state.append(tuple(float(values.get(f, math.nan)) for f in FILTER_STATE_FIELDS))
@@ -179,7 +179,7 @@ def summarize(
         fastest = ''
     err = rec.field('tracking_error')
     moving = rec.moving_mask() & np.isfinite(err)
-    status_codes = rec.field('status')
+    status_codes = rec.field('status_code')
     statuses = Counter()
     for code in status_codes[np.isfinite(status_codes)].astype(int):
         try:
@@ -242,11 +242,11 @@ def status_line(rec: Recorder, t: float, singular_joint: str = '') -> str:
     if singular_joint in rec.joint_names and rec.positions:
         angle = rec.positions[-1][rec.joint_names.index(singular_joint)]
         parts.append(f'{singular_joint}={math.degrees(angle):+6.1f}°')
-    if math.isfinite(s['status']):
+    if math.isfinite(s['status_code']):
         try:
-            parts.append(Status(int(s['status'])).name)
+            parts.append(Status(int(s['status_code'])).name)
         except ValueError:
-            parts.append(f'status {int(s["status"])}')
+            parts.append(f'status {int(s["status_code"])}')
     return '  '.join(parts)
 
 

@@ -353,7 +353,7 @@ class FilterNode(Node):
                     successful=False,
                     reason=f'{reasons} (the set this request left; {p.name} kept its value)',
                 )
-        self._refuse(f'{", ".join(sorted(held))} kept their values: {reasons}')
+        self._refuse(f'{", ".join(sorted(held))} back to the values in force: {reasons}')
         return response
 
     def _refuse(self, reason: str) -> SetParametersResult:

@@ -24,7 +24,7 @@ from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 from singular_filter.core.controller import TeleopController
-from singular_filter.core.status import Status
+from singular_filter.core.status import field_names, Status
 from singular_filter.ros import (
     filter_config,
     filter_node,
@@ -271,8 +271,8 @@ def test_filter_state_and_diagnostics_carry_the_core_values(ros):
         )
         for *_, o, _h in rig.calls
     ]
-    assert rig.states[-1].layout.dim[0].label == ','.join(FILTER_STATE_FIELDS)
-    (status,) = rig.diagnostics[-1].status
+    assert field_names(rig.states[-1].layout.dim[0].label) == list(FILTER_STATE_FIELDS)
+    status, loop = rig.diagnostics[-1].status
     values = {kv.key: kv.value for kv in status.values}
     reported = tuple(float(values[name]) for name in FILTER_STATE_FIELDS[:-1])
     reported += (float(Status[values['status']]),)
@@ -283,7 +283,8 @@ def test_filter_state_and_diagnostics_carry_the_core_values(ros):
     )
     assert status.level == DiagnosticStatus.WARN
     assert 'near singularity' in status.message and 'damping' in status.message
-    assert int(values['twist_rejected']) == 0 and int(values['cycles']) > 0
+    loop_values = {kv.key: kv.value for kv in loop.values}
+    assert int(values['twist_rejected']) == 0 and int(loop_values['cycles']) > 0
 
 
 def test_filter_state_rows_match_core_cycles(ros):
@@ -357,11 +358,11 @@ def test_velocity_limits_set_as_integers_tighten_the_urdf(ros):
     client = AsyncParameterClient(rig.peer, 'singular_filter')
     assert client.wait_for_services(5.0)
     urdf = rig.node.kinematics.velocity_limits
-    (result,) = _set(ros, client, velocity_limits=[1, 1, 1, 9, 9, 9])
+    tighter = [1, 1, 1, 3, 3, 3]  # integers, each below the PUMA's 2 / 4 rad/s
+    assert np.all(np.array(tighter) < urdf)
+    (result,) = _set(ros, client, velocity_limits=tighter)
     assert result.successful, result.reason
-    np.testing.assert_array_equal(
-        rig.node.controller.velocity_limits, np.minimum(urdf, [1, 1, 1, 9, 9, 9])
-    )
+    np.testing.assert_array_equal(rig.node.controller.velocity_limits, tighter)
     rig.twist = ((0.5, 0.5, 0.0), (0.0, 0.0, 1.0))  # fast enough to hit the limits
     assert rig.moving()
     assert all(

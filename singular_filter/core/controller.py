@@ -35,7 +35,12 @@ import math
 import numpy as np
 from singular_filter.core.errors import ConfigError, InputError, ShapeError
 from singular_filter.core.limit_fit import fit_to_box, inside, joint_box, LimitFit
-from singular_filter.core.limits import blocked_checked, guard_position_limits, VelocityScaling
+from singular_filter.core.limits import (
+    blocked_checked,
+    guard_position_limits,
+    tightened_velocity_limits,
+    VelocityScaling,
+)
 from singular_filter.core.solver import Solver, SolverConfig, StepResult
 from singular_filter.core.status import classify, describe, Status
 from singular_filter.core.task_space import TaskSpace
@@ -54,8 +59,8 @@ class ControllerConfig:
     twist_scale_linear, twist_scale_angular: factors [1] applied to the incoming twist
         (0 disables that part), after the absurd-magnitude check.
     velocity_limits: per-joint limits [rad/s or m/s] in joint order; None takes the URDF's.
-        Explicit limits can only tighten the URDF's (the element-wise minimum is used): the
-        URDF states what the hardware is rated for.
+        Explicit limits can only tighten the URDF's: one above it raises ConfigError when the
+        controller is built or reconfigured (the URDF states what the hardware is rated for).
     velocity_limit_scale: fraction (0, 1] of the limits actually used.
     position_margin: band [rad or m] inside each position limit where a joint may only move
         away from the limit.
@@ -122,10 +127,16 @@ class ControlOutput:
     blocked: (n,) bool, joints held at a position limit.
     status, message: the :class:`~singular_filter.core.status.Status` and a readable line
         (built when read, from the fields: a cycle whose text nobody reads builds none).
-    tracking_error: eq. 37 for what is actually sent, ``||x - J_task qdot|| / ||x||`` with x
-        the task command (0 for a zero command); it includes the effect of blocking and of
-        velocity scaling, unlike ``step.tracking_error``.
+    tracking_error: the direction and shape error [1] of what is sent: eq. 37 against the
+        command scaled as the speeds were, ``||s x - J_task qdot|| / ||s x||`` with x the task
+        command and s = velocity_scale (0 for a zero command). Uniform scaling keeps the
+        direction, so it does not change this figure (velocity_scale reports it); blocking
+        does. NaN for :meth:`TeleopController.zero_output` (nothing was solved).
     task_command: the task vector x (m,) [m/s] the solver was asked for.
+    sigma_min: σ̂_min [m/rad] of the arm's task Jacobian J_task (angular rows times the
+        characteristic length L), the main solver's estimate, also when joints were blocked
+        and ``step`` is the re-solve on fewer columns (whose own σ̂_min is 0); NaN for
+        :meth:`TeleopController.zero_output`.
     blocked_names, detail: the blocked joints' names and any extra text, for the message.
     """
 
@@ -138,6 +149,7 @@ class ControlOutput:
     task_command: np.ndarray
     blocked_names: tuple[str, ...] = ()
     detail: str = ''
+    sigma_min: float = math.nan
 
     @property
     def message(self) -> str:
@@ -145,10 +157,23 @@ class ControlOutput:
         return describe(
             self.status,
             self.step,
+            sigma_min=self.sigma_min,
             velocity_scale=self.velocity_scale,
             blocked_names=self.blocked_names,
             detail=self.detail,
         )
+
+
+def _direction_error(x: np.ndarray, J: np.ndarray, qdot: np.ndarray, scale: float) -> float:
+    """
+    Eq. 37 of ``qdot`` against the command scaled as the speeds were, ``‖s x − J θ̇‖/‖s x‖``.
+
+    Uniform scaling keeps the direction and so does not count (velocity_scale reports it); a
+    zero command, or one scaled to nothing, has no direction to miss: 0.
+    """
+    target = scale * x
+    norm = float(np.linalg.norm(target))
+    return float(np.linalg.norm(target - J @ qdot)) / norm if norm > 0.0 else 0.0
 
 
 #: commands kept for the in-flight travel: 256 periods, 1 s at 250 Hz
@@ -233,9 +258,9 @@ class TeleopController:
         return self._limits.copy()
 
     def _effective_limits(self, config: ControllerConfig) -> np.ndarray:
-        limits = np.asarray(self._kin.velocity_limits, dtype=float).copy()
-        if config.velocity_limits is not None:
-            limits = np.minimum(limits, np.asarray(config.velocity_limits, dtype=float))
+        limits = tightened_velocity_limits(
+            self._kin.velocity_limits, config.velocity_limits, self._kin.joint_names
+        )
         unlimited = [
             name for name, lim in zip(self._kin.joint_names, limits) if not np.isfinite(lim)
         ]
@@ -288,7 +313,7 @@ class TeleopController:
             velocity_scale=1.0,
             blocked=np.zeros(n, dtype=bool),
             status=Status(status),
-            tracking_error=0.0,
+            tracking_error=math.nan,  # nothing was solved: no error to report
             task_command=np.zeros(self._config.task.m),
             detail=detail,
         )
@@ -380,21 +405,20 @@ class TeleopController:
         if not (math.isfinite(period) and period > 0.0):
             raise ConfigError(f'horizon must be a finite time > 0 s, got {period}')
         box_lo, box_hi = joint_box(self._limits, q_lim, lo, hi, margin, period, cont)
-        scale = 1.0
-        if not inside(qdot, box_lo, box_hi):
+        if inside(qdot, box_lo, box_hi):
+            scaling = VelocityScaling(qdot=qdot, scale=1.0)
+            if step is main:
+                error = main.tracking_error  # what is sent is the solver's own answer
+            else:
+                error = _direction_error(x, J, qdot, 1.0)
+        else:
+            # the limits inside the filter: the singular part gives way before uniform scaling
             solver = self._solver if step is main else self._reduced
             J_used = J if step is main else self._reduced_J
             fit = self._fit(solver, step, J_used, x, box_lo, box_hi)
-            qdot, scale = fit.qdot, fit.scale
-            fitted = True
-        else:
-            fitted = False
-        scaling = VelocityScaling(qdot=qdot, scale=scale)
-        if step is main and not fitted:
-            error = main.tracking_error  # what is sent is the solver's own answer
-        else:
-            x_norm = float(np.linalg.norm(x))
-            error = float(np.linalg.norm(x - J @ qdot)) / x_norm if x_norm > 0.0 else 0.0
+            scaling = VelocityScaling(qdot=fit.qdot, scale=fit.scale)
+            qdot = fit.qdot
+            error = _direction_error(x, J, qdot, fit.scale)
         if not (np.isfinite(qdot).all() and math.isfinite(error)):
             return self.zero_output(Status.NON_FINITE_OUTPUT, 'non-finite result')
         status = classify(
@@ -418,6 +442,7 @@ class TeleopController:
             tracking_error=error,
             task_command=x,
             blocked_names=names,
+            sigma_min=float(main.sigma_min),
         )
 
     def _fit(self, solver: Solver, step: StepResult, J, x, box_lo, box_hi) -> LimitFit:

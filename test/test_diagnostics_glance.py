@@ -66,7 +66,7 @@ def test_uniform_scaling_does_not_count_as_tracking_error():
 
 def test_tracking_error_is_the_same_for_a_command_and_its_multiple():
     """
-    x and 4x give one tracking_error although 4x is scaled: uniform scaling keeps the direction.
+    One tracking_error for x and 4x, though 4x is scaled: uniform scaling keeps the direction.
 
     Constant damping costs every command something, and no direction is singular at this
     pose, so the limits (set so that x runs unscaled and 4x is slowed) act by uniform scaling.

@@ -220,16 +220,25 @@ def call_service(args: list[str], env: dict[str, str], timeout: float = 30.0) ->
     forever for a service response"). CI saw one such hang among the ~15 calls of a run. The
     calls used here are idempotent, so a second call is what a user does; a node that does
     not answer at all still fails, after every attempt has hung.
+
+    "Node not found" is retried the same way: a ``--no-daemon`` call discovers the graph in
+    its own short spin, which a loaded machine can outlast (seen in a full run beside three
+    other test runs, right after another call had found the node); a node that is not there
+    still fails after every attempt.
     """
     hangs = []
-    for _ in range(SERVICE_ATTEMPTS):
+    for attempt in range(SERVICE_ATTEMPTS):
         try:
             result = run(args, env, timeout)
         except AssertionError as hang:
             hangs.append(str(hang))
             continue
+        if 'Node not found' in result.output and attempt + 1 < SERVICE_ATTEMPTS:
+            hangs.append(f'{result!r}: node not discovered yet')
+            time.sleep(1.0)
+            continue
         if hangs:
-            result.output += f'\n[{len(hangs)} attempt(s) hung before the node answered this one]'
+            result.output += f'\n[{len(hangs)} attempt(s) failed before the node answered this one]'
         return result
     raise AssertionError(f'{len(hangs)} attempts hung:\n' + '\n'.join(hangs))
 

@@ -113,6 +113,17 @@ def test_a_service_call_that_hangs_is_run_again_and_one_that_always_hangs_fails(
     once = ['sh', '-c', f'if [ -e {marker} ]; then echo answer; else touch {marker}; sleep 30; fi']
     result = ros2_cli.call_service(once, dict(os.environ), timeout=1.0)
     assert result.returncode == 0 and 'answer' in result.output
-    assert '1 attempt(s) hung' in result.output
+    assert '1 attempt(s) failed' in result.output
     with pytest.raises(AssertionError, match=f'{ros2_cli.SERVICE_ATTEMPTS} attempts hung'):
         ros2_cli.call_service(['sleep', '30'], dict(os.environ), timeout=0.5)
+
+
+def test_a_node_not_found_yet_is_asked_again_and_one_never_found_fails(tmp_path):
+    """call_service retries 'Node not found' (discovery still running); never found: failure."""
+    marker = tmp_path / 'discovered'
+    late = ['sh', '-c', f'if [ -e {marker} ]; then echo answer; '
+            f'else touch {marker}; echo Node not found; exit 1; fi']
+    result = ros2_cli.call_service(late, dict(os.environ), timeout=5.0)
+    assert result.returncode == 0 and 'answer' in result.output
+    never = ros2_cli.call_service(['sh', '-c', 'echo Node not found; exit 1'], dict(os.environ))
+    assert never.returncode == 1 and 'Node not found' in never.output

@@ -238,7 +238,7 @@ def call_service(args: list[str], env: dict[str, str], timeout: float = 30.0) ->
             time.sleep(1.0)
             continue
         if hangs:
-            result.output += f'\n[{len(hangs)} attempt(s) failed before the node answered this one]'
+            result.output += f'\n[{len(hangs)} attempt(s) failed before this one answered]'
         return result
     raise AssertionError(f'{len(hangs)} attempts hung:\n' + '\n'.join(hangs))
 

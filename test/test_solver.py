@@ -287,7 +287,7 @@ def test_rayleigh_estimate_is_never_above_norm_estimate():
                 )
             )
             solver.step(b.J, np.ones(4))
-            solver._U = (u0 / np.linalg.norm(u0))[:, None]  # same imperfect û for both
+            solver._estimate.U = (u0 / np.linalg.norm(u0))[:, None]  # same imperfect û for both
             est[estimator] = solver.step(b.J, np.ones(4)).sigma_min
         assert est['rayleigh'] <= est['norm'] + 1e-12
 

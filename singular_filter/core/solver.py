@@ -5,9 +5,6 @@ One `Solver` per arm is stepped once per control cycle with the task Jacobian J 
 and the commanded task velocity ẋ (m,), and returns the joint velocity θ̇ (n,) with its
 diagnostics. The formulations, selected by name in `SolverConfig.formulation`:
 
-``pseudoinverse``
-    θ̇ = J⁺ẋ from an SVD (singular values below ``pinv_rcond·σ₁`` dropped, so an exact
-    singularity gives a finite answer); the undamped baseline of every comparison.
 ``constant``
     Eq. 19-21: (J Jᵀ + λ²I) z = ẋ, θ̇ = Jᵀz through one Cholesky factor, λ = λ_max fixed.
 ``variable``
@@ -15,28 +12,40 @@ diagnostics. The formulations, selected by name in `SolverConfig.formulation`:
 ``filtered``
     Eq. 27 generalised to k estimated directions: (J Jᵀ + Σᵢ αᵢ² ûᵢûᵢᵀ + λ²I) z = ẋ. Each αᵢ
     damps only its own direction ûᵢ and comes from its own σ̂ᵢ; λ damps what is left.
-``variable_exact``, ``filtered_exact``
-    The two laws above with an exact SVD of the current J in place of the estimate: the
-    reference for tests and benchmarks.
+``pseudoinverse``, ``variable_exact``, ``filtered_exact``
+    Baselines with an exact SVD every step (`singular_filter.core.exact`): θ̇ = J⁺ẋ, and the
+    two laws above with the exact SVD of the current J in place of the estimate.
 
-Estimate (`subspace`): the k columns of Û are solved as extra right-hand sides through the
-same Cholesky factor, W = A⁻¹Û (eq. 22-26), then re-orthonormalised with a Rayleigh-Ritz step
-on J Jᵀ (``estimator="ritz"``). With k = 1, ``estimator="norm"`` is the paper's eq. 25,
-σ̂² = 1/‖û'‖ − α² − λ². Û and σ̂ start from an exact SVD on the first step; afterwards the
-steady state takes no SVD and one factorisation per cycle.
+A step is composed of pieces, chosen once when the configuration is set (`compose`):
 
-Laws: ``alpha_law="budget"`` (the default) derives α and λ from the joint speed the filtered
-solution really produces: a direction of gain σ damped by d² = α² + λ² moves the joints at
-σ/(σ² + d²) per unit of its command component, not 1/σ as eq. 35 counts it. The bound B‖ẋ‖
-is water-filled over the estimated components and the complement of Û: parts whose undamped
-speed fits the common gain β keep d = 0, the others get eq. 14 at their own σ with the bound
-β; λ is the complement's d (see `Solver._budget_damping`; docs/reproduction.md derives it).
+1. the estimator (`singular_filter.core.subspace`): Û, σ̂ from the previous cycle; the
+   first step starts them from an exact SVD (`RitzEstimator`, the default, Rayleigh-Ritz on
+   k directions; `NormEstimator`, the paper's eq. 25-26; `ExactEstimator`, the SVD twin);
+2. the damping choice (`singular_filter.core.damping_choice`): λ and αᵢ from the estimate
+   and the command's components s = Ûᵀẋ (`BudgetGains`, the default, water-filled from the
+   joint speed the filtered solution produces; `PaperGains`, section V's α laws and eq. 35;
+   `VariableDamping`; `ConstantDamping`);
+3. one Cholesky factor of A = J Jᵀ + Σᵢ αᵢ²ûᵢûᵢᵀ + λ²I solving [z, W] = A⁻¹[ẋ, Û] (eq. 22
+   and 27), θ̇ = Jᵀz (eq. 21); should A not factor (λ = α = 0 at an exactly singular J), the
+   fallback λ = λ_max;
+4. the estimator's update from W (eq. 24-26, or Rayleigh-Ritz) and σ_o (eq. 32-34);
+5. optionally the same-cycle correction (factor again when this cycle's estimate asks for
+   more damping than the last one's) and the bound guard (below).
+
+`SolverConfig()` composes RitzEstimator(k = 2) + BudgetGains + guard; `SolverConfig.paper()`
+composes NormEstimator + PaperGains, no guard. The steady state takes no SVD and one
+factorisation per cycle.
 
 Guard (``bound_guard``, on by default): after the solve ‖θ̇‖ is known exactly, so the bound
 B = `SolverConfig.joint_speed_bound` is checked on the result itself. If a stale estimate let
 ‖θ̇‖ exceed B‖ẋ‖, the step is factored again with the damping of this cycle's estimate, and if
 that still exceeds it, with λ = 1/(2B), which bounds every direction (eq. 10) whatever the
-estimate. The bound therefore holds at every step; `StepResult.factorisations` counts the cost.
+estimate: with M = Σ αᵢ²ûᵢûᵢᵀ + λ²I ⪰ λ²I, ‖Jᵀ(J Jᵀ + M)⁻¹ẋ‖ ≤ ‖ẋ‖/(2λ)
+(docs/reproduction.md, "The guard"). The bound therefore holds at every step;
+`StepResult.factorisations` counts the cost.
+
+Inputs are checked once, in `Solver.step`; `Solver.step_trusted` is the same step for a
+caller that has checked them itself (the controller's cycle).
 
 Units: J maps joint rates (rad/s) to task rates; ẋ and the diagnostics use the same task units.
 """
@@ -47,17 +56,18 @@ from typing import Optional
 
 import numpy as np
 from scipy.linalg.lapack import dpotrf, dpotrs
-from singular_filter.core.damping import (
-    budget_damping,
-    check_law_settings,
-    condition_lambda,
-    joint_speed_lambda,
-    lambda_max_from_qdot_max,
-    residual_lambda,
-    speed_gain,
+from singular_filter.core.damping import check_law_settings, lambda_max_from_qdot_max
+from singular_filter.core.damping_choice import (
+    BudgetGains,
+    ConstantDamping,
+    Damping,
+    lambda_law,
+    PaperGains,
+    VariableDamping,
 )
 from singular_filter.core.errors import ConfigError, InputError, ShapeError
-from singular_filter.core.subspace import ritz_update, subspace_alignment
+from singular_filter.core.exact import ExactEstimator, pseudoinverse_step
+from singular_filter.core.subspace import Estimate, norm, NormEstimator, RitzEstimator
 
 FORMULATIONS = (
     'pseudoinverse',
@@ -71,21 +81,8 @@ ALPHA_LAWS = ('budget', 'joint_speed', 'constant', 'command')
 ESTIMATORS = ('ritz', 'norm', 'rayleigh')
 MAX_DIRECTIONS = 3
 
-
-def _norm(v: np.ndarray) -> float:
-    """Euclidean norm of a 1-D vector; np.linalg.norm costs ~1.5 µs of dispatch per call here."""
-    return math.sqrt(float(v @ v))
-
-
-# Below this fraction of ‖ẋ‖ a component of the command is treated as absent: it keeps
-# round-off in û ûᵀẋ from being read as a (tiny but singular) command component.
-_NEGLIGIBLE = 1e-12
 # Relative slack of the bound checks: round-off in ‖θ̇‖ is not a violation.
 _SLACK = 1e-9
-# Share of the bound the budget law plans to use: the rest absorbs one cycle of estimate lag.
-# On the paper's PUMA A, 100 % re-factored in 19 % of cycles, 99 % in 1.5 %, at one point of
-# peak error (docs/reproduction.md).
-_BUDGET_SHARE = 0.99
 
 
 @dataclass(frozen=True)
@@ -179,7 +176,14 @@ class SolverConfig:
         )
 
     def validate(self) -> 'SolverConfig':
-        """Raise ConfigError naming the field and value if anything is out of its domain."""
+        """
+        Raise ConfigError naming the field and value if anything is out of its domain.
+
+        A config is frozen, so one that passed stays valid: it is checked once, however
+        many layers (controller, solvers, node) ask.
+        """
+        if self.__dict__.get('_valid', False):
+            return self
         if self.formulation not in FORMULATIONS:
             raise ConfigError(f'formulation={self.formulation!r} is not one of {FORMULATIONS}')
         if self.alpha_law not in ALPHA_LAWS:
@@ -211,16 +215,17 @@ class SolverConfig:
             )
         if not 0.0 < self.pinv_rcond < 1.0:
             raise ConfigError(f'pinv_rcond={self.pinv_rcond!r} must lie in (0, 1)')
+        object.__setattr__(self, '_valid', True)  # not a field: eq, hash and repr ignore it
         return self
 
 
-@dataclass
+@dataclass(slots=True)
 class StepResult:
     """
     Outcome of one solver step.
 
     A record to read, not to change. It is not frozen because a frozen dataclass costs about
-    2 µs more per step to build, a tenth of the step.
+    2 µs more per step to build; slots make it cheap to build and to read.
 
     qdot: joint velocity (n,). sigma_min: σ̂_min after this step (exact for the pseudoinverse
     and *_exact). lam: the λ used this step. alpha: α of the smallest estimated direction;
@@ -256,21 +261,15 @@ class Solver:
     """Stateful filtered damped least-squares solver; see the module docstring for the maths."""
 
     def __init__(self, config: Optional[SolverConfig] = None) -> None:
-        self._set_config(SolverConfig() if config is None else config)
+        self._estimate = Estimate()
         self.factorisations = 0  # running total, for diagnostics and benchmarks
         self.steps = 0
-        self.reset()
+        self._set_config(SolverConfig() if config is None else config)
 
     def _set_config(self, config: SolverConfig) -> None:
-        """Validate and keep the settings, with the derived figures each step needs."""
+        """Validate and keep the settings, and compose the step they select."""
         self._config = config.validate()
-        self._form = config.formulation.replace('_exact', '')
-        self._exact = config.formulation.endswith('_exact')
-        self._qdot_max = float(config.qdot_max)
-        self._lambda_cap = config.lambda_cap
-        self._alpha_cap = config.alpha_cap
-        bound = config.joint_speed_bound
-        self._guard_bound = bound if (config.bound_guard and bound < math.inf) else math.inf
+        self._step = compose(config, self._estimate)
 
     @property
     def config(self) -> SolverConfig:
@@ -279,20 +278,18 @@ class Solver:
     @property
     def u_hat(self) -> Optional[np.ndarray]:
         """Return the estimate û of the minimum left singular vector (None before a step)."""
-        return None if self._U is None else self._U[:, 0].copy()
+        U = self._estimate.U
+        return None if U is None else U[:, 0].copy()
 
     @property
     def subspace(self) -> Optional[np.ndarray]:
         """Return the estimate Û (m×k, orthonormal, column i for σ̂_i ascending), or None."""
-        return None if self._U is None else self._U.copy()
+        U = self._estimate.U
+        return None if U is None else U.copy()
 
     def reset(self) -> None:
         """Forget the estimate; the next step re-initialises it from an exact SVD."""
-        self._U = None  # Û, m×k with orthonormal columns, smallest σ̂ first
-        self._sig = None  # σ̂ (k,) from the last step, ascending
-        self._sigma_o = math.inf  # σ_o of eq. 34 (the complement of Û) from the last step
-        self._v1 = None  # power-iteration vector for σ₁ (condition law only)
-        self._sigma1 = math.nan
+        self._estimate.clear()
 
     def reconfigure(self, config: SolverConfig) -> None:
         """
@@ -311,277 +308,23 @@ class Solver:
         ):
             self.reset()
 
-    # -- public step -----------------------------------------------------------------------
-
     def step(self, J: np.ndarray, xdot: np.ndarray) -> StepResult:
         """Solve one cycle: joint velocity for task velocity `xdot` at Jacobian `J`."""
         J, xdot, x_norm = self._check(J, xdot)
-        cfg = self._config
+        return self.step_trusted(J, xdot, x_norm)
+
+    def step_trusted(self, J: np.ndarray, xdot: np.ndarray, x_norm: float) -> StepResult:
+        """
+        Return `step` for inputs the caller has checked as `step` would, with nothing re-checked.
+
+        J: finite float (m, n), m ≤ n; xdot: finite float (m,); x_norm = ‖xdot‖; m the same
+        as in the previous step (or `reset` called since). The controller's cycle checks q
+        and the twist once, and its Jacobian and task vector follow from them.
+        """
         self.steps += 1
-        if cfg.formulation == 'pseudoinverse':
-            return self._pseudoinverse(J, xdot, x_norm)
-        exact = self._exact
-        svd = (
-            np.linalg.svd(J, full_matrices=False)
-            if (exact or cfg.compute_reference or self._U is None)
-            else None
-        )
-        if self._U is None or exact:
-            self._init_from_svd(svd, xdot)
-        JJt = J @ J.T
-        if cfg.damping_law == 'condition' and not exact:
-            self._update_sigma1(JJt)
-        result = self._damped(J, JJt, xdot, x_norm, exact)
+        result = self._step(J, xdot, x_norm)
         self.factorisations += result.factorisations
-        if svd is not None and not exact:
-            U, s, _ = svd
-            result.sigma_min_exact = float(s[-1])
-            result.alignment = subspace_alignment(self._U, U[:, -1])
-        elif exact:
-            result.sigma_min_exact, result.alignment = result.sigma_min, 1.0
         return result
-
-    # -- formulations ----------------------------------------------------------------------
-
-    def _pseudoinverse(self, J, xdot, x_norm) -> StepResult:
-        U, s, Vt = np.linalg.svd(J, full_matrices=False)
-        keep = s > self._config.pinv_rcond * s[0] if s[0] > 0 else np.zeros_like(s, bool)
-        inv = np.divide(1.0, s, out=np.zeros_like(s), where=keep)
-        qdot = Vt.T @ (inv * (U.T @ xdot))
-        return _result(
-            J,
-            xdot,
-            x_norm,
-            qdot,
-            _norm(qdot),
-            float(s[-1]),
-            0.0,
-            np.zeros(0),
-            math.nan,
-            sigma_min_exact=float(s[-1]),
-            alignment=math.nan,
-        )
-
-    def _damped(self, J, JJt, xdot, x_norm, exact) -> StepResult:
-        cfg = self._config
-        U_used = self._U
-        s = U_used.T @ xdot  # the estimated components of the command
-        xo = xdot - U_used @ s  # and the rest
-        lam, alphas, sigma_law = self._choose_damping(xdot, x_norm, s, xo)
-        solved = _factor_solve(JJt, xdot, U_used, lam, alphas, with_u=True)
-        count = 1
-        fallback = solved is None
-        if fallback:
-            lam = _fallback_lambda(cfg, JJt)
-            solved = _factor_solve(JJt, xdot, U_used, lam, alphas, with_u=True)
-            count += 1
-        z, W = solved
-        if not exact:
-            self._update_estimate(JJt, W, lam, alphas)
-        self._update_sigma_o(x_norm, s, xo, z, U_used, W, lam, exact)
-        qdot = J.T @ z
-        q_norm = _norm(qdot)
-        rechosen = False
-        if cfg.same_cycle_correction and not fallback and not exact:
-            rechosen = True
-            lam, alphas, sigma_law, z, qdot, q_norm, count = self._redo(
-                J, JJt, xdot, x_norm, lam, alphas, sigma_law, z, qdot, q_norm, count
-            )
-        guarded = False
-        bound = self._guard_bound
-        if q_norm > bound * x_norm * (1 + _SLACK):
-            guarded = True
-            if not rechosen and not exact:
-                lam, alphas, sigma_law, z, qdot, q_norm, count = self._redo(
-                    J, JJt, xdot, x_norm, lam, alphas, sigma_law, z, qdot, q_norm, count
-                )
-            if q_norm > bound * x_norm * (1 + _SLACK):
-                # λ = 1/(2B) bounds σ/(σ² + d²) ≤ B for every σ and any α ≥ 0 (eq. 10).
-                lam = max(lam, 0.5 / bound)
-                again = _factor_solve(JJt, xdot, self._U, lam, alphas, with_u=False)
-                count += 1
-                z = again[0]
-                qdot = J.T @ z
-                q_norm = _norm(qdot)
-        return _result(
-            J,
-            xdot,
-            x_norm,
-            qdot,
-            q_norm,
-            float(self._sig[0]),
-            lam,
-            alphas,
-            sigma_law,
-            fallback=fallback,
-            factorisations=count,
-            guarded=guarded,
-            sigma_hat=self._sig,  # replaced, never changed in place, by the next estimate
-        )
-
-    def _redo(self, J, JJt, xdot, x_norm, lam, alphas, sigma_law, z, qdot, q_norm, count):
-        """Factor again with the damping this cycle's estimate asks for, if it asks for more."""
-        U = self._U
-        s = U.T @ xdot
-        lam2, alphas2, sigma_law2 = self._choose_damping(xdot, x_norm, s, xdot - U @ s)
-        lam2, alphas2 = max(lam, lam2), np.maximum(alphas, alphas2)
-        if lam2 > lam * (1 + _SLACK) or np.any(alphas2 > alphas * (1 + _SLACK)):
-            again = _factor_solve(JJt, xdot, U, lam2, alphas2, with_u=False)
-            count += 1
-            if again is not None:  # more damping cannot fail to factor, but never assume
-                z, lam, alphas, sigma_law = again[0], lam2, alphas2, sigma_law2
-                qdot = J.T @ z
-                q_norm = _norm(qdot)
-        return lam, alphas, sigma_law, z, qdot, q_norm, count
-
-    # -- damping choice --------------------------------------------------------------------
-
-    def _choose_damping(self, xdot, x_norm, s, xo):
-        """λ, α per direction and the σ the λ law saw, from the latest estimate."""
-        cfg = self._config
-        form = self._form
-        k = self._U.shape[1]
-        if form == 'constant':
-            return self._lambda_cap, np.zeros(k), math.nan
-        if form == 'variable':
-            return self._law(float(self._sig[0])), np.zeros(k), float(self._sig[0])
-        if cfg.alpha_law == 'budget':
-            return self._budget_damping(x_norm, s, _norm(xo))
-        alphas = np.empty(k)
-        for i in range(k):
-            if cfg.alpha_law == 'constant':
-                alphas[i] = self._alpha_cap
-            elif cfg.alpha_law == 'command':
-                alphas[i] = joint_speed_lambda(
-                    float(self._sig[i]),
-                    _singular_budget(x_norm, abs(float(s[i])), self._qdot_max),
-                    self._alpha_cap,
-                )
-            else:
-                alphas[i] = joint_speed_lambda(
-                    float(self._sig[i]), self._qdot_max, self._alpha_cap
-                )
-        sigma_eff = _effective_sigma(x_norm, s, self._sig, self._sigma_o)
-        return self._law(sigma_eff), alphas, sigma_eff
-
-    def _budget_damping(self, x_norm, s, xo_norm):
-        """
-        λ and αᵢ from the joint speed of the filtered solution (alpha_law="budget").
-
-        The command splits into the estimated components sᵢ = ûᵢᵀẋ (gains σ̂ᵢ) and the
-        complement ẋ_o (gain σ_o). A part of size p along gain σ damped by d moves the joints
-        at p·σ/(σ² + d²) (eq. 28), and the parts are orthogonal, so the bound is
-        Σ pⱼ² σⱼ²/(σⱼ² + dⱼ²)² ≤ B²‖ẋ‖². The budget is water-filled: every part whose
-        undamped speed pⱼ/σⱼ fits the common gain β = √(budget left / Σ p² of the rest) keeps
-        d = 0 and pays pⱼ²/σⱼ²; the others get dⱼ from eq. 14 at their own σ with the bound β
-        (`budget_damping`), which keeps their gain ≤ β. λ is the complement's d, αᵢ² =
-        dᵢ² − λ². With exact σ this holds the bound; the guard covers the estimate's error.
-        """
-        k = len(s)
-        if x_norm == 0.0:
-            return 0.0, np.zeros(k), math.inf
-        negligible = _NEGLIGIBLE * x_norm
-        sizes = [abs(v) for v in s.tolist()]
-        sigmas = self._sig.tolist()
-        sizes.append(xo_norm)
-        sigmas.append(self._sigma_o)
-        budget_sq = (_BUDGET_SHARE * self._qdot_max * x_norm) ** 2
-        # With a law other than eq. 14, λ comes from that law, and only α fills the budget.
-        lam_law = None if self._config.damping_law == 'joint_speed' else self._law(sigmas[k])
-        if lam_law is not None:
-            budget_sq -= (xo_norm * speed_gain(sigmas[k], lam_law)) ** 2
-            sizes[k] = 0.0
-        open_ = [j for j in range(k + 1) if sizes[j] > negligible]
-        beta = math.inf
-        while open_:
-            rest = 0.0
-            for j in open_:
-                rest += sizes[j] * sizes[j]
-            beta = math.sqrt(max(budget_sq, 0.0) / rest)
-            fits = [j for j in open_ if beta * sigmas[j] >= 1.0]
-            if not fits:
-                break
-            for j in fits:  # undamped speed p/σ within p·β: no damping needed
-                budget_sq -= (sizes[j] / sigmas[j]) ** 2
-                open_.remove(j)
-        damp = [0.0] * (k + 1)
-        alpha_cap, lambda_cap = self._alpha_cap, self._lambda_cap
-        for j in open_:
-            cap = lambda_cap if j == k else max(alpha_cap, lambda_cap)
-            damp[j] = budget_damping(sigmas[j], beta, cap)
-        lam = damp[k] if lam_law is None else lam_law
-        lam_sq = lam * lam
-        alphas = np.array(
-            [min(math.sqrt(max(damp[i] * damp[i] - lam_sq, 0.0)), alpha_cap) for i in range(k)]
-        )
-        return lam, alphas, sigmas[k]
-
-    def _law(self, sigma: float) -> float:
-        cfg = self._config
-        if cfg.damping_law == 'joint_speed':
-            return joint_speed_lambda(sigma, self._qdot_max, self._lambda_cap)
-        if cfg.damping_law == 'residual':
-            return residual_lambda(sigma, cfg.residual_max, self._lambda_cap)
-        return condition_lambda(sigma, self._sigma1, cfg.kappa_max, self._lambda_cap)
-
-    # -- estimation ------------------------------------------------------------------------
-
-    def _init_from_svd(self, svd, xdot) -> None:
-        U, s, _ = svd
-        k = min(self._config.directions, len(s))
-        self._U = U[:, ::-1][:, :k].copy()
-        self._sig = s[::-1][:k].astype(float)
-        self._v1, self._sigma1 = U[:, 0].copy(), float(s[0])
-        self._sigma_o = _exact_sigma_o(svd, xdot, k)
-
-    def _update_estimate(self, JJt, W, lam, alphas) -> None:
-        """Ritz update of Û and σ̂, or eq. 25 (or its Rayleigh quotient) and eq. 26 for k = 1."""
-        est = self._config.estimator
-        if est == 'ritz':
-            self._U, self._sig = ritz_update(JJt, W)
-            return
-        u_prime = W[:, 0]
-        norm = _norm(u_prime)
-        if est == 'rayleigh':
-            mu = float(self._U[:, 0] @ u_prime) / (norm * norm)
-        else:
-            mu = 1.0 / norm
-        alpha = float(alphas[0])
-        # σ̂² can come out slightly negative from round-off or a poor û; σ ≥ 0 by definition.
-        self._sig = np.array([math.sqrt(max(mu - alpha * alpha - lam * lam, 0.0))])
-        self._U = (u_prime / norm)[:, None]
-
-    def _update_sigma_o(self, x_norm, s, xo, z, U_used, W, lam, exact) -> None:
-        """Eq. 32-34: σ_o from the part of z not due to the estimated components of ẋ."""
-        if exact or x_norm == 0.0:
-            return  # a zero command tells nothing about σ_o: keep the last value
-        xo_norm = _norm(xo)
-        if xo_norm <= _NEGLIGIBLE * x_norm:
-            return
-        if self._config.estimator == 'ritz':
-            # A⁻¹Û was solved anyway: its part of z is W s exactly, no model needed.
-            zo = z - W @ s
-        else:
-            # The paper's eq. 32: 1/(σ_m² + α² + λ²) is what eq. 25 measured, ‖û'‖.
-            zo = z - U_used[:, 0] * (float(s[0]) * _norm(W[:, 0]))
-        zo_norm = _norm(zo)
-        if zo_norm == 0.0:
-            self._sigma_o = math.inf
-            return
-        sigma_o_sq = xo_norm / zo_norm - lam * lam
-        # σ_o lives in the complement of the estimated directions, so it is at least the
-        # largest σ̂; the floor also absorbs a negative σ_o² from the model of eq. 33.
-        self._sigma_o = max(math.sqrt(max(sigma_o_sq, 0.0)), float(self._sig[-1]))
-
-    def _update_sigma1(self, JJt) -> None:
-        """One power-iteration step per cycle for σ₁ (needed by the condition law only)."""
-        w = JJt @ self._v1
-        norm = _norm(w)
-        if norm > 0.0:
-            self._v1 = w / norm
-            self._sigma1 = math.sqrt(float(self._v1 @ JJt @ self._v1))
-
-    # -- input checks ----------------------------------------------------------------------
 
     def _check(self, J, xdot):
         """Return J, ẋ as float arrays and ‖ẋ‖, or raise naming the problem."""
@@ -607,15 +350,165 @@ class Solver:
             np.isfinite(J).all() and np.isfinite(xdot).all()
         ):
             raise InputError('J and xdot must be finite; got a NaN or Inf entry')
-        if self._U is not None and self._U.shape[0] != m:
+        U = self._estimate.U
+        if U is not None and U.shape[0] != m:
             self.reset()  # the task changed size: the old estimate means nothing now
         return J, xdot, math.sqrt(x_sq)
 
 
-# -- free helpers ----------------------------------------------------------------------------
+def compose(config: SolverConfig, est: Estimate):
+    """
+    Return the step `config` selects: a callable (J, ẋ, ‖ẋ‖) -> StepResult on `est`.
+
+    The pieces are chosen here, once, so that the step itself tests no setting.
+    """
+    if config.formulation == 'pseudoinverse':
+        rcond = config.pinv_rcond
+        return lambda J, xdot, x_norm: pseudoinverse_step(J, xdot, x_norm, rcond, StepResult)
+    k = config.directions
+    if config.formulation.endswith('_exact'):
+        estimator = ExactEstimator(k)
+    elif config.estimator == 'ritz':
+        estimator = RitzEstimator(k, config.compute_reference)
+    else:
+        estimator = NormEstimator(config.compute_reference, config.estimator == 'rayleigh')
+    law = lambda_law(config)
+    form = config.formulation.replace('_exact', '')
+    if form == 'constant':
+        damping = ConstantDamping(config.lambda_cap)
+    elif form == 'variable':
+        damping = VariableDamping(law)
+    elif config.alpha_law == 'budget':
+        damping = BudgetGains(config, law)
+    else:
+        damping = PaperGains(law, config.alpha_law, float(config.qdot_max), config.alpha_cap)
+    bound = config.joint_speed_bound
+    return FilteredStep(
+        est,
+        estimator,
+        damping,
+        guard_bound=bound if (config.bound_guard and bound < math.inf) else math.inf,
+        correct=config.same_cycle_correction and estimator.refines,
+        track_sigma1=config.damping_law == 'condition' and estimator.refines,
+        fallback_cap=config.lambda_cap,
+    )
 
 
-def _factor_solve(JJt, xdot, U, lam, alphas, with_u):
+class _Solution:
+    """The damping in force this step, its solution z, θ̇, ‖θ̇‖ and factorisations so far."""
+
+    __slots__ = ('damping', 'z', 'qdot', 'q_norm', 'factorisations')
+
+    def __init__(self, damping: Damping, z, qdot, q_norm: float, factorisations: int) -> None:
+        self.damping, self.z, self.qdot, self.q_norm = damping, z, qdot, q_norm
+        self.factorisations = factorisations
+
+
+class FilteredStep:
+    """
+    One damped step composed of an estimator and a damping choice (module docstring, 1-5).
+
+    guard_bound: B of the bound guard (inf: no guard). correct: the same-cycle correction.
+    track_sigma1: one power-iteration step for σ₁ per cycle (the condition law).
+    fallback_cap: λ_max, the damping of a factorisation that failed undamped.
+    """
+
+    __slots__ = ('_est', '_estimator', '_damping', '_bound', '_correct', '_sigma1', '_cap')
+
+    def __init__(
+        self, est, estimator, damping, guard_bound, correct, track_sigma1, fallback_cap
+    ) -> None:
+        self._est, self._estimator, self._damping = est, estimator, damping
+        self._bound, self._correct = guard_bound, correct
+        self._sigma1, self._cap = track_sigma1, fallback_cap
+
+    def __call__(self, J, xdot, x_norm) -> StepResult:
+        est, estimator = self._est, self._estimator
+        svd = estimator.begin(est, J, xdot)
+        JJt = J @ J.T
+        if self._sigma1:
+            est.update_sigma1(JJt)
+        U_used = est.U
+        s = U_used.T @ xdot  # the estimated components of the command
+        xo_norm = norm(xdot - U_used @ s)  # and the size of the rest
+        d = self._damping.choose(est, x_norm, s, xo_norm)
+        solved = factor_solve(JJt, xdot, U_used, d.lam, d.alphas, True)
+        count = 1
+        fallback = solved is None
+        if fallback:
+            d = Damping(fallback_lambda(self._cap, JJt), d.alphas, d.sigma_law)
+            solved = factor_solve(JJt, xdot, U_used, d.lam, d.alphas, True)
+            count = 2
+            if solved is None:  # λ > 0 makes A positive definite: only an overflow gets here
+                raise np.linalg.LinAlgError('J Jᵀ + λ²I did not factor even with λ = λ_max')
+        z, W = solved
+        estimator.update(est, JJt, W, d.lam, d.alphas, z, s, x_norm, xo_norm)
+        qdot = J.T @ z
+        sol = _Solution(d, z, qdot, norm(qdot), count)
+        rechosen = self._correct and not fallback
+        if rechosen:
+            self._rechoose(J, JJt, xdot, x_norm, sol)
+        guarded = False
+        bound = self._bound
+        if sol.q_norm > bound * x_norm * (1 + _SLACK):
+            guarded = True
+            if not rechosen and estimator.refines:
+                self._rechoose(J, JJt, xdot, x_norm, sol)
+            if sol.q_norm > bound * x_norm * (1 + _SLACK):
+                self._damp_everything(J, JJt, xdot, bound, sol)
+        d, qdot = sol.damping, sol.qdot
+        alphas = d.alphas
+        result = StepResult(
+            qdot,
+            float(est.sig[0]),
+            d.lam,
+            float(alphas[0]) if len(alphas) else 0.0,
+            d.sigma_law,
+            norm(xdot - J @ qdot) / x_norm if x_norm > 0.0 else 0.0,
+            sol.q_norm,
+            math.nan,
+            math.nan,
+            fallback,
+            sol.factorisations,
+            guarded,
+            alphas,
+            est.sig,  # replaced, never changed in place, by the next estimate
+        )
+        estimator.report(result, est, svd)
+        return result
+
+    def _rechoose(self, J, JJt, xdot, x_norm, sol: _Solution) -> None:
+        """Factor again with the damping this cycle's estimate asks for, if it asks for more."""
+        est = self._est
+        U = est.U
+        s = U.T @ xdot
+        now = self._damping.choose(est, x_norm, s, norm(xdot - U @ s))
+        old = sol.damping
+        lam, alphas = max(old.lam, now.lam), np.maximum(old.alphas, now.alphas)
+        if lam > old.lam * (1 + _SLACK) or np.any(alphas > old.alphas * (1 + _SLACK)):
+            again = factor_solve(JJt, xdot, U, lam, alphas, False)
+            sol.factorisations += 1
+            if again is not None:  # more damping cannot fail to factor, but never assume
+                sol.damping = Damping(lam, alphas, now.sigma_law)
+                sol.z = again[0]
+                sol.qdot = J.T @ sol.z
+                sol.q_norm = norm(sol.qdot)
+
+    def _damp_everything(self, J, JJt, xdot, bound, sol: _Solution) -> None:
+        """λ = 1/(2B) bounds σ/(σ² + d²) ≤ B for every σ and any α ≥ 0 (eq. 10)."""
+        old = sol.damping
+        lam = max(old.lam, 0.5 / bound)
+        again = factor_solve(JJt, xdot, self._est.U, lam, old.alphas, False)
+        sol.factorisations += 1
+        if again is None:  # λ > 0 makes A positive definite: only an overflow gets here
+            raise np.linalg.LinAlgError('J Jᵀ + λ²I did not factor with λ = 1/(2B)')
+        sol.damping = Damping(lam, old.alphas, old.sigma_law)
+        sol.z = again[0]
+        sol.qdot = J.T @ sol.z
+        sol.q_norm = norm(sol.qdot)
+
+
+def factor_solve(JJt, xdot, U, lam, alphas, with_u):
     """
     Cholesky of J Jᵀ + Σ αᵢ²ûᵢûᵢᵀ + λ²I and the right-hand sides [ẋ, Û] (eq. 22/27).
 
@@ -644,72 +537,7 @@ def _factor_solve(JJt, xdot, U, lam, alphas, with_u):
     return Z[:, 0], (Z[:, 1:] if with_u else None)
 
 
-def _fallback_lambda(cfg: SolverConfig, JJt) -> float:
+def fallback_lambda(lambda_cap: float, JJt) -> float:
     """Damping for a failed factorisation: λ_max, or a round-off-sized λ if λ_max is 0."""
     tiny = math.sqrt(np.finfo(float).eps * max(float(np.trace(JJt)), 1.0))
-    return max(cfg.lambda_cap, tiny)
-
-
-def _effective_sigma(x_norm, s, sigmas, sigma_o) -> float:
-    """
-    Eq. 29, 30, 35 for k directions, inf for a zero command.
-
-    (‖ẋ‖/σ_eff)² = Σᵢ (sᵢ/σ̂ᵢ)² + (‖ẋ_o‖/σ_o)², sᵢ = ûᵢᵀẋ.
-    """
-    if x_norm == 0.0:
-        return math.inf
-    xs_sq = float(s @ s)
-    xo_norm = math.sqrt(max(x_norm * x_norm - xs_sq, 0.0))
-    inv_sq = 0.0
-    parts = [(abs(float(si)), float(sg)) for si, sg in zip(s, sigmas)] + [(xo_norm, sigma_o)]
-    for part, sigma in parts:
-        if part > _NEGLIGIBLE * x_norm:
-            if sigma == 0.0:
-                return 0.0
-            inv_sq += (part / sigma) ** 2
-    return math.inf if inv_sq == 0.0 else x_norm / math.sqrt(inv_sq)
-
-
-def _singular_budget(x_norm, xs_norm, qdot_max) -> float:
-    """
-    θ̇_max·‖ẋ‖/‖ẋ_s‖: the joint-speed bound per unit of the singular component alone.
-
-    Beyond the paper (alpha_law="command"): eq. 14 applied to the singular component with
-    the whole budget of the command, so a command with a small singular part is damped less.
-    """
-    if xs_norm <= _NEGLIGIBLE * x_norm:
-        return math.inf
-    # ‖ẋ‖/‖ẋ_s‖ ≥ 1 in exact arithmetic; the floor also covers a ‖ẋ‖² that underflowed to 0
-    # for a command of ~1e-160, which must not turn into a zero budget (infinite damping).
-    return qdot_max * max(x_norm / xs_norm, 1.0)
-
-
-def _exact_sigma_o(svd, xdot, k=1) -> float:
-    """σ_o of the exact reference: ‖ẋ_o‖/‖J⁺ẋ_o‖ over all but the k smallest directions."""
-    U, s, _ = svd
-    if len(s) <= k:
-        return math.inf
-    comps = U[:, :-k].T @ xdot
-    xo_norm = _norm(comps)
-    if xo_norm == 0.0:
-        return math.inf
-    if np.any(s[:-k] == 0.0):
-        return 0.0
-    return xo_norm / _norm(comps / s[:-k])
-
-
-def _result(
-    J, xdot, x_norm, qdot, q_norm, sigma_min, lam, alphas, sigma_eff, **extra
-) -> StepResult:
-    err = _norm(xdot - J @ qdot) / x_norm if x_norm > 0.0 else 0.0
-    return StepResult(
-        qdot=qdot,
-        sigma_min=sigma_min,
-        lam=lam,
-        alpha=float(alphas[0]) if len(alphas) else 0.0,
-        sigma_eff=sigma_eff,
-        tracking_error=err,
-        qdot_norm=q_norm,
-        alphas=alphas,
-        **extra,
-    )
+    return max(lambda_cap, tiny)

@@ -38,7 +38,9 @@ from singular_filter.core.limits import (
     blocked_checked,
     caps_checked,
     guard_position_limits,
+    Headroom,
     scale_checked,
+    VelocityScaling,
 )
 from singular_filter.core.solver import Solver, SolverConfig, StepResult
 from singular_filter.core.status import classify, describe, Status
@@ -212,6 +214,7 @@ class TeleopController:
         self._lower = np.array(kinematics.lower, dtype=float)
         self._upper = np.array(kinematics.upper, dtype=float)
         self._continuous = np.array(kinematics.continuous, dtype=bool)
+        self._set_constants(config, self._limits)
         # speeds sent recently, for the joint travel still in flight when q arrives late:
         # running sums of the commands sent, so that the last n of them sum in O(1)
         self._sent = _RecentSums(kinematics.n, _IN_FLIGHT_HISTORY)
@@ -269,6 +272,23 @@ class TeleopController:
         self._reduced_mask = None
         self._limits = limits
         self._config = config
+        self._set_constants(config, limits)
+
+    def _set_constants(self, config: ControllerConfig, limits: np.ndarray) -> None:
+        """Build what every cycle reuses: the headroom test, the task maps, a no-block mask."""
+        kin = self._kin
+        self._headroom = Headroom(
+            self._lower, self._upper, config.position_margin, self._continuous, limits
+        )
+        self._no_block = np.zeros(kin.n, dtype=bool)
+        self._no_block.flags.writeable = False  # shared by every cycle's output
+        task = config.task
+        # x = S W [a v; b w] (task_space) as one gather: the twist scales a, b per twist
+        # component first, exactly as the step-by-step form multiplies them
+        self._twist_scales = np.repeat([config.twist_scale_linear, config.twist_scale_angular], 3)
+        self._rows = task.rows
+        self._row_scale = task.twist_to_task(np.ones(3), np.ones(3))  # W's diagonal on S's rows
+        self._row_scale_col = self._row_scale[:, None]
 
     def reset(self) -> None:
         """Forget the solver estimates and the status history (e.g. after a long pause)."""
@@ -334,14 +354,17 @@ class TeleopController:
             raise InputError(f'frame={frame!r}: the twist must be given in one of {FRAMES}')
         if not twist_checked:
             twist = check_twist(twist[:3], twist[3:], cfg.max_linear_speed, cfg.max_angular_speed)
+        if not (math.isfinite(period) and period > 0.0):
+            raise ConfigError(f'period must be a finite time > 0 s, got {period}')
         q = np.asarray(q, dtype=float)
         R, _p, J6 = self._kin.forward_and_jacobian(q, 'base')  # checks q: ShapeError/InputError
-        v = cfg.twist_scale_linear * twist[:3]
-        w = cfg.twist_scale_angular * twist[3:]
         if frame == 'tip':
-            v, w = R @ v, R @ w
-        x = cfg.task.twist_to_task(v, w)
-        J = cfg.task.select(J6)
+            v = cfg.twist_scale_linear * twist[:3]
+            w = cfg.twist_scale_angular * twist[3:]
+            x = cfg.task.twist_to_task(R @ v, R @ w)
+        else:
+            x = (twist * self._twist_scales)[self._rows] * self._row_scale
+        J = J6[self._rows] * self._row_scale_col  # = task.select(J6), without its checks
         try:
             with np.errstate(all='ignore'):  # non-finite results are caught below, by value
                 return self._solve(q, J, x, period, self._in_flight(period, age))
@@ -350,59 +373,61 @@ class TeleopController:
             # non-finite intermediate: the inputs were checked above.
             return self.zero_output(Status.NON_FINITE_OUTPUT, f'numerical failure: {exc}')
 
-    def _in_flight(self, period: float, age: float) -> np.ndarray:
-        """Joint travel commanded since the joint state was measured (``age`` ago)."""
+    def _in_flight(self, period: float, age: float) -> np.ndarray | None:
+        """Joint travel commanded since the joint state was measured (``age`` ago), or None."""
         n = int(math.ceil(max(age, 0.0) / period - 1e-9))
+        if n <= 0 or not len(self._sent):
+            return None  # a fresh joint state: nothing in flight
         return period * self._sent.last(n)
 
     def _solve(
-        self, q: np.ndarray, J: np.ndarray, x: np.ndarray, period: float, in_flight: np.ndarray
+        self, q: np.ndarray, J: np.ndarray, x: np.ndarray, period: float, in_flight
     ) -> ControlOutput:
-        kin, cfg = self._kin, self._config
-        main = self._solver.step(J, x)
+        kin = self._kin
+        # J and x follow from the checked q and twist: the solver checks nothing again
+        main = self._solver.step_trusted(J, x, math.sqrt(float(x @ x)))
         step = main
-        qdot = np.array(main.qdot, dtype=float)
-        if not np.isfinite(qdot).all():
+        qdot = main.qdot
+        # ‖θ̇‖ is finite exactly when every entry is, barring an overflow of the square sum
+        if not math.isfinite(main.qdot_norm) and not np.isfinite(qdot).all():
             return self.zero_output(Status.NON_FINITE_OUTPUT, 'solver returned non-finite speeds')
-        q_lim = q + in_flight  # where the joints are by the time this command acts
-        # q is checked by the kinematics, qdot just above, the limits at configuration time
-        lo, hi, cont, margin = self._lower, self._upper, self._continuous, cfg.position_margin
-        blocked = blocked_checked(q_lim, qdot, lo, hi, margin, cont)
-        if blocked.any():
-            step, qdot = self._resolve_without(J, x, blocked)
-            if not np.isfinite(qdot).all():
+        q_lim = q if in_flight is None else q + in_flight  # where the joints are when it acts
+        if self._headroom.clear(q_lim, period):
+            # no joint can block or be capped (limits.Headroom): velocity scaling only
+            self._reduced_mask = None
+            blocked = self._no_block
+            if (np.abs(qdot) <= self._limits).all():
+                scaling = VelocityScaling(qdot.copy(), 1.0)  # s = 1 exactly: nothing to scale
+            else:
+                scaling = scale_checked(qdot, self._limits)
+        else:
+            blocked, step, scaling = self._limit(q_lim, J, x, main, period)
+            if scaling is None:
                 return self.zero_output(
                     Status.NON_FINITE_OUTPUT, 're-solve returned non-finite speeds'
                 )
-            # The re-solve may push another joint into its limit: stop that one outright.
-            again = blocked_checked(q_lim, qdot, lo, hi, margin, cont)
-            blocked = blocked | again
-            qdot[blocked] = 0.0
-        else:
-            self._reduced_mask = None
-        if not (math.isfinite(period) and period > 0.0):
-            raise ConfigError(f'horizon must be a finite time > 0 s, got {period}')
-        caps = caps_checked(q_lim, qdot, lo, hi, margin, period, cont)
-        scaling = scale_checked(qdot, np.minimum(self._limits, caps))
         qdot = scaling.qdot
         if step is main and scaling.scale == 1.0:
             error = main.tracking_error  # what is sent is the solver's own answer
         else:
             x_norm = float(np.linalg.norm(x))
             error = float(np.linalg.norm(x - J @ qdot)) / x_norm if x_norm > 0.0 else 0.0
-        if not (np.isfinite(qdot).all() and math.isfinite(error)):
+        # qdot is finite here by construction (checked above, scaled by s ≤ 1 and clipped);
+        # a non-finite error is the last sign of a numerical failure
+        if not math.isfinite(error):
             return self.zero_output(Status.NON_FINITE_OUTPUT, 'non-finite result')
+        any_blocked = blocked is not self._no_block and bool(blocked.any())
         status = classify(
             main,
             self._prev_sigma,
-            blocked_any=bool(blocked.any()),
+            blocked_any=any_blocked,
             velocity_scale=scaling.scale,
             previous=self._prev_status,
         )
         if math.isfinite(main.sigma_min):
             self._prev_sigma = float(main.sigma_min)
         self._prev_status = status
-        names = tuple(kin.joint_names[i] for i in np.flatnonzero(blocked)) if blocked.any() else ()
+        names = tuple(kin.joint_names[i] for i in np.flatnonzero(blocked)) if any_blocked else ()
         self._sent.append(qdot)
         return ControlOutput(
             qdot=qdot,
@@ -414,6 +439,30 @@ class TeleopController:
             task_command=x,
             blocked_names=names,
         )
+
+    def _limit(self, q_lim, J, x, main: StepResult, period):
+        """
+        Block, re-solve, cap and scale near the position limits (steps 5 and 6).
+
+        Returns (blocked mask, the step whose speeds are used, VelocityScaling), the last
+        None when the re-solve gave non-finite speeds.
+        """
+        lo, hi, cont = self._lower, self._upper, self._continuous
+        margin = self._config.position_margin
+        step, qdot = main, main.qdot
+        blocked = blocked_checked(q_lim, qdot, lo, hi, margin, cont)
+        if blocked.any():
+            step, qdot = self._resolve_without(J, x, blocked)
+            if not np.isfinite(qdot).all():
+                return blocked, step, None
+            # The re-solve may push another joint into its limit: stop that one outright.
+            again = blocked_checked(q_lim, qdot, lo, hi, margin, cont)
+            blocked = blocked | again
+            qdot[blocked] = 0.0
+        else:
+            self._reduced_mask = None
+        caps = caps_checked(q_lim, qdot, lo, hi, margin, period, cont)
+        return blocked, step, scale_checked(qdot, np.minimum(self._limits, caps))
 
     def _resolve_without(self, J: np.ndarray, x: np.ndarray, blocked: np.ndarray):
         """Solve again with the blocked joints' columns of J zeroed (they get exactly 0)."""

@@ -37,14 +37,20 @@ BUDGET_SHARE = 0.99
 
 
 class Damping:
-    """λ, the gains αᵢ (k,) and the σ the λ law was evaluated at (nan where none applies)."""
+    """
+    λ, the gains αᵢ (k,) and the σ the λ law was evaluated at (nan where none applies).
 
-    __slots__ = ('lam', 'alphas', 'sigma_law')
+    filtered: some αᵢ is non-zero (the Σ αᵢ² ûᵢûᵢᵀ term of eq. 27 is needed), known by the
+    piece that chose the gains without another pass over them.
+    """
 
-    def __init__(self, lam: float, alphas: np.ndarray, sigma_law: float) -> None:
+    __slots__ = ('lam', 'alphas', 'sigma_law', 'filtered')
+
+    def __init__(self, lam: float, alphas: np.ndarray, sigma_law: float, filtered: bool) -> None:
         self.lam = lam
         self.alphas = alphas
         self.sigma_law = sigma_law
+        self.filtered = filtered
 
 
 class JointSpeedLaw:
@@ -102,7 +108,7 @@ class ConstantDamping:
         self._lam = lam
 
     def choose(self, est, x_norm, s, xo_norm) -> Damping:
-        return Damping(self._lam, np.zeros(len(s)), math.nan)
+        return Damping(self._lam, np.zeros(len(s)), math.nan, False)
 
 
 class VariableDamping:
@@ -115,7 +121,7 @@ class VariableDamping:
 
     def choose(self, est, x_norm, s, xo_norm) -> Damping:
         sigma = float(est.sig[0])
-        return Damping(self._law(sigma, est), np.zeros(len(s)), sigma)
+        return Damping(self._law(sigma, est), np.zeros(len(s)), sigma, False)
 
 
 class PaperGains:
@@ -151,7 +157,7 @@ class PaperGains:
             else:
                 alphas[i] = joint_speed_lambda(float(sig[i]), self._qdot_max, self._alpha_cap)
         sigma_eff = effective_sigma(x_norm, s, sig, est.sigma_o)
-        return Damping(self._law(sigma_eff, est), alphas, sigma_eff)
+        return Damping(self._law(sigma_eff, est), alphas, sigma_eff, bool(alphas.any()))
 
 
 class BudgetGains:
@@ -180,7 +186,7 @@ class BudgetGains:
     def choose(self, est, x_norm, s, xo_norm) -> Damping:
         k = len(s)
         if x_norm == 0.0:
-            return Damping(0.0, np.zeros(k), math.inf)
+            return Damping(0.0, np.zeros(k), math.inf, False)
         negligible = NEGLIGIBLE * x_norm
         sizes = [abs(v) for v in s.tolist()]
         sigmas = est.sig.tolist()
@@ -206,7 +212,7 @@ class BudgetGains:
                 budget_sq -= (sizes[j] / sigmas[j]) ** 2
                 open_.remove(j)
         if not open_ and lam_law is None:
-            return Damping(0.0, np.zeros(k), sigmas[k])  # every part fits undamped
+            return Damping(0.0, np.zeros(k), sigmas[k], False)  # every part fits undamped
         damp = [0.0] * (k + 1)
         alpha_cap, lambda_cap = self._alpha_cap, self._lambda_cap
         for j in open_:
@@ -215,10 +221,9 @@ class BudgetGains:
             damp[j] = budget_damping(sigmas[j], beta, cap)
         lam = damp[k] if lam_law is None else lam_law
         lam_sq = lam * lam
-        alphas = np.array(
-            [min(math.sqrt(max(damp[i] * damp[i] - lam_sq, 0.0)), alpha_cap) for i in range(k)]
-        )
-        return Damping(lam, alphas, sigmas[k])
+        gains = [min(math.sqrt(max(damp[i] * damp[i] - lam_sq, 0.0)), alpha_cap) for i in range(k)]
+        # a != 0 as numpy's any() reads it: a NaN gain counts as filtering
+        return Damping(lam, np.array(gains), sigmas[k], any(a != 0.0 for a in gains))
 
 
 def effective_sigma(x_norm, s, sigmas, sigma_o) -> float:

@@ -14,6 +14,10 @@ filter must not do.
 
 Position limits are handled *before* the velocity scaling, by blocking joints: see
 :func:`guard_position_limits`.
+
+Most cycles no joint is anywhere near a position limit, and then neither the blocking nor the
+travel caps can change anything: :class:`Headroom` tells so with one vectorised test on q,
+and the cycle goes straight to the velocity scaling.
 """
 
 from __future__ import annotations
@@ -136,6 +140,47 @@ def caps_checked(qv, v, lo, hi, margin: float, horizon: float, cont) -> np.ndarr
         caps[up] = np.maximum(hi[up] - margin - qv[up], 0.0) / horizon
         caps[down] = np.maximum(qv[down] - lo[down] - margin, 0.0) / horizon
     return caps
+
+
+class Headroom:
+    """
+    Whether every joint is far enough from its position limits for the limits to be inert.
+
+    Built once per configuration (and per control period) from the limits, the margin and
+    the velocity limits; :meth:`clear` is one vectorised comparison per cycle. A joint i is
+    clear when
+
+        lower_i + margin + T·v_i  <  q_i  <  upper_i − margin − T·v_i,
+
+    with T the period and v_i its velocity limit, both widened by a relative 1e-6 and
+    1e-9 rad against round-off. Then, for any speed within the velocity limit (and a faster
+    one is scaled down to it anyway), the joint is outside the margin band, so
+    :func:`guard_position_limits` cannot block it, and its travel cap
+    (upper − margin − q)/T (or the lower one) is at least v_i, so :func:`travel_speed_caps`
+    cannot tighten its limit: min(limit, cap) = limit exactly. Continuous joints and infinite
+    limits are always clear. A joint that is not clear only means the full block/cap/scale
+    work runs; it says nothing about whether that work will change the command.
+    """
+
+    __slots__ = ('_upper', '_lower', '_reach', '_period', '_hi', '_lo')
+
+    def __init__(self, lower, upper, margin: float, continuous, velocity_limits) -> None:
+        lo, hi = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+        free = np.asarray(continuous, dtype=bool)
+        with np.errstate(invalid='ignore'):  # inf - margin: masked by `free` / stays inf
+            self._upper = np.where(free | ~np.isfinite(hi), np.inf, hi - margin)
+            self._lower = np.where(free | ~np.isfinite(lo), -np.inf, lo + margin)
+        self._reach = np.asarray(velocity_limits, dtype=float) * (1.0 + 1e-6)
+        self._period = None
+        self._hi = self._lo = self._upper
+
+    def clear(self, q: np.ndarray, period: float) -> bool:
+        """Return True when no joint at ``q`` [rad or m] can meet a limit within ``period`` [s]."""
+        if period != self._period:
+            travel = self._reach * period + 1e-9
+            self._hi, self._lo = self._upper - travel, self._lower + travel
+            self._period = period
+        return not ((q >= self._hi) | (q <= self._lo)).any()
 
 
 def guard_position_limits(q, qdot, lower, upper, margin: float, continuous=None) -> PositionGuard:

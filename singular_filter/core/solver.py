@@ -413,7 +413,16 @@ class FilteredStep:
     fallback_cap: λ_max, the damping of a factorisation that failed undamped.
     """
 
-    __slots__ = ('_est', '_estimator', '_damping', '_bound', '_correct', '_sigma1', '_cap')
+    __slots__ = (
+        '_est',
+        '_estimator',
+        '_damping',
+        '_bound',
+        '_correct',
+        '_sigma1',
+        '_cap',
+        '_chol',
+    )
 
     def __init__(
         self, est, estimator, damping, guard_bound, correct, track_sigma1, fallback_cap
@@ -421,6 +430,7 @@ class FilteredStep:
         self._est, self._estimator, self._damping = est, estimator, damping
         self._bound, self._correct = guard_bound, correct
         self._sigma1, self._cap = track_sigma1, fallback_cap
+        self._chol = CholeskySolve()
 
     def __call__(self, J, xdot, x_norm) -> StepResult:
         est, estimator = self._est, self._estimator
@@ -432,31 +442,25 @@ class FilteredStep:
         s = U_used.T @ xdot  # the estimated components of the command
         xo_norm = norm(xdot - U_used @ s)  # and the size of the rest
         d = self._damping.choose(est, x_norm, s, xo_norm)
-        solved = factor_solve(JJt, xdot, U_used, d.lam, d.alphas, True)
+        solve = self._chol.solve
+        solved = solve(JJt, xdot, U_used, d, True)
         count = 1
         fallback = solved is None
         if fallback:
-            d = Damping(fallback_lambda(self._cap, JJt), d.alphas, d.sigma_law)
-            solved = factor_solve(JJt, xdot, U_used, d.lam, d.alphas, True)
+            d = Damping(fallback_lambda(self._cap, JJt), d.alphas, d.sigma_law, d.filtered)
+            solved = solve(JJt, xdot, U_used, d, True)
             count = 2
             if solved is None:  # λ > 0 makes A positive definite: only an overflow gets here
                 raise np.linalg.LinAlgError('J Jᵀ + λ²I did not factor even with λ = λ_max')
         z, W = solved
         estimator.update(est, JJt, W, d.lam, d.alphas, z, s, x_norm, xo_norm)
         qdot = J.T @ z
-        sol = _Solution(d, z, qdot, norm(qdot), count)
-        rechosen = self._correct and not fallback
-        if rechosen:
-            self._rechoose(J, JJt, xdot, x_norm, sol)
+        q_norm = norm(qdot)
         guarded = False
-        bound = self._bound
-        if sol.q_norm > bound * x_norm * (1 + _SLACK):
-            guarded = True
-            if not rechosen and estimator.refines:
-                self._rechoose(J, JJt, xdot, x_norm, sol)
-            if sol.q_norm > bound * x_norm * (1 + _SLACK):
-                self._damp_everything(J, JJt, xdot, bound, sol)
-        d, qdot = sol.damping, sol.qdot
+        if (self._correct and not fallback) or q_norm > self._bound * x_norm * (1 + _SLACK):
+            sol = _Solution(d, z, qdot, q_norm, count)
+            guarded = self._correct_and_guard(J, JJt, xdot, x_norm, fallback, sol)
+            d, qdot, q_norm, count = sol.damping, sol.qdot, sol.q_norm, sol.factorisations
         alphas = d.alphas
         result = StepResult(
             qdot,
@@ -465,17 +469,38 @@ class FilteredStep:
             float(alphas[0]) if len(alphas) else 0.0,
             d.sigma_law,
             norm(xdot - J @ qdot) / x_norm if x_norm > 0.0 else 0.0,
-            sol.q_norm,
+            q_norm,
             math.nan,
             math.nan,
             fallback,
-            sol.factorisations,
+            count,
             guarded,
             alphas,
             est.sig,  # replaced, never changed in place, by the next estimate
         )
-        estimator.report(result, est, svd)
+        if svd is not None:
+            estimator.report(result, est, svd)
         return result
+
+    def _correct_and_guard(self, J, JJt, xdot, x_norm, fallback, sol: _Solution) -> bool:
+        """
+        Apply the same-cycle correction and the bound guard to `sol`; return True if guarded.
+
+        The correction (when on, and the step did not fall back) re-chooses the damping from
+        this cycle's estimate. The guard, if ‖θ̇‖ > B‖ẋ‖ still, does the same (unless the
+        correction just did) and, if that is not enough, damps every direction by 1/(2B).
+        """
+        rechosen = self._correct and not fallback
+        if rechosen:
+            self._rechoose(J, JJt, xdot, x_norm, sol)
+        bound = self._bound
+        if not sol.q_norm > bound * x_norm * (1 + _SLACK):
+            return False
+        if not rechosen and self._estimator.refines:
+            self._rechoose(J, JJt, xdot, x_norm, sol)
+        if sol.q_norm > bound * x_norm * (1 + _SLACK):
+            self._damp_everything(J, JJt, xdot, bound, sol)
+        return True
 
     def _rechoose(self, J, JJt, xdot, x_norm, sol: _Solution) -> None:
         """Factor again with the damping this cycle's estimate asks for, if it asks for more."""
@@ -486,10 +511,11 @@ class FilteredStep:
         old = sol.damping
         lam, alphas = max(old.lam, now.lam), np.maximum(old.alphas, now.alphas)
         if lam > old.lam * (1 + _SLACK) or np.any(alphas > old.alphas * (1 + _SLACK)):
-            again = factor_solve(JJt, xdot, U, lam, alphas, False)
+            more = Damping(lam, alphas, now.sigma_law, bool(alphas.any()))
+            again = self._chol.solve(JJt, xdot, U, more, False)
             sol.factorisations += 1
             if again is not None:  # more damping cannot fail to factor, but never assume
-                sol.damping = Damping(lam, alphas, now.sigma_law)
+                sol.damping = more
                 sol.z = again[0]
                 sol.qdot = J.T @ sol.z
                 sol.q_norm = norm(sol.qdot)
@@ -497,44 +523,69 @@ class FilteredStep:
     def _damp_everything(self, J, JJt, xdot, bound, sol: _Solution) -> None:
         """λ = 1/(2B) bounds σ/(σ² + d²) ≤ B for every σ and any α ≥ 0 (eq. 10)."""
         old = sol.damping
-        lam = max(old.lam, 0.5 / bound)
-        again = factor_solve(JJt, xdot, self._est.U, lam, old.alphas, False)
+        more = Damping(max(old.lam, 0.5 / bound), old.alphas, old.sigma_law, old.filtered)
+        again = self._chol.solve(JJt, xdot, self._est.U, more, False)
         sol.factorisations += 1
         if again is None:  # λ > 0 makes A positive definite: only an overflow gets here
             raise np.linalg.LinAlgError('J Jᵀ + λ²I did not factor with λ = 1/(2B)')
-        sol.damping = Damping(lam, old.alphas, old.sigma_law)
+        sol.damping = more
         sol.z = again[0]
         sol.qdot = J.T @ sol.z
         sol.q_norm = norm(sol.qdot)
 
 
-def factor_solve(JJt, xdot, U, lam, alphas, with_u):
+class CholeskySolve:
     """
-    Cholesky of J Jᵀ + Σ αᵢ²ûᵢûᵢᵀ + λ²I and the right-hand sides [ẋ, Û] (eq. 22/27).
+    Eq. 22 and 27: one Cholesky factor of A = J Jᵀ + Σ αᵢ²ûᵢûᵢᵀ + λ²I, solving [ẋ, Û].
 
-    Returns (z, W = A⁻¹Û or None) or None when the matrix is not positive definite
-    (λ = α = 0 at a singular J). LAPACK directly: no explicit inverse, no wrapper overhead.
+    LAPACK directly (dpotrf, dpotrs): no explicit inverse, no wrapper overhead. A and the
+    right-hand sides live in Fortran-ordered buffers kept from cycle to cycle, so LAPACK
+    works in place and no copy is made; what `solve` returns are views of them, valid until
+    the next `solve` (the step consumes them before that).
     """
-    m = JJt.shape[0]
-    A = JJt.copy()
-    if lam > 0.0:  # λ = 0 is the budget law's usual case away from singularities
-        A.flat[:: m + 1] += lam * lam
-    if alphas.any():
-        Ua = U * alphas
-        A += Ua @ Ua.T
-    c, info = dpotrf(A, lower=0, clean=0, overwrite_a=1)
-    if info != 0:
-        return None
-    k = U.shape[1] if with_u else 0
-    rhs = np.empty((m, 1 + k))
-    rhs[:, 0] = xdot
-    if with_u:
-        rhs[:, 1:] = U
-    Z, info = dpotrs(c, rhs, lower=0, overwrite_b=1)
-    # a sum that is not finite: a NaN or Inf in Z (or an overflow, which damping also cures)
-    if info != 0 or not math.isfinite(float(Z.sum())):
-        return None
-    return Z[:, 0], (Z[:, 1:] if with_u else None)
+
+    __slots__ = ('_A', '_diag', '_rhs')
+
+    def __init__(self) -> None:
+        self._A = self._diag = self._rhs = np.empty((0, 0))
+
+    def _allocate(self, m: int, k: int) -> None:
+        self._A = np.empty((m, m), order='F')
+        self._diag = self._A.T.reshape(-1)[:: m + 1]  # a view of A's diagonal
+        self._rhs = np.empty((m, 1 + k), order='F')
+
+    def solve(self, JJt, xdot, U, d: Damping, with_u: bool):
+        """
+        Return (z, W = A⁻¹Û or None), or None when A is not positive definite.
+
+        A fails to factor at λ = α = 0 and a singular J; a Z that is not finite (an
+        overflow, which more damping also cures) is reported the same way.
+        """
+        m, k = U.shape
+        A, rhs = self._A, self._rhs
+        if A.shape[0] != m or rhs.shape[1] != 1 + k:
+            self._allocate(m, k)
+            A, rhs = self._A, self._rhs
+        np.copyto(A, JJt)
+        lam = d.lam
+        if lam > 0.0:  # λ = 0 is the budget law's usual case away from singularities
+            self._diag += lam * lam
+        if d.filtered:
+            Ua = U * d.alphas
+            A += Ua @ Ua.T
+        c, info = dpotrf(A, lower=0, clean=0, overwrite_a=1)
+        if info != 0:
+            return None
+        rhs[:, 0] = xdot
+        if with_u:
+            rhs[:, 1:] = U
+        else:
+            rhs = rhs[:, :1]
+        Z, info = dpotrs(c, rhs, lower=0, overwrite_b=1)
+        # a sum that is not finite: a NaN or Inf in Z (or an overflow, which damping also cures)
+        if info != 0 or not math.isfinite(float(Z.sum())):
+            return None
+        return Z[:, 0], (Z[:, 1:] if with_u else None)
 
 
 def fallback_lambda(lambda_cap: float, JJt) -> float:

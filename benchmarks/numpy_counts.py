@@ -47,7 +47,11 @@ class _Allocator(ctypes.Structure):
 
 
 class _Handler(ctypes.Structure):
-    _fields_ = [('name', ctypes.c_char * 127), ('version', ctypes.c_uint8), ('allocator', _Allocator)]
+    _fields_ = [
+        ('name', ctypes.c_char * 127),
+        ('version', ctypes.c_uint8),
+        ('allocator', _Allocator),
+    ]
 
 
 @dataclass(frozen=True)

@@ -20,6 +20,15 @@ and 3, ``paper`` the paper's PUMA scheme (`SolverConfig.paper`, α = 0.01). ``de
 `FlatDefault`, the default algorithm written as one flat method without the library's checks,
 fallbacks and result record: the difference to ``default`` is the price of that structure,
 the difference to ``floor`` that of the algorithm (budget law, Ritz update, σ_o, residual).
+``default_trusted`` is the same solver through `Solver.step_trusted` (no input checks: the
+controller's cycle has checked them), ``default_before`` the frozen copy of the solver from
+before issue 15 (test/reference_solver.py): the before/after ratio comes from the same run.
+
+The controller cycle (`TeleopController.update`, kinematics included, as the node calls it:
+base-frame twist, checked on arrival, a fresh joint state, no joint near a limit) is timed the
+same way against the frozen copy of the cycle (test/reference_controller.py) on the PUMA,
+with the node's derived defaults. Beside the times: the numpy/LAPACK calls and the array
+allocations of one steady-state call (`benchmarks.numpy_counts`).
 
 ``python -m benchmarks.solver_cost [--samples N] [--rounds R] [--robots puma560,ur5,panda]``
 """
@@ -39,11 +48,16 @@ from typing import Callable
 
 from benchmarks import robots
 from benchmarks.baselines import KdlWdls, MoveItServoStyle, WdlsConfig
+from benchmarks.numpy_counts import count
 import numpy as np
 from scipy.linalg.lapack import dpotrf, dpotrs
+from singular_filter.core.controller import ControllerConfig, TeleopController
 from singular_filter.core.damping import budget_damping
+from singular_filter.core.presets import derive_arm_defaults
 from singular_filter.core.solver import Solver, SolverConfig
 from singular_filter.core.subspace import ritz_update
+
+_TESTS = Path(__file__).resolve().parents[1] / 'test'
 
 #: λ_max [m/rad] and α of the paper's PUMA runs; θ̇_max = 1/(2λ_max) (eq. 10).
 LAMBDA_MAX = 0.08
@@ -53,6 +67,8 @@ METHODS = (
     'floor',
     'default_flat',
     'default',
+    'default_trusted',
+    'default_before',
     'default_k1',
     'default_k3',
     'paper',
@@ -212,8 +228,43 @@ def flat_deviation(name: str = 'ur5', samples: int = 1000) -> float:
     return worst
 
 
+def frozen():
+    """Return the frozen references (reference_solver, reference_controller) from test/."""
+    if str(_TESTS) not in sys.path:
+        sys.path.insert(0, str(_TESTS))
+    import reference_controller
+    import reference_solver
+
+    return reference_solver, reference_controller
+
+
+class TrustedStep:
+    """`Solver.step_trusted` as a stepper: ‖ẋ‖ computed in the timed call, nothing checked."""
+
+    def __init__(self, solver: Solver) -> None:
+        self.solver = solver
+
+    def step(self, J, x):
+        return self.solver.step_trusted(J, x, math.sqrt(float(x @ x)))
+
+    @property
+    def factorisations(self) -> int:
+        return self.solver.factorisations
+
+    @property
+    def steps(self) -> int:
+        return self.solver.steps
+
+
 def make_stepper(method: str, kin) -> Callable:
     """Return a fresh stepper for `method` (MoveIt-style recomputes J at a perturbed q)."""
+    if method == 'default_before':
+        reference = frozen()[0]
+        return reference.Solver(
+            reference.SolverConfig(qdot_max=QDOT_MAX, lambda_max=LAMBDA_MAX)
+        )
+    if method == 'default_trusted':
+        return TrustedStep(make_stepper('default', kin))
     if method == 'moveit_style':
         return MoveItServoStyle(kin.jacobian, speed_bound=QDOT_MAX)
     if method == 'kdl_wdls':
@@ -288,13 +339,91 @@ def measure(
         for m, t in times.items():
             a = np.asarray(t) / 1e3
             st = steppers[m]
-            per_step = st.factorisations / st.steps if isinstance(st, Solver) else math.nan
+            per_step = st.factorisations / st.steps if hasattr(st, 'factorisations') else math.nan
             rows.append(
                 CostRow(
                     name, m, float(np.median(a)), float(np.percentile(a, 99)), len(a), per_step
                 )
             )
     return rows
+
+
+def cycle_setup(name: str = 'puma560', samples: int = 4000):
+    """
+    Return (kinematics, ControllerConfig, joint path, twists, period) of the cycle benchmark.
+
+    The node's derived defaults for the arm (presets), 250 Hz, base-frame twists of 5 cm/s and
+    0.1 rad/s slowly rotating, along the benchmark path kept 0.2 rad inside every limit.
+    """
+    kin = robots.load(name)
+    arm = derive_arm_defaults(kin)
+    axes = ('vx', 'vy', 'vz', 'wx', 'wy', 'wz')
+    config = ControllerConfig(solver=arm.solver_config(), task=arm.task(axes))
+    qs = joint_path(kin, robots.home(name), samples, amplitude=0.3)
+    qs = np.clip(qs, kin.lower + 0.2, kin.upper - 0.2)
+    x = commands(samples)
+    twists = np.hstack((0.5 * x[:, :3], 1.0 * x[:, 3:]))
+    return kin, config, qs, twists, 1.0 / 250.0
+
+
+def measure_cycle(name: str = 'puma560', samples: int = 4000, rounds: int = 5) -> list[CostRow]:
+    """Median/p99 of the whole controller cycle, now and before (frozen), interleaved."""
+    kin, config, qs, twists, period = cycle_setup(name, samples)
+    before = frozen()[1].TeleopController(kin, config)
+    cycles = {'cycle': TeleopController(kin, config), 'cycle_before': before}
+    times: dict[str, list] = {m: [] for m in cycles}
+    clock = time.perf_counter_ns
+
+    def walk(ctl, sl, out):
+        update = ctl.update
+        for q, tw in zip(qs[sl], twists[sl]):
+            t0 = clock()
+            update(q, tw, 'base', period, 0.0, twist_checked=True)
+            out.append(clock() - t0)
+
+    for ctl in cycles.values():
+        walk(ctl, slice(0, CHUNK), [])
+    order = list(cycles)
+    gc.collect()
+    gc.disable()
+    try:
+        for r in range(rounds):
+            for c, start in enumerate(range(0, samples, CHUNK)):
+                k = (c + r) % len(order)
+                for m in order[k:] + order[:k]:
+                    walk(cycles[m], slice(start, start + CHUNK), times[m])
+    finally:
+        gc.enable()
+    rows = []
+    for m, t in times.items():
+        a = np.asarray(t) / 1e3
+        rows.append(CostRow(name, m, float(np.median(a)), float(np.percentile(a, 99)), len(a)))
+    return rows
+
+
+def steady_state_counts(name: str = 'puma560') -> dict:
+    """Return {method: Counts} of one steady-state call (after 300 warm-up steps)."""
+    kin = robots.load(name)
+    qs = joint_path(kin, robots.home(name), 400)
+    Js = [kin.forward_and_jacobian(q)[2].copy() for q in qs]
+    xs = commands(400)
+    out = {}
+    for method in ('floor', 'default_flat', 'default', 'default_trusted', 'default_before'):
+        st = make_stepper(method, kin)
+        for J, x in zip(Js[:300], xs[:300]):
+            st.step(J, x)
+        out[method] = count(lambda: st.step(Js[300], xs[300]))
+    kin, config, qs, twists, period = cycle_setup(name, 400)
+    for method, ctl in (
+        ('cycle', TeleopController(kin, config)),
+        ('cycle_before', frozen()[1].TeleopController(kin, config)),
+    ):
+        for q, tw in zip(qs[:300], twists[:300]):
+            ctl.update(q, tw, 'base', period, 0.0, twist_checked=True)
+        out[method] = count(
+            lambda: ctl.update(qs[300], twists[300], 'base', period, 0.0, twist_checked=True)
+        )
+    return out
 
 
 def machine_note() -> str:
@@ -326,7 +455,7 @@ def table(rows: list[CostRow]) -> str:
     ]
     for r in rows:
         floor, const = by.get((r.robot, 'floor')), by.get((r.robot, 'constant'))
-        solver_row = r.method != 'jacobian'
+        solver_row = r.method != 'jacobian' and not r.method.startswith('cycle')
         ratio_floor = f'{r.median_us / floor.median_us:.2f}' if floor and solver_row else ''
         ratio_const = f'{r.median_us / const.median_us:.2f}' if const and solver_row else ''
         f = '' if math.isnan(r.factorisations) else f'{r.factorisations:.3f}'
@@ -335,6 +464,48 @@ def table(rows: list[CostRow]) -> str:
             f'{ratio_floor} | {ratio_const} |'
         )
     return '\n'.join(lines)
+
+
+def counts_table(counts: dict, rows: list[CostRow], robot: str = 'puma560') -> str:
+    """Markdown table: median µs, numpy/LAPACK calls and allocations of one steady-state call."""
+    by = {r.method: r.median_us for r in rows if r.robot == robot}
+    lines = [
+        f'| {robot}: one steady-state call | median µs | numpy calls | allocations '
+        '| peak extra B |',
+        '|---|---:|---:|---:|---:|',
+    ]
+    for method, c in counts.items():
+        t = by.get(method)
+        median = f'{t:.1f}' if t else ''
+        lines.append(
+            f'| {method} | {median} | {c.calls} | {c.allocations} | {c.peak_bytes} |'
+        )
+    return '\n'.join(lines)
+
+
+def target_ratios(rows: list[CostRow]) -> str:
+    """Return issue 15's ratios per arm, each from medians of this one run."""
+    by = {(r.robot, r.method): r.median_us for r in rows}
+    out = []
+    for robot in dict.fromkeys(r.robot for r in rows):
+        g = {m: by.get((robot, m)) for m in (
+            'default', 'default_trusted', 'default_before', 'default_flat', 'floor',
+            'cycle', 'cycle_before',
+        )}
+        parts = []
+        for num, den in (
+            ('default', 'default_flat'),
+            ('default_trusted', 'default_flat'),
+            ('default', 'floor'),
+            ('default_trusted', 'floor'),
+            ('default', 'default_before'),
+            ('cycle', 'cycle_before'),
+        ):
+            if g[num] and g[den]:
+                parts.append(f'{num}/{den} = {g[num] / g[den]:.2f}')
+        if parts:
+            out.append(f'{robot}: ' + ', '.join(parts))
+    return '\n'.join(out)
 
 
 def ratios(rows: list[CostRow]) -> str:
@@ -360,9 +531,15 @@ def main(argv=None) -> int:
     ap.add_argument('--robots', default='puma560,ur5,panda')
     args = ap.parse_args(argv)
     print(machine_note())
-    rows = measure(tuple(args.robots.split(',')), samples=args.samples, rounds=args.rounds)
+    robots_ = tuple(args.robots.split(','))
+    rows = measure(robots_, samples=args.samples, rounds=args.rounds)
+    if 'puma560' in robots_:
+        rows += measure_cycle('puma560', samples=args.samples, rounds=args.rounds)
     print(table(rows))
     print(ratios(rows))
+    print(target_ratios(rows))
+    if 'puma560' in robots_:
+        print(counts_table(steady_state_counts('puma560'), rows))
     print(f'default_flat vs default, max |Δθ̇| along the UR5 path: {flat_deviation():.3g} rad/s')
     return 0
 

@@ -42,11 +42,11 @@ from dataclasses import dataclass
 import math
 
 import numpy as np
+from reference_solver import Solver, StepResult  # the frozen solver, next to this file
 from singular_filter.core.controller import ControllerConfig
 from singular_filter.core.errors import ConfigError, InputError, ShapeError
 from singular_filter.core.limits import guard_position_limits, VelocityScaling
 from singular_filter.core.status import describe, SINGULARITY_STATUSES, Status
-from reference_solver import Solver, StepResult  # the frozen solver, next to this file
 from singular_filter.core.validation import check_twist
 
 FRAMES = ('base', 'tip')

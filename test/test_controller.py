@@ -418,3 +418,88 @@ def test_joint_without_velocity_limit_is_refused():
     with pytest.raises(ConfigError, match='velocity_limits'):
         TeleopController(kin, cfg)
     TeleopController(kin, replace(cfg, velocity_limits=(1.0, 1.0)))  # explicit limits fix it
+
+
+# ---------------------------------------------------------------- the trusted cycle
+
+
+def test_a_cycle_far_from_every_limit_does_no_block_or_cap_work(monkeypatch):
+    """
+    With no joint near a position limit the cycle skips blocking and travel caps.
+
+    Near one (the elbow at its margin) it still blocks: the skip is the headroom test's
+    verdict, not a switch.
+    """
+    import singular_filter.core.controller as controller_module
+
+    calls = []
+
+    def spy(fn):
+        def wrapped(*args):
+            calls.append(fn.__name__)
+            return fn(*args)
+
+        return wrapped
+
+    for name in ('blocked_checked', 'caps_checked'):
+        monkeypatch.setattr(controller_module, name, spy(getattr(controller_module, name)))
+    ctl = fresh()
+    for _ in range(5):
+        out = ctl.update(Q_GENERIC, [0.05, 0.0, 0.02, 0.0, 0.1, 0.0], 'base', 0.004)
+    assert calls == [] and not out.blocked.any()
+    q = Q_GENERIC.copy()
+    q[2] = PUMA.upper[2] - 0.01  # inside the 0.02 rad margin of the elbow's upper limit
+    out = ctl.update(q, [0.05, 0.0, 0.02, 0.0, 0.1, 0.0], 'base', 0.004)
+    assert 'blocked_checked' in calls and 'caps_checked' in calls
+
+
+@pytest.mark.parametrize('period', [0.0, -0.01, math.inf, math.nan])
+def test_a_bad_period_is_refused_before_anything_runs(period):
+    """A period that is not a finite time > 0 raises ConfigError naming it; the state is kept."""
+    ctl = fresh()
+    with pytest.raises(ConfigError, match='period'):
+        ctl.update(Q_GENERIC, [0.05, 0, 0, 0, 0, 0], 'base', period)
+    assert ctl._solver.steps == 0
+
+
+class _FlakyKinematics(_BrokenKinematics):
+    """An arm model whose Jacobian is NaN or Inf in one entry on the cycles listed."""
+
+    def __init__(self, kin, bad_cycles):
+        super().__init__(kin)
+        self.bad, self.cycle = dict(bad_cycles), 0
+
+    def forward_and_jacobian(self, q, expressed_in='base'):
+        R, p, J = self._kin.forward_and_jacobian(q, expressed_in)
+        self.cycle += 1
+        if self.cycle in self.bad:
+            J = J.copy()
+            J[1, 2] = self.bad[self.cycle]
+        return R, p, J
+
+
+@pytest.mark.parametrize('formulation', ['filtered', 'pseudoinverse', 'constant'])
+def test_a_transient_non_finite_jacobian_gives_zeros_then_the_cycle_recovers(formulation):
+    """
+    A Jacobian that turns NaN or Inf mid-run gives zeros, and the next good cycle tracks.
+
+    On the trusted path the solver does not check J: the controller's one check after the
+    solve catches it, and its estimate is restarted so the fault does not outlive its cycle.
+    """
+    kin = _FlakyKinematics(PUMA, {6: math.nan, 9: math.inf})
+    config = ControllerConfig(solver=SolverConfig(formulation=formulation))
+    ctl = TeleopController(kin, config)
+    twist = [0.05, 0, 0.02, 0, 0, 0]
+    after = []
+    for cycle in range(1, 13):
+        out = ctl.update(Q_GENERIC, twist, 'base', 0.004)
+        if cycle in kin.bad:
+            assert out.status == Status.NON_FINITE_OUTPUT and np.all(out.qdot == 0.0)
+        else:
+            assert np.all(np.isfinite(out.qdot)) and out.status != Status.NON_FINITE_OUTPUT
+        if cycle > 9:
+            after.append(out.qdot)
+    # after the fault, the cycle is that of a controller started afresh at that moment
+    twin = fresh(config)
+    for qdot in after:
+        np.testing.assert_array_equal(twin.update(Q_GENERIC, twist, 'base', 0.004).qdot, qdot)

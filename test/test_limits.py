@@ -8,7 +8,13 @@ from hypothesis.extra.numpy import arrays
 import numpy as np
 import pytest
 from singular_filter.core.errors import ConfigError, InputError, ShapeError
-from singular_filter.core.limits import guard_position_limits, scale_to_velocity_limits
+from singular_filter.core.limits import (
+    blocked_checked,
+    caps_checked,
+    guard_position_limits,
+    Headroom,
+    scale_to_velocity_limits,
+)
 
 N = 6
 speeds = arrays(float, N, elements=st.floats(-1e6, 1e6, allow_nan=False))
@@ -159,3 +165,53 @@ def test_guard_rejects_bad_arguments(kwargs, error):
     args.update(kwargs)
     with pytest.raises(error):
         guard_position_limits(**args)
+
+
+# ---------------------------------------------------------------- the headroom test
+
+HEAD_LOWER = np.array([-2.0, -1.0, -math.inf, -3.0, 0.0, -1.5])
+HEAD_UPPER = np.array([2.0, 1.0, 1.0, 3.0, math.inf, 1.5])
+HEAD_CONTINUOUS = np.array([False, False, False, True, False, False])
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    arrays(float, N, elements=st.floats(-3.5, 3.5)),
+    arrays(float, N, elements=st.floats(-1.0, 1.0)),
+    arrays(float, N, elements=st.floats(1e-3, 10.0)),
+    st.floats(1e-4, 0.2),
+    st.floats(0.0, 0.3),
+)
+def test_headroom_clear_means_no_block_and_no_cap(q, direction, lim, period, margin):
+    """
+    Where Headroom says clear, no speed within the limits is blocked or capped below them.
+
+    Speeds up to the velocity limit in either direction: the guard blocks none and every
+    travel cap is at least the joint's limit, so min(limit, cap) is the limit.
+    """
+    head = Headroom(HEAD_LOWER, HEAD_UPPER, margin, HEAD_CONTINUOUS, lim)
+    if not head.clear(q, period):
+        return
+    for qdot in (direction * lim, lim, -lim):
+        blocked = blocked_checked(q, qdot, HEAD_LOWER, HEAD_UPPER, margin, HEAD_CONTINUOUS)
+        assert not blocked.any()
+        caps = caps_checked(q, qdot, HEAD_LOWER, HEAD_UPPER, margin, period, HEAD_CONTINUOUS)
+        np.testing.assert_array_equal(np.minimum(lim, caps), lim)
+
+
+def test_headroom_is_not_clear_within_one_period_of_the_band():
+    """A joint one period's travel from its band is not clear, at the middle of its range it is."""
+    lim = np.ones(N)
+    head = Headroom(HEAD_LOWER, HEAD_UPPER, 0.1, HEAD_CONTINUOUS, lim)
+    q = np.zeros(N)
+    q[4] = 1.0
+    assert head.clear(q, 0.01)
+    q[0] = 2.0 - 0.1 - 0.01 * 0.999  # upper band edge minus less than one period at the limit
+    assert not head.clear(q, 0.01)
+    assert head.clear(q, 0.005)  # a shorter period leaves it clear again
+    q[0] = 0.0
+    q[3] = 100.0  # continuous: never near a limit
+    q[2] = -1e6  # no lower limit
+    assert head.clear(q, 0.01)
+    q[4] = 0.1 + 0.0095  # within one period of the band above its only (lower) limit
+    assert not head.clear(q, 0.01)

@@ -326,3 +326,65 @@ def test_switching_formulation_reinitialises_the_estimate():
     solver.reconfigure(filtered)
     x = b.U[:, -1]
     assert solver.step(b.J, x).qdot_norm <= 1.0 + 1e-9
+
+
+def test_step_trusted_is_step_without_the_checks():
+    """step_trusted(J, x, ‖x‖) returns what step(J, x) returns, for a twin solver."""
+    rng = np.random.default_rng(12)
+    checked, trusted = Solver(), Solver()
+    b = Built(orthogonal(rng, 6), np.array([2.0, 1.5, 1.0, 0.5, 0.1, 1e-3]), orthogonal(rng, 6), 6)
+    for _ in range(20):
+        x = rng.normal(size=6)
+        a = checked.step(b.J, x)
+        t = trusted.step_trusted(b.J, x, float(np.linalg.norm(x)))
+        np.testing.assert_array_equal(a.qdot, t.qdot)
+        assert (a.lam, a.alpha, a.factorisations) == (t.lam, t.alpha, t.factorisations)
+
+
+@pytest.mark.parametrize('formulation', FORMULATIONS)
+@pytest.mark.parametrize('bad', [math.nan, math.inf])
+def test_a_non_finite_jacobian_on_the_trusted_path_is_flagged(formulation, bad):
+    """
+    Unchecked NaN/Inf in J (a broken model) never passes as a finite answer.
+
+    The trusted step raises LinAlgError or returns a non-finite ‖θ̇‖, the one flag the
+    controller checks; after `reset` the next step is finite again.
+    """
+    rng = np.random.default_rng(13)
+    b = Built(orthogonal(rng, 6), np.array([2.0, 1.5, 1.0, 0.5, 0.1, 1e-3]), orthogonal(rng, 6), 6)
+    solver = Solver(SolverConfig(formulation=formulation))
+    solver.step(b.J, np.ones(6))  # a warm estimate: the steady-state path
+    J = b.J.copy()
+    J[2, 3] = bad
+    try:
+        with np.errstate(all='ignore'):
+            r = solver.step_trusted(J, np.ones(6), math.sqrt(6.0))
+    except np.linalg.LinAlgError:
+        pass
+    else:
+        assert not math.isfinite(r.qdot_norm)
+    solver.reset()
+    assert np.all(np.isfinite(solver.step(b.J, np.ones(6)).qdot))
+
+
+def test_a_config_is_validated_once_however_many_layers_ask(monkeypatch):
+    """The controller, its two solvers and a reconfigure check each new SolverConfig once."""
+    import singular_filter.core.solver as solver_module
+    from singular_filter.core.controller import ControllerConfig, TeleopController
+    from singular_filter.core.kinematics import ArmKinematics
+
+    checks = []
+    real = solver_module.check_law_settings
+    monkeypatch.setattr(
+        solver_module, 'check_law_settings', lambda *a: checks.append(a) or real(*a)
+    )
+    ctl = TeleopController(
+        ArmKinematics.from_builtin('puma560'), ControllerConfig(solver=SolverConfig(qdot_max=3.0))
+    )
+    assert len(checks) == 1
+    ctl.reconfigure(ControllerConfig(solver=SolverConfig(qdot_max=4.0)))
+    assert len(checks) == 2
+    with pytest.raises(ConfigError):
+        ctl.reconfigure(ControllerConfig(solver=SolverConfig(qdot_max=-1.0)))
+    with pytest.raises(ConfigError):  # a refused config stays refused: never cached as valid
+        SolverConfig(qdot_max=-1.0).validate()

@@ -371,7 +371,19 @@ class TeleopController:
         except (np.linalg.LinAlgError, FloatingPointError, InputError) as exc:
             # InputError here can only come from the solver or the limits rejecting a
             # non-finite intermediate: the inputs were checked above.
-            return self.zero_output(Status.NON_FINITE_OUTPUT, f'numerical failure: {exc}')
+            return self._failed(f'numerical failure: {exc}')
+
+    def _failed(self, detail: str) -> ControlOutput:
+        """
+        Zeros with status NON_FINITE_OUTPUT, and the solver estimates forgotten.
+
+        The solver trusts its inputs (they were checked here), so a non-finite intermediate
+        may have reached its estimate; the next cycle starts it again from an exact SVD.
+        """
+        self._solver.reset()
+        self._reduced.reset()
+        self._reduced_mask = None
+        return self.zero_output(Status.NON_FINITE_OUTPUT, detail)
 
     def _in_flight(self, period: float, age: float) -> np.ndarray | None:
         """Joint travel commanded since the joint state was measured (``age`` ago), or None."""
@@ -390,7 +402,7 @@ class TeleopController:
         qdot = main.qdot
         # ‖θ̇‖ is finite exactly when every entry is, barring an overflow of the square sum
         if not math.isfinite(main.qdot_norm) and not np.isfinite(qdot).all():
-            return self.zero_output(Status.NON_FINITE_OUTPUT, 'solver returned non-finite speeds')
+            return self._failed('solver returned non-finite speeds')
         q_lim = q if in_flight is None else q + in_flight  # where the joints are when it acts
         if self._headroom.clear(q_lim, period):
             # no joint can block or be capped (limits.Headroom): velocity scaling only
@@ -403,9 +415,7 @@ class TeleopController:
         else:
             blocked, step, scaling = self._limit(q_lim, J, x, main, period)
             if scaling is None:
-                return self.zero_output(
-                    Status.NON_FINITE_OUTPUT, 're-solve returned non-finite speeds'
-                )
+                return self._failed('re-solve returned non-finite speeds')
         qdot = scaling.qdot
         if step is main and scaling.scale == 1.0:
             error = main.tracking_error  # what is sent is the solver's own answer
@@ -415,7 +425,7 @@ class TeleopController:
         # qdot is finite here by construction (checked above, scaled by s ≤ 1 and clipped);
         # a non-finite error is the last sign of a numerical failure
         if not math.isfinite(error):
-            return self.zero_output(Status.NON_FINITE_OUTPUT, 'non-finite result')
+            return self._failed('non-finite result')
         any_blocked = blocked is not self._no_block and bool(blocked.any())
         status = classify(
             main,

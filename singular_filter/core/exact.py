@@ -24,6 +24,7 @@ class ExactEstimator:
     __slots__ = ('_k',)
     # the estimate does not change within the cycle: re-choosing the damping gives the same
     refines = False
+    reference = True  # an SVD every step
 
     def __init__(self, k: int) -> None:
         self._k = k

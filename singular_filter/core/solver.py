@@ -422,6 +422,7 @@ class FilteredStep:
         '_sigma1',
         '_cap',
         '_chol',
+        '_svd_always',
     )
 
     def __init__(
@@ -431,10 +432,12 @@ class FilteredStep:
         self._bound, self._correct = guard_bound, correct
         self._sigma1, self._cap = track_sigma1, fallback_cap
         self._chol = CholeskySolve()
+        # an SVD every step (exact estimate or diagnostics), else only to start the estimate
+        self._svd_always = not estimator.refines or estimator.reference
 
     def __call__(self, J, xdot, x_norm) -> StepResult:
         est, estimator = self._est, self._estimator
-        svd = estimator.begin(est, J, xdot)
+        svd = estimator.begin(est, J, xdot) if (self._svd_always or est.U is None) else None
         JJt = J @ J.T
         if self._sigma1:
             est.update_sigma1(JJt)

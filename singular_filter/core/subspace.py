@@ -40,7 +40,7 @@ NEGLIGIBLE = 1e-12
 
 def norm(v: np.ndarray) -> float:
     """Euclidean norm of a 1-D vector; np.linalg.norm costs ~1.5 µs of dispatch per call."""
-    return math.sqrt(float(v @ v))
+    return math.sqrt(v @ v)
 
 
 class Estimate:
@@ -131,6 +131,11 @@ class _IterativeEstimator:
 
     def __init__(self, k: int, reference: bool) -> None:
         self._k, self._reference = k, reference
+
+    @property
+    def reference(self) -> bool:
+        """Return True when an SVD is taken every step for the diagnostics."""
+        return self._reference
 
     def begin(self, est: Estimate, J, xdot):
         """Return the SVD of J if one is taken this step (first step, or `reference`)."""

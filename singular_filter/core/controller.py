@@ -397,7 +397,7 @@ class TeleopController:
     ) -> ControlOutput:
         kin = self._kin
         # J and x follow from the checked q and twist: the solver checks nothing again
-        main = self._solver.step_trusted(J, x, math.sqrt(float(x @ x)))
+        main = self._solver.step_trusted(J, x, math.sqrt(x.dot(x)))
         step = main
         qdot = main.qdot
         # ‖θ̇‖ is finite exactly when every entry is, barring an overflow of the square sum

@@ -342,11 +342,11 @@ class Solver:
             )
         if xdot.shape != (m,):
             raise ShapeError(f'xdot must have shape ({m},) to match J {J.shape}, got {xdot.shape}')
-        x_sq = float(xdot @ xdot)
+        x_sq = float(xdot.dot(xdot))
         flat = J.reshape(-1)
         # A NaN or Inf entry makes these sums of squares non-finite; only an overflow of a
         # finite |entry| > 1e154 does too, so the exact (slower) check runs only then.
-        if not math.isfinite(x_sq + float(flat @ flat)) and not (
+        if not math.isfinite(x_sq + float(flat.dot(flat))) and not (
             np.isfinite(J).all() and np.isfinite(xdot).all()
         ):
             raise InputError('J and xdot must be finite; got a NaN or Inf entry')
@@ -438,12 +438,12 @@ class FilteredStep:
     def __call__(self, J, xdot, x_norm) -> StepResult:
         est, estimator = self._est, self._estimator
         svd = estimator.begin(est, J, xdot) if (self._svd_always or est.U is None) else None
-        JJt = J @ J.T
+        JJt = J.dot(J.T)
         if self._sigma1:
             est.update_sigma1(JJt)
         U_used = est.U
-        s = U_used.T @ xdot  # the estimated components of the command
-        xo_norm = norm(xdot - U_used @ s)  # and the size of the rest
+        s = xdot.dot(U_used)  # the estimated components of the command, Ûᵀẋ
+        xo_norm = norm(xdot - U_used.dot(s))  # and the size of the rest
         d = self._damping.choose(est, x_norm, s, xo_norm)
         solve = self._chol.solve
         solved = solve(JJt, xdot, U_used, d, True)
@@ -457,7 +457,7 @@ class FilteredStep:
                 raise np.linalg.LinAlgError('J Jᵀ + λ²I did not factor even with λ = λ_max')
         z, W = solved
         estimator.update(est, JJt, W, d.lam, d.alphas, z, s, x_norm, xo_norm)
-        qdot = J.T @ z
+        qdot = z.dot(J)  # Jᵀz
         q_norm = norm(qdot)
         guarded = False
         if (self._correct and not fallback) or q_norm > self._bound * x_norm * (1 + _SLACK):
@@ -471,7 +471,7 @@ class FilteredStep:
             d.lam,
             float(alphas[0]) if len(alphas) else 0.0,
             d.sigma_law,
-            norm(xdot - J @ qdot) / x_norm if x_norm > 0.0 else 0.0,
+            norm(xdot - J.dot(qdot)) / x_norm if x_norm > 0.0 else 0.0,
             q_norm,
             math.nan,
             math.nan,

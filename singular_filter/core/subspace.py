@@ -39,8 +39,14 @@ NEGLIGIBLE = 1e-12
 
 
 def norm(v: np.ndarray) -> float:
-    """Euclidean norm of a 1-D vector; np.linalg.norm costs ~1.5 µs of dispatch per call."""
-    return math.sqrt(v @ v)
+    """
+    Euclidean norm of a 1-D vector.
+
+    np.linalg.norm costs ~1.5 µs of dispatch per call, and the ``@`` operator (a gufunc in
+    numpy 2) about twice what the ``dot`` method costs on vectors this small; the hot path
+    uses ``dot`` for that reason.
+    """
+    return math.sqrt(v.dot(v))
 
 
 class Estimate:
@@ -171,7 +177,7 @@ class RitzEstimator(_IterativeEstimator):
         est.U, est.sig = ritz_update(JJt, W)
         if x_norm == 0.0 or xo_norm <= NEGLIGIBLE * x_norm:
             return  # skip z_o: `update_sigma_o` would not read it
-        est.update_sigma_o(x_norm, xo_norm, z - W @ s, lam)
+        est.update_sigma_o(x_norm, xo_norm, z - W.dot(s), lam)
 
 
 class NormEstimator(_IterativeEstimator):
@@ -234,8 +240,9 @@ def _ritz2(JJt: np.ndarray, W: np.ndarray):
     The same Rayleigh-Ritz step as `_ritz_general` at a third of its Python overhead; None
     when the two columns are (numerically) parallel, which the general path handles.
     """
-    (g11, g12), (_, g22) = (W.T @ W).tolist()
-    (h11, h12), (h21, h22) = (W.T @ (JJt @ W)).tolist()
+    Wt = W.T
+    (g11, g12), (_, g22) = Wt.dot(W).tolist()
+    (h11, h12), (h21, h22) = Wt.dot(JJt.dot(W)).tolist()
     if not g11 > 0.0:
         return None
     n1 = math.sqrt(g11)
@@ -255,7 +262,7 @@ def _ritz2(JJt: np.ndarray, W: np.ndarray):
     c, s = math.cos(theta), math.sin(theta)
     T = np.array([[b * c - a * s, a * c + b * s], [d * c, d * s]])
     sig = np.array([math.sqrt(max(mean - rad, 0.0)), math.sqrt(max(mean + rad, 0.0))])
-    return W @ T, sig
+    return W.dot(T), sig
 
 
 def _ritz_general(JJt: np.ndarray, W: np.ndarray):

@@ -467,11 +467,17 @@ def table(rows: list[CostRow]) -> str:
 
 
 def counts_table(counts: dict, rows: list[CostRow], robot: str = 'puma560') -> str:
-    """Markdown table: median µs, numpy/LAPACK calls and allocations of one steady-state call."""
+    """
+    Markdown table: median µs, numpy calls and array allocations of one steady-state call.
+
+    "numpy calls" are the numpy/scipy functions and methods the profiler sees (``a.dot(b)``
+    is one, ``a @ b`` is not: see `benchmarks.numpy_counts`); allocations count every new
+    array buffer, operators' results included, and are the figure to compare.
+    """
     by = {r.method: r.median_us for r in rows if r.robot == robot}
     lines = [
-        f'| {robot}: one steady-state call | median µs | numpy calls | allocations '
-        '| peak extra B |',
+        f'| {robot}: one steady-state call | median µs | numpy function calls '
+        '| array allocations | peak extra B |',
         '|---|---:|---:|---:|---:|',
     ]
     for method, c in counts.items():

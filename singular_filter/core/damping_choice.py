@@ -142,22 +142,22 @@ class PaperGains:
         self._qdot_max, self._alpha_cap = qdot_max, alpha_cap
 
     def choose(self, est, x_norm, s, xo_norm) -> Damping:
-        sig = est.sig
-        k = len(sig)
-        alphas = np.empty(k)
-        for i in range(k):
-            if self._alpha_law == 'constant':
-                alphas[i] = self._alpha_cap
-            elif self._alpha_law == 'command':
-                alphas[i] = joint_speed_lambda(
-                    float(sig[i]),
-                    singular_budget(x_norm, abs(float(s[i])), self._qdot_max),
-                    self._alpha_cap,
-                )
-            else:
-                alphas[i] = joint_speed_lambda(float(sig[i]), self._qdot_max, self._alpha_cap)
-        sigma_eff = effective_sigma(x_norm, s, sig, est.sigma_o)
-        return Damping(self._law(sigma_eff, est), alphas, sigma_eff, bool(alphas.any()))
+        sig = est.sig.tolist()
+        comps = s.tolist()
+        law, cap, bound = self._alpha_law, self._alpha_cap, self._qdot_max
+        if law == 'constant':
+            gains = [cap] * len(sig)
+        elif law == 'command':
+            gains = [
+                joint_speed_lambda(sg, singular_budget(x_norm, abs(si), bound), cap)
+                for sg, si in zip(sig, comps)
+            ]
+        else:
+            gains = [joint_speed_lambda(sg, bound, cap) for sg in sig]
+        sigma_eff = effective_sigma(x_norm, s, comps, sig, est.sigma_o)
+        # a != 0 as numpy's any() reads it: a NaN gain counts as filtering
+        filtered = any(a != 0.0 for a in gains)
+        return Damping(self._law(sigma_eff, est), np.array(gains), sigma_eff, filtered)
 
 
 class BudgetGains:
@@ -226,20 +226,21 @@ class BudgetGains:
         return Damping(lam, np.array(gains), sigmas[k], any(a != 0.0 for a in gains))
 
 
-def effective_sigma(x_norm, s, sigmas, sigma_o) -> float:
+def effective_sigma(x_norm, s, comps, sigmas, sigma_o) -> float:
     """
     Eq. 29, 30, 35 for k directions, inf for a zero command.
 
-    (‖ẋ‖/σ_eff)² = Σᵢ (sᵢ/σ̂ᵢ)² + (‖ẋ_o‖/σ_o)², sᵢ = ûᵢᵀẋ, ‖ẋ_o‖² = ‖ẋ‖² − ‖s‖².
+    (‖ẋ‖/σ_eff)² = Σᵢ (sᵢ/σ̂ᵢ)² + (‖ẋ_o‖/σ_o)², sᵢ = ûᵢᵀẋ, ‖ẋ_o‖² = ‖ẋ‖² − ‖s‖²; `s` is the
+    array of the sᵢ, `comps` and `sigmas` the sᵢ and σ̂ᵢ as floats.
     """
     if x_norm == 0.0:
         return math.inf
-    xs_sq = float(s @ s)
+    xs_sq = float(s.dot(s))
     xo_norm = math.sqrt(max(x_norm * x_norm - xs_sq, 0.0))
+    negligible = NEGLIGIBLE * x_norm
     inv_sq = 0.0
-    parts = [(abs(float(si)), float(sg)) for si, sg in zip(s, sigmas)] + [(xo_norm, sigma_o)]
-    for part, sigma in parts:
-        if part > NEGLIGIBLE * x_norm:
+    for part, sigma in zip([abs(c) for c in comps] + [xo_norm], sigmas + [sigma_o]):
+        if part > negligible:
             if sigma == 0.0:
                 return 0.0
             inv_sq += (part / sigma) ** 2

@@ -481,7 +481,7 @@ class TeleopController:
             self._reduced_mask = blocked.copy()
         J_red = J.copy()
         J_red[:, blocked] = 0.0
-        step = self._reduced.step(J_red, x)
+        step = self._reduced.step_trusted(J_red, x, math.sqrt(x.dot(x)))  # checked upstream
         qdot = np.array(step.qdot, dtype=float)
         # J_red^T z is exactly 0 there for the damped forms; the SVD-based pseudoinverse
         # leaves round-off, which must not nudge a joint into its limit.

@@ -426,6 +426,68 @@ def steady_state_counts(name: str = 'puma560') -> dict:
     return out
 
 
+def piece_costs(name: str = 'puma560', repeats: int = 3000) -> dict:
+    """
+    Return {piece: median µs} of the default step's pieces, each called alone on one input.
+
+    The pieces are built from their public classes (the composition `Solver` makes for the
+    default settings), warmed along the benchmark path; each is then called `repeats` times
+    on the same steady-state input, and the whole trusted step likewise, for comparison:
+    what the sum of the pieces leaves out of the whole is the glue between them (calls,
+    records, scalar reads).
+    """
+    from singular_filter.core.damping_choice import BudgetGains, lambda_law
+    from singular_filter.core.solver import CholeskySolve
+    from singular_filter.core.subspace import norm, ritz_update
+
+    kin = robots.load(name)
+    qs, xs = joint_path(kin, robots.home(name), 400), commands(400)
+    Js = [kin.forward_and_jacobian(q)[2].copy() for q in qs]
+    config = SolverConfig(qdot_max=QDOT_MAX, lambda_max=LAMBDA_MAX)
+    solver = Solver(config)
+    for J, x in zip(Js[:300], xs[:300]):
+        solver.step(J, x)
+    J, x = Js[300], xs[300]
+    x_norm = math.sqrt(x.dot(x))
+    est = solver._estimate  # the warmed estimate the pieces read (not changed below)
+    gains, chol = BudgetGains(config, lambda_law(config)), CholeskySolve()
+    JJt, U = J.dot(J.T), est.U
+    s = x.dot(U)
+    xo_norm = norm(x - U.dot(s))
+    damping = gains.choose(est, x_norm, s, xo_norm)
+    z, W = (a.copy() for a in chol.solve(JJt, x, U, damping, True))
+    pieces = {
+        'J Jᵀ': lambda: J.dot(J.T),
+        'command split Ûᵀẋ, ‖ẋ_o‖': lambda: norm(x - U.dot(x.dot(U))),
+        'damping choice (budget law)': lambda: gains.choose(est, x_norm, s, xo_norm),
+        'Cholesky: fill, dpotrf, dpotrs, finite check': lambda: chol.solve(
+            JJt, x, U, damping, True
+        ),
+        'Ritz update, k = 2': lambda: ritz_update(JJt, W),
+        'σ_o: ‖z − W s‖': lambda: norm(z - W.dot(s)),
+        'θ̇ = Jᵀz, ‖θ̇‖': lambda: norm(z.dot(J)),
+        'residual ‖ẋ − Jθ̇‖': lambda: norm(x - J.dot(z.dot(J))),
+    }
+    twin = Solver(config)
+    for J2, x2 in zip(Js[:300], xs[:300]):
+        twin.step(J2, x2)
+    pieces['whole trusted step'] = lambda: twin.step_trusted(J, x, x_norm)
+    clock = time.perf_counter_ns
+    out = {}
+    gc.disable()
+    try:
+        for label, fn in pieces.items():
+            ts = []
+            for _ in range(repeats):
+                t0 = clock()
+                fn()
+                ts.append(clock() - t0)
+            out[label] = float(np.median(ts)) / 1e3
+    finally:
+        gc.enable()
+    return out
+
+
 def machine_note() -> str:
     """Machine facts the figures depend on (cores, CPU, BLAS environment)."""
     cpu = 'unknown'
@@ -535,8 +597,18 @@ def main(argv=None) -> int:
     ap.add_argument('--samples', type=int, default=4000)
     ap.add_argument('--rounds', type=int, default=5)
     ap.add_argument('--robots', default='puma560,ur5,panda')
+    ap.add_argument(
+        '--pieces', action='store_true', help="only the default step's pieces, on the PUMA"
+    )
     args = ap.parse_args(argv)
     print(machine_note())
+    if args.pieces:
+        costs = piece_costs()
+        for label, us in costs.items():
+            print(f'{label:48s} {us:6.1f} µs')
+        whole = costs.pop('whole trusted step')
+        print(f'{"sum of the pieces":48s} {sum(costs.values()):6.1f} µs (whole: {whole:.1f} µs)')
+        return 0
     robots_ = tuple(args.robots.split(','))
     rows = measure(robots_, samples=args.samples, rounds=args.rounds)
     if 'puma560' in robots_:

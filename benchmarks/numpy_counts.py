@@ -104,8 +104,9 @@ class _CountingHandler:
         get_pointer = ctypes.pythonapi.PyCapsule_GetPointer
         get_pointer.restype = ctypes.c_void_p
         get_pointer.argtypes = [ctypes.py_object, ctypes.c_char_p]
+        core = getattr(np, '_core', None) or np.core  # numpy 2 / numpy 1.x
         api = ctypes.cast(
-            get_pointer(np._core._multiarray_umath._ARRAY_API, None),
+            get_pointer(core._multiarray_umath._ARRAY_API, None),
             ctypes.POINTER(ctypes.c_void_p),
         )
         self.set_handler = ctypes.PYFUNCTYPE(ctypes.py_object, ctypes.py_object)(

@@ -388,3 +388,35 @@ def test_a_config_is_validated_once_however_many_layers_ask(monkeypatch):
         ctl.reconfigure(ControllerConfig(solver=SolverConfig(qdot_max=-1.0)))
     with pytest.raises(ConfigError):  # a refused config stays refused: never cached as valid
         SolverConfig(qdot_max=-1.0).validate()
+
+
+def test_cholesky_solve_satisfies_eq27_with_its_buffers_reused_across_sizes():
+    """
+    [z, W] from the reused buffers solve A [z, W] = [ẋ, Û] (eq. 22, 27), size after size.
+
+    The buffers are kept between calls and reallocated when m or k changes; the views
+    returned by one call must hold the solution of that call, not of a previous one.
+    """
+    from singular_filter.core.damping_choice import Damping
+    from singular_filter.core.solver import CholeskySolve
+
+    rng = np.random.default_rng(21)
+    chol = CholeskySolve()
+    for m, k, lam, alphas in [
+        (6, 2, 0.0, [0.0, 0.0]),
+        (6, 2, 0.05, [0.3, 0.0]),
+        (3, 1, 0.0, [0.2]),
+        (6, 3, 0.01, [0.1, 0.2, 0.0]),
+        (6, 3, 0.0, [0.0, 0.0, 0.0]),
+    ]:
+        J = rng.normal(size=(m, m + 1))
+        x = rng.normal(size=m)
+        U = np.linalg.qr(rng.normal(size=(m, k)))[0]
+        a = np.array(alphas)
+        A = J @ J.T + lam**2 * np.eye(m) + (U * a**2) @ U.T
+        z, W = chol.solve(J @ J.T, x, U, Damping(lam, a, math.nan, bool(a.any())), True)
+        np.testing.assert_allclose(A @ z, x, rtol=1e-10, atol=1e-12)
+        np.testing.assert_allclose(A @ W, U, rtol=1e-10, atol=1e-12)
+        z_only, none = chol.solve(J @ J.T, x, U, Damping(lam, a, math.nan, bool(a.any())), False)
+        assert none is None
+        np.testing.assert_allclose(A @ z_only, x, rtol=1e-10, atol=1e-12)

@@ -29,7 +29,7 @@ from singular_filter.core.errors import ConfigError, InputError, ShapeError
 from singular_filter.core.validation import float_vector as _vector
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class VelocityScaling:
     """
     Result of :func:`scale_to_velocity_limits`.
@@ -44,7 +44,7 @@ class VelocityScaling:
     scale: float
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class PositionGuard:
     """
     Result of :func:`guard_position_limits`.

@@ -13,7 +13,9 @@ The ROS-free teleoperation cycle: twist in, safe joint speeds out.
    blocked and the task is solved once more without their Jacobian columns, so the other
    joints make up for them as well as they can (:func:`~singular_filter.core.limits.
    guard_position_limits`). A joint that the re-solve itself pushes into a limit is stopped
-   outright (last resort, reported as blocked as well);
+   outright (last resort, reported as blocked as well). When no joint can reach its margin
+   band within the period (:class:`~singular_filter.core.limits.Headroom`, one vectorised
+   test) neither this step nor the travel caps can change anything, and both are skipped;
 6. uniform velocity scaling to the joint velocity limits (direction kept);
 7. status and message; and a final check that everything sent is finite, else zeros with
    status NON_FINITE_OUTPUT.

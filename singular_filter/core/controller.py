@@ -13,7 +13,9 @@ The ROS-free teleoperation cycle: twist in, safe joint speeds out.
    blocked and the task is solved once more without their Jacobian columns, so the other
    joints make up for them as well as they can (:func:`~singular_filter.core.limits.
    guard_position_limits`). A joint that the re-solve itself pushes into a limit is stopped
-   outright (last resort, reported as blocked as well);
+   outright (last resort, reported as blocked as well). When no joint can reach its margin
+   band within the period (:class:`~singular_filter.core.limits.Headroom`, one vectorised
+   test) neither this step nor the travel caps can change anything, and both are skipped;
 6. uniform velocity scaling to the joint velocity limits (direction kept);
 7. status and message; and a final check that everything sent is finite, else zeros with
    status NON_FINITE_OUTPUT.
@@ -34,10 +36,11 @@ import math
 
 import numpy as np
 from singular_filter.core.errors import ConfigError, InputError, ShapeError
-from singular_filter.core.limit_fit import fit_to_box, inside, joint_box, LimitFit
+from singular_filter.core.limit_fit import fit_to_box, inside, joint_box, uniform_scale
 from singular_filter.core.limits import (
     blocked_checked,
     guard_position_limits,
+    Headroom,
     tightened_velocity_limits,
     VelocityScaling,
 )
@@ -137,6 +140,9 @@ class ControlOutput:
         characteristic length L), the main solver's estimate, also when joints were blocked
         and ``step`` is the re-solve on fewer columns (whose own σ̂_min is 0); NaN for
         :meth:`TeleopController.zero_output`.
+    limit_damping: the largest share in [0, 1] of a singular direction's command component
+        that the joint limits took out (core.limit_fit: the singular part gives way before
+        uniform scaling); 0 when the limits did not reach into the singular part.
     blocked_names, detail: the blocked joints' names and any extra text, for the message.
     """
 
@@ -150,6 +156,7 @@ class ControlOutput:
     blocked_names: tuple[str, ...] = ()
     detail: str = ''
     sigma_min: float = math.nan
+    limit_damping: float = 0.0
 
     @property
     def message(self) -> str:
@@ -233,13 +240,14 @@ class TeleopController:
         self._lower = np.array(kinematics.lower, dtype=float)
         self._upper = np.array(kinematics.upper, dtype=float)
         self._continuous = np.array(kinematics.continuous, dtype=bool)
+        self._set_constants(config, self._limits)
         # speeds sent recently, for the joint travel still in flight when q arrives late:
         # running sums of the commands sent, so that the last n of them sum in O(1)
         self._sent = _RecentSums(kinematics.n, _IN_FLIGHT_HISTORY)
         self._solver = Solver(config.solver)
         self._reduced = Solver(config.solver)
         self._reduced_mask: np.ndarray | None = None
-        self._reduced_J: np.ndarray | None = None
+        self._reduced_J: np.ndarray | None = None  # the re-solve's Jacobian, for the limit fit
         self._prev_sigma: float | None = None
         self._prev_status: Status | None = None
 
@@ -291,6 +299,23 @@ class TeleopController:
         self._reduced_mask = None
         self._limits = limits
         self._config = config
+        self._set_constants(config, limits)
+
+    def _set_constants(self, config: ControllerConfig, limits: np.ndarray) -> None:
+        """Build what every cycle reuses: the headroom test, the task maps, a no-block mask."""
+        kin = self._kin
+        self._headroom = Headroom(
+            self._lower, self._upper, config.position_margin, self._continuous, limits
+        )
+        self._no_block = np.zeros(kin.n, dtype=bool)
+        self._no_block.flags.writeable = False  # shared by every cycle's output
+        task = config.task
+        # x = S W [a v; b w] (task_space) as one gather: the twist scales a, b per twist
+        # component first, exactly as the step-by-step form multiplies them
+        self._twist_scales = np.repeat([config.twist_scale_linear, config.twist_scale_angular], 3)
+        self._rows = task.rows
+        self._row_scale = task.twist_to_task(np.ones(3), np.ones(3))  # W's diagonal on S's rows
+        self._row_scale_col = self._row_scale[:, None]
 
     def reset(self) -> None:
         """Forget the solver estimates and the status history (e.g. after a long pause)."""
@@ -356,82 +381,91 @@ class TeleopController:
             raise InputError(f'frame={frame!r}: the twist must be given in one of {FRAMES}')
         if not twist_checked:
             twist = check_twist(twist[:3], twist[3:], cfg.max_linear_speed, cfg.max_angular_speed)
+        if not (math.isfinite(period) and period > 0.0):
+            raise ConfigError(f'period must be a finite time > 0 s, got {period}')
         q = np.asarray(q, dtype=float)
         R, _p, J6 = self._kin.forward_and_jacobian(q, 'base')  # checks q: ShapeError/InputError
-        v = cfg.twist_scale_linear * twist[:3]
-        w = cfg.twist_scale_angular * twist[3:]
         if frame == 'tip':
-            v, w = R @ v, R @ w
-        x = cfg.task.twist_to_task(v, w)
-        J = cfg.task.select(J6)
+            v = cfg.twist_scale_linear * twist[:3]
+            w = cfg.twist_scale_angular * twist[3:]
+            x = cfg.task.twist_to_task(R @ v, R @ w)
+        else:
+            x = (twist * self._twist_scales)[self._rows] * self._row_scale
+        J = J6[self._rows] * self._row_scale_col  # = task.select(J6), without its checks
         try:
             with np.errstate(all='ignore'):  # non-finite results are caught below, by value
                 return self._solve(q, J, x, period, self._in_flight(period, age))
         except (np.linalg.LinAlgError, FloatingPointError, InputError) as exc:
             # InputError here can only come from the solver or the limits rejecting a
             # non-finite intermediate: the inputs were checked above.
-            return self.zero_output(Status.NON_FINITE_OUTPUT, f'numerical failure: {exc}')
+            return self._failed(f'numerical failure: {exc}')
 
-    def _in_flight(self, period: float, age: float) -> np.ndarray:
-        """Joint travel commanded since the joint state was measured (``age`` ago)."""
+    def _failed(self, detail: str) -> ControlOutput:
+        """
+        Zeros with status NON_FINITE_OUTPUT, and the solver estimates forgotten.
+
+        The solver trusts its inputs (they were checked here), so a non-finite intermediate
+        may have reached its estimate; the next cycle starts it again from an exact SVD.
+        """
+        self._solver.reset()
+        self._reduced.reset()
+        self._reduced_mask = None
+        return self.zero_output(Status.NON_FINITE_OUTPUT, detail)
+
+    def _in_flight(self, period: float, age: float) -> np.ndarray | None:
+        """Joint travel commanded since the joint state was measured (``age`` ago), or None."""
         n = int(math.ceil(max(age, 0.0) / period - 1e-9))
+        if n <= 0 or not len(self._sent):
+            return None  # a fresh joint state: nothing in flight
         return period * self._sent.last(n)
 
     def _solve(
-        self, q: np.ndarray, J: np.ndarray, x: np.ndarray, period: float, in_flight: np.ndarray
+        self, q: np.ndarray, J: np.ndarray, x: np.ndarray, period: float, in_flight
     ) -> ControlOutput:
-        kin, cfg = self._kin, self._config
-        main = self._solver.step(J, x)
+        kin = self._kin
+        # J and x follow from the checked q and twist: the solver checks nothing again
+        main = self._solver.step_trusted(J, x, math.sqrt(x.dot(x)))
         step = main
-        qdot = np.array(main.qdot, dtype=float)
-        if not np.isfinite(qdot).all():
-            return self.zero_output(Status.NON_FINITE_OUTPUT, 'solver returned non-finite speeds')
-        q_lim = q + in_flight  # where the joints are by the time this command acts
-        # q is checked by the kinematics, qdot just above, the limits at configuration time
-        lo, hi, cont, margin = self._lower, self._upper, self._continuous, cfg.position_margin
-        blocked = blocked_checked(q_lim, qdot, lo, hi, margin, cont)
-        if blocked.any():
-            step, qdot = self._resolve_without(J, x, blocked)
-            if not np.isfinite(qdot).all():
-                return self.zero_output(
-                    Status.NON_FINITE_OUTPUT, 're-solve returned non-finite speeds'
-                )
-            # The re-solve may push another joint into its limit: stop that one outright.
-            again = blocked_checked(q_lim, qdot, lo, hi, margin, cont)
-            blocked = blocked | again
-            qdot[blocked] = 0.0
-        else:
+        qdot = main.qdot
+        # ‖θ̇‖ is finite exactly when every entry is, barring an overflow of the square sum
+        if not math.isfinite(main.qdot_norm) and not np.isfinite(qdot).all():
+            return self._failed('solver returned non-finite speeds')
+        q_lim = q if in_flight is None else q + in_flight  # where the joints are when it acts
+        if self._headroom.clear(q_lim, period):
+            # no joint can block or be capped (limits.Headroom): velocity scaling only
             self._reduced_mask = None
-        if not (math.isfinite(period) and period > 0.0):
-            raise ConfigError(f'horizon must be a finite time > 0 s, got {period}')
-        box_lo, box_hi = joint_box(self._limits, q_lim, lo, hi, margin, period, cont)
-        if inside(qdot, box_lo, box_hi):
-            scaling = VelocityScaling(qdot=qdot, scale=1.0)
-            if step is main:
-                error = main.tracking_error  # what is sent is the solver's own answer
+            blocked = self._no_block
+            untouched, removed = bool((np.abs(qdot) <= self._limits).all()), 0.0
+            if untouched:
+                scaling = VelocityScaling(qdot.copy(), 1.0)  # s = 1 exactly: nothing to scale
             else:
-                error = _direction_error(x, J, qdot, 1.0)
+                lim = self._limits
+                scaling, removed = self._fit(self._solver, main, qdot, J, x, -lim, lim)
         else:
-            # the limits inside the filter: the singular part gives way before uniform scaling
-            solver = self._solver if step is main else self._reduced
-            J_used = J if step is main else self._reduced_J
-            fit = self._fit(solver, step, J_used, x, box_lo, box_hi)
-            scaling = VelocityScaling(qdot=fit.qdot, scale=fit.scale)
-            qdot = fit.qdot
-            error = _direction_error(x, J, qdot, fit.scale)
-        if not (np.isfinite(qdot).all() and math.isfinite(error)):
-            return self.zero_output(Status.NON_FINITE_OUTPUT, 'non-finite result')
+            blocked, step, scaling, untouched, removed = self._limit(q_lim, J, x, main, period)
+            if scaling is None:
+                return self._failed('re-solve returned non-finite speeds')
+        qdot = scaling.qdot
+        if step is main and untouched:
+            error = main.tracking_error  # the solver's own answer
+        else:
+            error = _direction_error(x, J, qdot, scaling.scale)
+        # qdot is finite here by construction (checked above, scaled by s ≤ 1 and clipped);
+        # a non-finite error is the last sign of a numerical failure
+        if not math.isfinite(error):
+            return self._failed('non-finite result')
+        any_blocked = blocked is not self._no_block and bool(blocked.any())
         status = classify(
             main,
             self._prev_sigma,
-            blocked_any=bool(blocked.any()),
+            blocked_any=any_blocked,
             velocity_scale=scaling.scale,
             previous=self._prev_status,
         )
         if math.isfinite(main.sigma_min):
             self._prev_sigma = float(main.sigma_min)
         self._prev_status = status
-        names = tuple(kin.joint_names[i] for i in np.flatnonzero(blocked)) if blocked.any() else ()
+        names = tuple(kin.joint_names[i] for i in np.flatnonzero(blocked)) if any_blocked else ()
         self._sent.append(qdot)
         return ControlOutput(
             qdot=qdot,
@@ -443,35 +477,70 @@ class TeleopController:
             task_command=x,
             blocked_names=names,
             sigma_min=float(main.sigma_min),
+            limit_damping=removed,
         )
 
-    def _fit(self, solver: Solver, step: StepResult, J, x, box_lo, box_hi) -> LimitFit:
+    def _limit(self, q_lim, J, x, main: StepResult, period):
         """
-        Fit the speeds into the box by damping the singular directions first (limit_fit).
+        Block, re-solve, then fit the speeds into the box near the position limits.
 
-        The system is rebuilt from the step's λ and α and the solver's direction estimate,
-        J Jᵀ + λ²I + Σ αᵢ² ûᵢûᵢᵀ; then the joint-speed bound is checked again, as the solver
-        checks its own result: a uniform factor restores it if the fit had raised ‖θ̇‖.
+        Returns (blocked mask, the step whose speeds are used, VelocityScaling or None when the
+        re-solve gave non-finite speeds, whether the speeds are that step's own).
+        """
+        lo, hi, cont = self._lower, self._upper, self._continuous
+        margin = self._config.position_margin
+        step, qdot = main, main.qdot
+        blocked = blocked_checked(q_lim, qdot, lo, hi, margin, cont)
+        if blocked.any():
+            step, qdot = self._resolve_without(J, x, blocked)
+            if not np.isfinite(qdot).all():
+                return blocked, step, None, False, 0.0
+            # The re-solve may push another joint into its limit: stop that one outright.
+            again = blocked_checked(q_lim, qdot, lo, hi, margin, cont)
+            blocked = blocked | again
+            qdot[blocked] = 0.0
+        else:
+            self._reduced_mask = None
+        box_lo, box_hi = joint_box(self._limits, q_lim, lo, hi, margin, period, cont)
+        if inside(qdot, box_lo, box_hi):
+            return blocked, step, VelocityScaling(qdot, 1.0), True, 0.0
+        solver, J_used = (self._solver, J) if step is main else (self._reduced, self._reduced_J)
+        # a joint the re-solve pushed into its limit was zeroed above: its box holds it at 0
+        scaling, removed = self._fit(solver, step, qdot, J_used, x, box_lo, box_hi)
+        return blocked, step, scaling, False, removed
+
+    def _fit(self, solver: Solver, step: StepResult, qdot, J, x, box_lo, box_hi):
+        """
+        Fit the speeds into the box, the singular directions' damping first (core.limit_fit).
+
+        Only directions inside the damping zone (σ̂ < 1/θ̇_max) are singular parts that may
+        give way; with none (or a formulation without estimated directions) the step's own
+        speeds are scaled uniformly, direction kept. Otherwise the system is rebuilt from the
+        step's λ and α and the solver's direction estimate, J Jᵀ + λ²I + Σ αᵢ² ûᵢûᵢᵀ, and the
+        joint-speed bound is checked again on the result, as the solver checks its own: a
+        uniform factor restores it should the fit have raised ‖θ̇‖.
+
+        Returns (VelocityScaling, the largest share of a direction's component removed).
         """
         U = solver.subspace
+        singular = None
+        if U is not None and step.alphas is not None and step.sigma_hat is not None:
+            singular = step.sigma_hat * solver.config.qdot_max < 1.0
+        if singular is None or not singular.any():
+            s = uniform_scale(qdot, box_lo, box_hi)
+            return VelocityScaling(np.clip(qdot * s, box_lo, box_hi), s), 0.0
         m = J.shape[0]
-        M = J @ J.T
+        M = J.dot(J.T)
         M.flat[:: m + 1] += step.lam * step.lam
-        if U is None or step.alphas is None:
-            U = np.zeros((m, 0))
-        else:
-            Ua = U * step.alphas
-            M += Ua @ Ua.T
-            # Only directions inside the damping zone (σ̂ < 1/θ̇_max) are singular parts that
-            # may give way; away from singularities the whole command slows, direction kept.
-            U = U[:, step.sigma_hat * solver.config.qdot_max < 1.0]
-        fit = fit_to_box(J, x, M, U, box_lo, box_hi)
-        bound = solver.config.qdot_max * float(np.linalg.norm(x))
-        norm = float(np.linalg.norm(fit.qdot))
+        Ua = U * step.alphas
+        M += Ua.dot(Ua.T)
+        fit = fit_to_box(J, x, M, U[:, singular], box_lo, box_hi, qdot)
+        removed = float(fit.removed.max())
+        bound = solver.config.qdot_max * math.sqrt(x.dot(x))
+        norm = math.sqrt(fit.qdot.dot(fit.qdot))
         if norm > bound:
-            shrink = bound / norm
-            fit = LimitFit(fit.qdot * shrink, fit.removed, fit.scale * shrink)
-        return fit
+            return VelocityScaling(fit.qdot * (bound / norm), fit.scale * (bound / norm)), removed
+        return VelocityScaling(fit.qdot, fit.scale), removed
 
     def _resolve_without(self, J: np.ndarray, x: np.ndarray, blocked: np.ndarray):
         """Solve again with the blocked joints' columns of J zeroed (they get exactly 0)."""
@@ -481,7 +550,7 @@ class TeleopController:
         J_red = J.copy()
         J_red[:, blocked] = 0.0
         self._reduced_J = J_red
-        step = self._reduced.step(J_red, x)
+        step = self._reduced.step_trusted(J_red, x, math.sqrt(x.dot(x)))  # checked upstream
         qdot = np.array(step.qdot, dtype=float)
         # J_red^T z is exactly 0 there for the damped forms; the SVD-based pseudoinverse
         # leaves round-off, which must not nudge a joint into its limit.

@@ -150,14 +150,17 @@ def uniform_scale(qdot: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> float:
     return max(s, 0.0)
 
 
-def fit_to_box(J, xdot, M, U, lo, hi) -> LimitFit:
+def fit_to_box(J, xdot, M, U, lo, hi, qdot=None) -> LimitFit:
     """
     Joint speeds within [lo, hi] from the filtered system M z = ẋ (see the module docstring).
 
     J (m, n), ẋ (m,), M (m, m) the positive definite system matrix the filter solved,
     U (m, k) the estimated singular directions, most singular first (k = 0: scaling only),
-    lo ≤ 0 ≤ hi (n,). Inputs are checked arrays; raises numpy.linalg.LinAlgError if M is not
-    positive definite.
+    lo ≤ 0 ≤ hi (n,). ``qdot``: the filter's own answer, the a of c = 0, when the caller has it
+    (M rebuilt from a step's λ, α and its updated estimate reproduces it only approximately:
+    the corrections c b then come from M, and c = 0 returns the filter's answer exactly);
+    None takes Jᵀ M⁻¹ ẋ. Inputs are checked arrays; raises numpy.linalg.LinAlgError if M is
+    not positive definite.
     """
     factor, info = dpotrf(M, lower=0, clean=0)
     if info != 0:
@@ -171,7 +174,7 @@ def fit_to_box(J, xdot, M, U, lo, hi) -> LimitFit:
         raise np.linalg.LinAlgError(f'back-substitution failed (info {info})')
     z, W = Z[:, 0].copy(), Z[:, 1:].copy()  # W[:, i] = M_i⁻¹ ûᵢ is kept current below
     removed = np.zeros(k)
-    qdot = J.T @ z
+    qdot = J.T @ z if qdot is None else np.array(qdot, dtype=float)
     for i in range(k):
         if inside(qdot, lo, hi):
             break

@@ -236,8 +236,12 @@ CONTROLLER_CONFIGS = [
     ControllerConfig(solver=SolverConfig(qdot_max=6.25, lambda_max=0.08)),
     ControllerConfig(solver=SolverConfig.paper(qdot_max=6.25), position_margin=0.1),
     ControllerConfig(solver=SolverConfig(formulation='pseudoinverse'), velocity_limit_scale=0.2),
+    # 4 task axes on 6 joints: the posture objective (issue 18) would be on by default; the
+    # frozen reference has none, and off the cycle must be exactly the reference's
     ControllerConfig(
-        solver=SolverConfig(directions=3), task=TaskSpace(('vx', 'vy', 'vz', 'wz'), 0.5)
+        solver=SolverConfig(directions=3),
+        task=TaskSpace(('vx', 'vy', 'vz', 'wz'), 0.5),
+        posture=False,
     ),
 ]
 

@@ -36,7 +36,13 @@ import math
 
 import numpy as np
 from singular_filter.core.errors import ConfigError, InputError, ShapeError
-from singular_filter.core.limit_fit import fit_to_box, inside, joint_box, uniform_scale
+from singular_filter.core.limit_fit import (
+    filtered_system,
+    fit_to_box,
+    inside,
+    joint_box,
+    uniform_scale,
+)
 from singular_filter.core.limits import (
     blocked_checked,
     guard_position_limits,
@@ -44,6 +50,7 @@ from singular_filter.core.limits import (
     tightened_velocity_limits,
     VelocityScaling,
 )
+from singular_filter.core.posture import PostureObjective
 from singular_filter.core.solver import Solver, SolverConfig, StepResult
 from singular_filter.core.status import classify, describe, Status
 from singular_filter.core.task_space import TaskSpace
@@ -69,6 +76,20 @@ class ControllerConfig:
         away from the limit.
     max_linear_speed [m/s], max_angular_speed [rad/s]: absurd-magnitude thresholds on the raw
         twist norms; larger commands raise InputError instead of being executed.
+    posture: the secondary objective in the task's null space (core.posture): None (default)
+        turns it on where the task leaves spare joints (n > m), True / False force it.
+        Off, the output is exactly that of the cycle without it.
+    posture_gain [1/s]: pull towards the nominal posture, g = k (q_nom − q).
+    posture_nominal: the nominal posture [rad or m] in joint order; None captures the q of
+        the first cycle with a command after a reset or a stop.
+    posture_limit_gain [rad/s], posture_limit_zone [1]: the push away from a joint limit at the
+        margin band, active within that share of the joint's range from the band.
+    posture_singularity_gain [rad/s], posture_sigma_zone [m/rad]: the push up the gradient of
+        σ_min, active below the zone (None: twice the damping-zone edge, 2/qdot_max).
+    posture_max_speed [rad/s]: cap on the posture term's speed; None: 0.2 × the smallest
+        velocity limit in force.
+    posture_uses_damped: let the posture move along the filter's damped directions (they are
+        removed from it by default: it would move the tip along what the filter gave up).
     """
 
     solver: SolverConfig = field(default_factory=SolverConfig)
@@ -80,6 +101,19 @@ class ControllerConfig:
     position_margin: float = 0.02
     max_linear_speed: float = 5.0
     max_angular_speed: float = 10.0
+    posture: bool | None = None
+    posture_gain: float = 2.0
+    posture_nominal: tuple[float, ...] | None = None
+    posture_limit_gain: float = 0.5
+    posture_limit_zone: float = 0.1
+    posture_singularity_gain: float = 0.5
+    posture_sigma_zone: float | None = None
+    posture_max_speed: float | None = None
+    posture_uses_damped: bool = False
+
+    def posture_active(self, n: int) -> bool:
+        """Return whether the secondary objective runs on an n-joint arm."""
+        return self.task.m < n if self.posture is None else bool(self.posture)
 
     def validate(self, n: int) -> 'ControllerConfig':
         """Raise ConfigError naming the field and value unless the config suits an n-joint arm."""
@@ -115,7 +149,39 @@ class ControllerConfig:
             bad = [x for x in limits if not x > 0.0]
             if bad:
                 raise ConfigError(f'velocity_limits must all be > 0 (inf allowed), got {limits}')
+        self._validate_posture(n)
         return self
+
+    def _validate_posture(self, n: int) -> None:
+        if self.posture not in (None, True, False):
+            raise ConfigError(f'posture={self.posture!r} must be None (auto), True or False')
+        if self.posture_uses_damped not in (True, False):
+            raise ConfigError(f'posture_uses_damped={self.posture_uses_damped!r} must be a bool')
+        for name in ('posture_gain', 'posture_limit_gain', 'posture_singularity_gain'):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0.0):
+                raise ConfigError(f'{name}={value!r} must be a finite gain >= 0')
+        if not (isinstance(self.posture_limit_zone, (int, float)) and
+                0.0 < self.posture_limit_zone <= 0.5):
+            raise ConfigError(
+                f'posture_limit_zone={self.posture_limit_zone!r} must lie in (0, 0.5] '
+                '(a share of the joint range)'
+            )
+        for name in ('posture_sigma_zone', 'posture_max_speed'):
+            value = getattr(self, name)
+            if value is not None and not (
+                isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0
+            ):
+                raise ConfigError(f'{name}={value!r} must be None or finite and > 0')
+        if self.posture_nominal is not None:
+            nominal = tuple(self.posture_nominal)
+            if len(nominal) != n or not all(
+                isinstance(v, (int, float)) and math.isfinite(v) for v in nominal
+            ):
+                raise ConfigError(
+                    f'posture_nominal={nominal!r} must be {n} finite joint positions, or None '
+                    'to capture the posture when motion starts'
+                )
 
 
 @dataclass(frozen=True)
@@ -144,6 +210,7 @@ class ControlOutput:
         that the joint limits took out (core.limit_fit: the singular part gives way before
         uniform scaling); 0 when the limits did not reach into the singular part.
     blocked_names, detail: the blocked joints' names and any extra text, for the message.
+    posture_speed: ‖q̇ₙ‖ [rad/s] of the posture term in ``qdot`` (core.posture), 0 when off.
     """
 
     qdot: np.ndarray
@@ -157,6 +224,7 @@ class ControlOutput:
     detail: str = ''
     sigma_min: float = math.nan
     limit_damping: float = 0.0
+    posture_speed: float = 0.0
 
     @property
     def message(self) -> str:
@@ -240,6 +308,7 @@ class TeleopController:
         self._lower = np.array(kinematics.lower, dtype=float)
         self._upper = np.array(kinematics.upper, dtype=float)
         self._continuous = np.array(kinematics.continuous, dtype=bool)
+        self._posture: PostureObjective | None = None
         self._set_constants(config, self._limits)
         # speeds sent recently, for the joint travel still in flight when q arrives late:
         # running sums of the commands sent, so that the last n of them sum in O(1)
@@ -316,6 +385,33 @@ class TeleopController:
         self._rows = task.rows
         self._row_scale = task.twist_to_task(np.ones(3), np.ones(3))  # W's diagonal on S's rows
         self._row_scale_col = self._row_scale[:, None]
+        old, self._posture = self._posture, None
+        if config.posture_active(kin.n):
+            settings = self._posture_settings(config, limits)
+            self._posture = PostureObjective(kin, settings, self._rows, self._row_scale)
+            if old is not None and config.posture_nominal is None:
+                self._posture.nominal = old.nominal  # a live retune keeps the captured posture
+
+    @staticmethod
+    def _posture_settings(config: ControllerConfig, limits: np.ndarray) -> dict:
+        """Return the posture settings, with the defaults that depend on the arm resolved."""
+        max_speed = config.posture_max_speed
+        if max_speed is None:
+            max_speed = 0.2 * float(np.min(limits))
+        sigma_zone = config.posture_sigma_zone
+        if sigma_zone is None:
+            sigma_zone = 2.0 / config.solver.qdot_max
+        return {
+            'gain': float(config.posture_gain),
+            'limit_gain': float(config.posture_limit_gain),
+            'limit_zone': float(config.posture_limit_zone),
+            'singularity_gain': float(config.posture_singularity_gain),
+            'sigma_zone': float(sigma_zone),
+            'max_speed': float(max_speed),
+            'margin': float(config.position_margin),
+            'use_damped': bool(config.posture_uses_damped),
+            'nominal': config.posture_nominal,
+        }
 
     def reset(self) -> None:
         """Forget the solver estimates and the status history (e.g. after a long pause)."""
@@ -325,6 +421,8 @@ class TeleopController:
         self._reduced_mask = None
         self._prev_sigma = None
         self._prev_status = None
+        if self._posture is not None:
+            self._posture.forget()
 
     # ------------------------------------------------------------------ the cycle
     def zero_output(
@@ -394,7 +492,7 @@ class TeleopController:
         J = J6[self._rows] * self._row_scale_col  # = task.select(J6), without its checks
         try:
             with np.errstate(all='ignore'):  # non-finite results are caught below, by value
-                return self._solve(q, J, x, period, self._in_flight(period, age))
+                return self._solve(q, J6, J, x, period, self._in_flight(period, age))
         except (np.linalg.LinAlgError, FloatingPointError, InputError) as exc:
             # InputError here can only come from the solver or the limits rejecting a
             # non-finite intermediate: the inputs were checked above.
@@ -410,6 +508,8 @@ class TeleopController:
         self._solver.reset()
         self._reduced.reset()
         self._reduced_mask = None
+        if self._posture is not None:
+            self._posture.forget()  # zeros were sent: motion starts again from here
         return self.zero_output(Status.NON_FINITE_OUTPUT, detail)
 
     def _in_flight(self, period: float, age: float) -> np.ndarray | None:
@@ -420,7 +520,7 @@ class TeleopController:
         return period * self._sent.last(n)
 
     def _solve(
-        self, q: np.ndarray, J: np.ndarray, x: np.ndarray, period: float, in_flight
+        self, q: np.ndarray, J6, J: np.ndarray, x: np.ndarray, period: float, in_flight
     ) -> ControlOutput:
         kin = self._kin
         # J and x follow from the checked q and twist: the solver checks nothing again
@@ -446,7 +546,11 @@ class TeleopController:
             if scaling is None:
                 return self._failed('re-solve returned non-finite speeds')
         qdot = scaling.qdot
-        if step is main and untouched:
+        posture_speed = 0.0
+        if self._posture is not None:
+            qdot, posture_speed = self._add_posture(q, q_lim, J6, J, x, qdot, main, step,
+                                                    blocked, period)
+        if step is main and untouched and posture_speed == 0.0:
             error = main.tracking_error  # the solver's own answer
         else:
             error = _direction_error(x, J, qdot, scaling.scale)
@@ -478,7 +582,33 @@ class TeleopController:
             blocked_names=names,
             sigma_min=float(main.sigma_min),
             limit_damping=removed,
+            posture_speed=posture_speed,
         )
+
+    def _add_posture(self, q, q_lim, J6, J, x, qdot, main, step, blocked, period):
+        """
+        Return the task's speeds plus the posture term (core.posture), and the term's speed.
+
+        The box is the one the task was fitted into: the velocity limits when no joint can
+        reach its margin band, else the margin box at ``q_lim``; blocked joints keep 0.
+        """
+        if blocked is self._no_block:
+            box = (-self._limits, self._limits)
+            solver, J_used, held = self._solver, J, None
+        else:
+            box = joint_box(self._limits, q_lim, self._lower, self._upper,
+                            self._config.position_margin, period, self._continuous)
+            held = blocked if blocked.any() else None
+            if step is main:
+                solver, J_used = self._solver, J
+            else:
+                solver, J_used = self._reduced, self._reduced_J
+        bound = self._config.solver.qdot_max * math.sqrt(x.dot(x))
+        term = self._posture.apply(
+            q, J6, J, self._solver.subspace, main.sigma_hat, qdot, J_used, solver, step,
+            box, held, bound,
+        )
+        return term.qdot, term.speed
 
     def _limit(self, q_lim, J, x, main: StepResult, period):
         """
@@ -529,11 +659,7 @@ class TeleopController:
         if singular is None or not singular.any():
             s = uniform_scale(qdot, box_lo, box_hi)
             return VelocityScaling(np.clip(qdot * s, box_lo, box_hi), s), 0.0
-        m = J.shape[0]
-        M = J.dot(J.T)
-        M.flat[:: m + 1] += step.lam * step.lam
-        Ua = U * step.alphas
-        M += Ua.dot(Ua.T)
+        M = filtered_system(J, step.lam, step.alphas, U)
         fit = fit_to_box(J, x, M, U[:, singular], box_lo, box_hi, qdot)
         removed = float(fit.removed.max())
         bound = solver.config.qdot_max * math.sqrt(x.dot(x))

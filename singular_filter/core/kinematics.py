@@ -393,6 +393,11 @@ class ArmKinematics:
         return self._continuous
 
     @property
+    def chain_order(self) -> np.ndarray:
+        """Public joint indices in kinematic order, base first (Pinocchio's velocity order)."""
+        return np.argsort(self._idx_v, kind='stable')
+
+    @property
     def base_frame(self) -> str:
         return self._base_name
 

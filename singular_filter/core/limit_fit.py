@@ -150,6 +150,18 @@ def uniform_scale(qdot: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> float:
     return max(s, 0.0)
 
 
+def filtered_system(J: np.ndarray, lam: float, alphas, U) -> np.ndarray:
+    """Return M = J Jᵀ + λ² I + Σᵢ αᵢ² ûᵢûᵢᵀ, the filter's system (U, alphas may be None)."""
+    m = J.shape[0]
+    M = J.dot(J.T)
+    if lam != 0.0:
+        M.flat[:: m + 1] += lam * lam
+    if U is not None and alphas is not None and alphas.any():  # + 0 would change nothing
+        Ua = U * alphas
+        M += Ua.dot(Ua.T)
+    return M
+
+
 def fit_to_box(J, xdot, M, U, lo, hi, qdot=None) -> LimitFit:
     """
     Joint speeds within [lo, hi] from the filtered system M z = ẋ (see the module docstring).

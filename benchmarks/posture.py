@@ -21,18 +21,20 @@ either, so the costs are measured interleaved, same cache state):
 ``--walk``: a minute of seeded mean-reverting random twists (Ornstein-Uhlenbeck on the tip
 velocity, pulled back to the start so that the tip stays in the workspace) on each arm, with
 and without: the smallest distance to a joint limit [rad] and the smallest σ_min [m/rad] over
-the run. ``--damped``: the choice of item 2, the posture with and without the filter's damped
-directions, on the Panda's wrist and elbow paths of :mod:`benchmarks.tracking`.
+the run, and the choice of item 2: the posture with and without the filter's damped
+directions (``posture_uses_damped``), its task motion added.
 """
 
 from __future__ import annotations
 
 import argparse
 from dataclasses import dataclass, replace
+import math
 import time
 
 from benchmarks import robots
 import numpy as np
+import pinocchio as pin
 from singular_filter.core.controller import TeleopController
 from singular_filter.ros.filter_config import build_config
 
@@ -132,6 +134,7 @@ def drift(name: str, axes: str, loops: int = 10, rate: float = RATE_HZ, gain=Non
 
 
 def drift_table(rows: list[dict], loops: int) -> str:
+    """Return the drift rows as a markdown table."""
     head = (f'| arm, task | posture | drift after 1 loop [rad] | after {loops} [rad] '
             '(largest joint) | tip back within [mm] | task motion added ‖JΔq̇‖/‖x‖ peak / '
             'median | peak ‖q̇ₙ‖ [rad/s] | peak ‖q̇‖/bound | peak q̇/limit | cycle [µs] |')
@@ -150,6 +153,7 @@ def drift_table(rows: list[dict], loops: int) -> str:
 
 
 def cost_ratios(rows: list[dict]) -> str:
+    """Return one line per arm and task: the cycle's median cost off and on, and the ratio."""
     out = []
     for off, on in zip(rows[::2], rows[1::2]):
         out.append(f"{off['arm']} {off['task']}: {off['us']:.0f} µs off, {on['us']:.0f} µs on, "
@@ -157,11 +161,87 @@ def cost_ratios(rows: list[dict]) -> str:
     return '\n'.join(out)
 
 
+WALK_SECONDS = 60.0
+
+
+def _walk_twists(kin, q, p0, R0, state, rng, dt):
+    """One step of the seeded mean-reverting walk: OU velocities pulled back to the start."""
+    _R, p = kin.forward(q)
+    state[:] += -1.0 * state * dt + np.r_[[0.05] * 3, [0.2] * 3] * math.sqrt(dt) * (
+        rng.standard_normal(6)
+    )
+    pull = np.r_[0.5 * (p0 - p), -0.5 * pin.log3(_R @ R0.T)]
+    return state + pull
+
+
+def walk(name: str, axes: str, seconds: float = WALK_SECONDS, rate: float = RATE_HZ,
+         seed: int = 0) -> list[dict]:
+    """
+    Run a minute of random teleop: off, on, and on with the damped directions allowed.
+
+    Each setting gets the same seeded noise; the twist law depends on where its own tip is.
+    """
+    kin = robots.load(name)
+    off, on = configs(kin, axes)
+    damped = replace(on, posture_uses_damped=True)
+    settings = (('off', off), ('on', on), ('on, damped directions used', damped))
+    task = on.task
+    q0 = robots.home(name)
+    R0, p0 = kin.forward(q0)
+    period = 1.0 / rate
+    rows = []
+    lower, upper = np.asarray(kin.lower), np.asarray(kin.upper)
+    for label, cfg in settings:
+        rng = np.random.default_rng(seed)
+        ctrl, twin = TeleopController(kin, cfg), TeleopController(kin, off)
+        q, state = q0.copy(), np.zeros(6)
+        room, sigma, leak, speed = math.inf, math.inf, [], 0.0
+        for _ in range(int(seconds * rate)):
+            twist = _walk_twists(kin, q, p0, R0, state, rng, period)
+            if not task.m == 6:
+                twist[3:] = 0.0
+            out = ctrl.update(q, twist, period=period)
+            J = task.select(kin.jacobian(q))
+            xn = float(np.linalg.norm(out.task_command))
+            if label != 'off' and xn > 0.0:
+                plain = twin.update(q, twist, period=period).qdot
+                leak.append(float(np.linalg.norm(J @ (out.qdot - plain))) / xn)
+            sigma = min(sigma, float(np.linalg.svd(J, compute_uv=False)[-1]))
+            room = min(room, float(np.min(np.minimum(q - lower, upper - q))))
+            speed = max(speed, out.posture_speed)
+            q = q + out.qdot * period
+        leak = np.array(leak) if leak else np.zeros(1)
+        rows.append({'arm': name, 'task': axes, 'posture': label, 'room': room,
+                     'sigma': sigma, 'drift': float(np.linalg.norm(q - q0)),
+                     'leak_peak': float(leak.max()), 'leak_median': float(np.median(leak)),
+                     'posture_speed': speed, 'zone': 1.0 / cfg.solver.qdot_max,
+                     'margin': cfg.position_margin})
+    return rows
+
+
+def walk_table(rows: list[dict]) -> str:
+    """Return the random-walk rows as a markdown table."""
+    lines = ['| arm, task | posture | smallest distance to a joint limit [rad] (margin) | '
+             'smallest σ_min [m/rad] (damping zone below) | drift at the end [rad] | '
+             'task motion added peak / median | peak ‖q̇ₙ‖ [rad/s] |', '|' + '---|' * 7]
+    for r in rows:
+        task = '6 axes' if r['task'].count(',') == 5 else 'position only'
+        added = '—' if r['posture'] == 'off' else f"{r['leak_peak']:.1e} / {r['leak_median']:.1e}"
+        lines.append(
+            f"| {r['arm']}, {task} | {r['posture']} | {r['room']:.3f} ({r['margin']:g}) | "
+            f"{r['sigma']:.4f} ({r['zone']:.4f}) | {r['drift']:.3f} | {added} | "
+            f"{r['posture_speed']:.3f} |"
+        )
+    return '\n'.join(lines)
+
+
 def main(argv=None) -> int:
+    """Print the drift tables (one per gain), the costs and, with --walk, the walk table."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     ap.add_argument('--loops', type=int, default=10)
     ap.add_argument('--rate', type=float, default=RATE_HZ)
     ap.add_argument('--gains', default='', help='comma-separated posture gains [1/s] to sweep')
+    ap.add_argument('--walk', action='store_true', help='also the minute of random teleop')
     args = ap.parse_args(argv)
     gains = [float(g) for g in args.gains.split(',')] if args.gains else [None]
     for gain in gains:
@@ -172,6 +252,12 @@ def main(argv=None) -> int:
         print(f'## drift, {args.loops} loops of the 10 cm square at 5 cm/s, {label}\n')
         print(drift_table(rows, args.loops))
         print('\ncost per cycle (median, interleaved):\n' + cost_ratios(rows) + '\n')
+    if args.walk:
+        rows = []
+        for name, axes in CASES:
+            rows += walk(name, axes, rate=args.rate)
+        print(f'## a minute of random teleop (seeded, mean-reverting), {args.rate:g} Hz\n')
+        print(walk_table(rows))
     return 0
 
 

@@ -17,6 +17,9 @@ The ROS-free teleoperation cycle: twist in, safe joint speeds out.
    band within the period (:class:`~singular_filter.core.limits.Headroom`, one vectorised
    test) neither this step nor the travel caps can change anything, and both are skipped;
 6. uniform velocity scaling to the joint velocity limits (direction kept);
+6b. where the task leaves spare joints, the posture objective's null-space term
+   (:mod:`singular_filter.core.posture`), scaled to fit what the task left of the box and
+   the bound: it gives way first, the task is never scaled for it;
 7. status and message; and a final check that everything sent is finite, else zeros with
    status NON_FINITE_OUTPUT.
 

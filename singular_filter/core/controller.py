@@ -254,6 +254,16 @@ def _direction_error(x: np.ndarray, J: np.ndarray, qdot: np.ndarray, scale: floa
     return float(np.linalg.norm(target - J @ qdot)) / norm if norm > 0.0 else 0.0
 
 
+def _direction_error_dots(x: np.ndarray, J: np.ndarray, qdot: np.ndarray, scale: float) -> float:
+    """Compute :func:`_direction_error` with dot products (a third of np.linalg.norm's cost)."""
+    target = scale * x
+    norm2 = target.dot(target)
+    if not norm2 > 0.0:
+        return 0.0
+    e = target - J.dot(qdot)
+    return math.sqrt(e.dot(e) / norm2)
+
+
 #: commands kept for the in-flight travel: 256 periods, 1 s at 250 Hz
 _IN_FLIGHT_HISTORY = 256
 
@@ -381,6 +391,7 @@ class TeleopController:
         )
         self._no_block = np.zeros(kin.n, dtype=bool)
         self._no_block.flags.writeable = False  # shared by every cycle's output
+        self._velocity_box = (-limits, limits)
         task = config.task
         # x = S W [a v; b w] (task_space) as one gather: the twist scales a, b per twist
         # component first, exactly as the step-by-step form multiplies them
@@ -555,6 +566,8 @@ class TeleopController:
                                                     blocked, period)
         if step is main and untouched and posture_speed == 0.0:
             error = main.tracking_error  # the solver's own answer
+        elif posture_speed > 0.0:
+            error = _direction_error_dots(x, J, qdot, scaling.scale)
         else:
             error = _direction_error(x, J, qdot, scaling.scale)
         # qdot is finite here by construction (checked above, scaled by s ≤ 1 and clipped);
@@ -596,7 +609,7 @@ class TeleopController:
         reach its margin band, else the margin box at ``q_lim``; blocked joints keep 0.
         """
         if blocked is self._no_block:
-            box = (-self._limits, self._limits)
+            box = self._velocity_box
             solver, J_used, held = self._solver, J, None
         else:
             box = joint_box(self._limits, q_lim, self._lower, self._upper,

@@ -156,7 +156,7 @@ def filtered_system(J: np.ndarray, lam: float, alphas, U) -> np.ndarray:
     M = J.dot(J.T)
     if lam != 0.0:
         M.flat[:: m + 1] += lam * lam
-    if U is not None and alphas is not None and alphas.any():  # + 0 would change nothing
+    if U is not None and alphas is not None and np.count_nonzero(alphas):  # + 0: no change
         Ua = U * alphas
         M += Ua.dot(Ua.T)
     return M

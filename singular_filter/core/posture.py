@@ -114,16 +114,19 @@ def limit_zones(lower, upper, margin: float, share: float, continuous) -> LimitZ
     return LimitZones(low, high, width)
 
 
-def limit_push(q: np.ndarray, zones: LimitZones) -> np.ndarray:
+def limit_push(q: np.ndarray, zones: LimitZones, scale=None) -> np.ndarray:
     """
     Per joint (d_z − d)₊ / d_z [1], signed away from the nearer limit (0 outside the zone).
 
     d is the distance to the margin band (negative inside the band: the push is then above
-    1), d_z the zone's width; continuous joints and infinite limits get 0.
+    1), d_z the zone's width; continuous joints and infinite limits get 0. ``scale``: the
+    gain over the width, (n,), when the caller has it (one division less per cycle).
     """
     down = np.maximum(zones.low_edge - q, 0.0)
-    up = np.maximum(q - zones.high_edge, 0.0)
-    return (down - up) / zones.width
+    down -= np.maximum(q - zones.high_edge, 0.0)
+    if scale is None:
+        return down / zones.width
+    return down * scale
 
 
 def sigma_gradient(J6: np.ndarray, u6: np.ndarray, v: np.ndarray, chain: np.ndarray) -> np.ndarray:
@@ -192,7 +195,7 @@ def fit_posture(qdot, qn, g_norm: float, max_speed: float, bound: float, lo, hi)
     of a quadratic; 0 when θ̇_t alone is already at the bound) and lo ≤ θ̇_t + t q̇ₙ ≤ hi.
     """
     a = qn.dot(qn)
-    if not a > 0.0 or not bound > 0.0:
+    if not (a > 0.0 and math.isfinite(a) and bound > 0.0):  # nothing to add, or not finite
         return PostureTerm(qdot, 0.0, 0.0)
     t = min(1.0, min(max_speed, bound) / g_norm)
     b = qdot.dot(qn)
@@ -200,6 +203,7 @@ def fit_posture(qdot, qn, g_norm: float, max_speed: float, bound: float, lo, hi)
     if c >= 0.0:
         return PostureTerm(qdot, 0.0, 0.0)
     t = min(t, (-b + math.sqrt(b * b - a * c)) / a)
+    # a limit binds: the posture gives way (t shrinks), the task's qdot stays as it is
     t *= uniform_scale(qn, lo - qdot, hi - qdot)
     out = qdot + t * qn
     np.minimum(np.maximum(out, lo, out=out), hi, out=out)  # the ratios' round-off
@@ -229,6 +233,7 @@ class PostureObjective:
             np.array(kin.lower, dtype=float), np.array(kin.upper, dtype=float), s['margin'],
             s['limit_zone'], self._continuous,
         )
+        self._push_gain = self.limit_gain / self._zones.width
         self._configured = None if s['nominal'] is None else np.array(s['nominal'], dtype=float)
         self.nominal = self._configured
         self._rows, self._row_scale = rows, row_scale
@@ -247,7 +252,7 @@ class PostureObjective:
             g = self.nominal - q
         g *= self.gain
         if self.limit_gain > 0.0:
-            g += self.limit_gain * limit_push(q, self._zones)
+            g += limit_push(q, self._zones, self._push_gain)
         if self.singularity_gain > 0.0 and U is not None and sigma_hat is not None:
             sigma = float(sigma_hat[0])
             if sigma < self.sigma_zone:
@@ -292,10 +297,9 @@ class PostureObjective:
             # J Jᵀ singular with nothing damped (the pseudoinverse baseline): no projector
             # to trust, so no posture motion this cycle; the task's output stands
             return PostureTerm(qdot, 0.0, 0.0)
-        if not np.isfinite(qn).all():
-            return PostureTerm(qdot, 0.0, 0.0)
-        if not self.use_damped and U is not None and step.alphas is not None:
-            damped = step.alphas > 0.0
-            if damped.any():
-                qn = without_directions(qn, J_used, U[:, damped])
+        alphas = step.alphas
+        if not self.use_damped and U is not None and alphas is not None:
+            if np.count_nonzero(alphas):
+                qn = without_directions(qn, J_used, U[:, alphas > 0.0])
+        # a non-finite q̇ₙ (a broken model) adds nothing: fit_posture checks ‖q̇ₙ‖²
         return fit_posture(qdot, qn, g_norm, self.max_speed, bound, box[0], box[1])

@@ -21,8 +21,12 @@ either, so the costs are measured interleaved, same cache state):
 ``--walk``: a minute of seeded mean-reverting random twists (Ornstein-Uhlenbeck on the tip
 velocity, pulled back to the start so that the tip stays in the workspace) on each arm, with
 and without: the smallest distance to a joint limit [rad] and the smallest σ_min [m/rad] over
-the run, and the choice of item 2: the posture with and without the filter's damped
-directions (``posture_uses_damped``), its task motion added.
+the run, with the posture off, on, and on with the filter's damped directions used.
+
+Always: the choice of item 2 where the filter does damp, the Panda's singular paths of
+:mod:`benchmarks.tracking` (6 axes) at the derived bound and at 6.25 rad/m
+(:func:`singular_paths`): the posture off, on (damped directions removed, the default) and on
+with them used (``posture_uses_damped``): the task motion it adds, error and final tip error.
 """
 
 from __future__ import annotations
@@ -32,7 +36,8 @@ from dataclasses import dataclass, replace
 import math
 import time
 
-from benchmarks import robots
+from benchmarks import robots, tracking
+from benchmarks.peer import _into_limits, _twist, KP
 import numpy as np
 import pinocchio as pin
 from singular_filter.core.controller import TeleopController
@@ -59,9 +64,12 @@ class Run:
     times: list = None
 
 
-def configs(kin, axes: str, gain: float | None = None):
+def configs(kin, axes: str, gain: float | None = None, bound: float | None = None):
     """Return (off, on) controller configs: the node's defaults with the objective off / on."""
-    base = build_config({'task_axes': axes}, kin)
+    params = {'task_axes': axes}
+    if bound is not None:
+        params['max_joint_speed_ratio'] = bound
+    base = build_config(params, kin)
     on = replace(base, posture=True)
     if gain is not None:
         on = replace(on, posture_gain=gain)
@@ -235,6 +243,76 @@ def walk_table(rows: list[dict]) -> str:
     return '\n'.join(lines)
 
 
+SINGULAR_PATHS = (tracking.panda_wrist, tracking.panda_elbow)
+
+
+def singular_paths(rate: float = RATE_HZ, bound: float | None = None) -> list[dict]:
+    """
+    Measure the damped-direction choice where the filter damps: the Panda's singular paths.
+
+    :mod:`benchmarks.tracking`'s wrist and elbow paths with the twist law of
+    :mod:`benchmarks.peer` (k_p = 0.5, waypoints one period apart), 6 axes on 7 joints, the
+    posture off, on (damped directions removed) and on with them used. Per setting: the
+    share of cycles damped (α > 0), the task motion the posture added (peak over the damped
+    cycles, against a twin controller without it at the same q), the mean error eq. 37, the
+    final tip position error, the smallest σ_min. ``bound``: the node's
+    ``max_joint_speed_ratio`` [rad/m] (None: derived from the arm, the default).
+    """
+    kin = robots.load('panda')
+    off, on = configs(kin, 'vx,vy,vz,wx,wy,wz', bound=bound)
+    settings = (('off', off), ('on', on),
+                ('on, damped directions used', replace(on, posture_uses_damped=True)))
+    period = 1.0 / rate
+    rows = []
+    for make in SINGULAR_PATHS:
+        traj = make(kin)
+        for label, cfg in settings:
+            ctrl, twin = TeleopController(kin, cfg), TeleopController(kin, off)
+            q = _into_limits(kin, traj.q0)
+            damped, leak, errors, sigma, speed = 0, [0.0], [], math.inf, 0.0
+            for k in range(len(traj.positions) - 1):
+                R, p = kin.forward(q)
+                v, w = _twist(traj, k, R, p, KP, rate)
+                twist = np.r_[v, w]
+                # twist_checked, as benchmarks.peer: eq. 36's feedback is no operator input
+                out = ctrl.update(q, twist, period=period, twist_checked=True)
+                J = cfg.task.select(kin.jacobian(q))
+                xn = float(np.linalg.norm(out.task_command))
+                is_damped = bool(np.count_nonzero(out.step.alphas)) or out.step.lam > 0.0
+                damped += is_damped
+                if label != 'off' and xn > 0.0:
+                    plain = twin.update(q, twist, period=period, twist_checked=True).qdot
+                    if is_damped:
+                        leak.append(float(np.linalg.norm(J @ (out.qdot - plain))) / xn)
+                errors.append(out.tracking_error)
+                sigma = min(sigma, float(np.linalg.svd(J, compute_uv=False)[-1]))
+                speed = max(speed, out.posture_speed)
+                q = q + out.qdot * period
+            final = 1e3 * float(np.linalg.norm(kin.forward(q)[1] - traj.positions[-1]))
+            rows.append({'path': traj.name, 'bound': cfg.solver.qdot_max, 'posture': label,
+                         'damped': damped / (len(traj.positions) - 1), 'leak': max(leak),
+                         'error': float(np.mean(errors)), 'final_mm': final, 'sigma': sigma,
+                         'posture_speed': speed})
+    return rows
+
+
+def singular_table(rows: list[dict]) -> str:
+    """Return the singular-path rows as a markdown table."""
+    lines = ['| path, bound [rad/m] | posture | cycles damped | task motion added, peak over '
+             'damped cycles | mean error eq. 37 | final tip error [mm] | smallest σ_min | '
+             'peak ‖q̇ₙ‖ |',
+             '|' + '---|' * 8]
+    for r in rows:
+        added = '—' if r['posture'] == 'off' else f"{r['leak']:.2e}"
+        lines.append(
+            f"| {r['path']}, {r['bound']:.3g} | {r['posture']} | "
+            f"{100 * r['damped']:.0f} % | {added} | "
+            f"{100 * r['error']:.3f} % | {r['final_mm']:.3f} | {r['sigma']:.4f} | "
+            f"{r['posture_speed']:.3f} |"
+        )
+    return '\n'.join(lines)
+
+
 def main(argv=None) -> int:
     """Print the drift tables (one per gain), the costs and, with --walk, the walk table."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[1])
@@ -252,6 +330,9 @@ def main(argv=None) -> int:
         print(f'## drift, {args.loops} loops of the 10 cm square at 5 cm/s, {label}\n')
         print(drift_table(rows, args.loops))
         print('\ncost per cycle (median, interleaved):\n' + cost_ratios(rows) + '\n')
+    print("## the damped directions: the Panda's singular paths, 6 axes\n")
+    rows = singular_paths(args.rate) + singular_paths(args.rate, bound=6.25)
+    print(singular_table(rows) + '\n')
     if args.walk:
         rows = []
         for name, axes in CASES:

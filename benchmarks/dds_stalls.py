@@ -48,10 +48,10 @@ from benchmarks.node_loop import _cpu_seconds, FILTER_MODULE
 from benchmarks.processes import node_command, node_env, stop
 from benchmarks.watchdog_load import false_stale, Gaps, set_realtime
 import numpy as np
-from singular_filter.ros.dds_profile import DEFAULT, UDP_LOOPBACK
+from singular_filter.ros.dds_profile import FASTDDS_DEFAULTS, UDP_LOOPBACK
 
 DOMAIN_ID = int(os.environ.get('SINGULAR_FILTER_BENCH_DOMAIN', '63'))
-TRANSPORTS = {'default (SHM + UDP)': DEFAULT, 'UDP loopback profile': UDP_LOOPBACK}
+TRANSPORTS = {'default (SHM + UDP)': FASTDDS_DEFAULTS, 'UDP loopback profile': UDP_LOOPBACK}
 SCENARIOS = ('probes', 'frozen')
 PROBE = (
     'import rclpy, time\n'

@@ -9,11 +9,11 @@ nobody asked for: the filter misjudged, or the simulator's stream really stalled
 ``benchmarks.dds_stalls`` tells apart) and deferred cycles are not statuses (nothing is
 published then).
 
-Each run uses the demo's ``--dds`` transport; ``--dds udp_loopback default`` interleaves both
-(the default transport's shared memory stalls the simulator when the teleop starts).
+Each run uses the demo's ``--dds`` transport; ``--dds auto fastdds_defaults`` interleaves both
+(Fast DDS's shared memory stalls the simulator when the teleop starts).
 
 ``python -m benchmarks.demo_stops [--runs 10] [--speedup 2] [--trees base=/tmp/base]
-[--dds udp_loopback default]``
+[--dds auto fastdds_defaults]``
 """
 
 from __future__ import annotations
@@ -26,12 +26,12 @@ import subprocess
 import sys
 import tempfile
 
-from singular_filter.ros.dds_profile import MODES, UDP_LOOPBACK
+from singular_filter.ros.dds_profile import AUTO, MODES
 
 REPO = Path(__file__).resolve().parents[1]
 
 
-def run_once(tree: Path, speedup: float, domain: int, dds: str = UDP_LOOPBACK) -> dict:
+def run_once(tree: Path, speedup: float, domain: int, dds: str = AUTO) -> dict:
     """Run the demo once from `tree`; return its summary."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / 'summary.json'
@@ -65,9 +65,7 @@ def main(argv=None) -> int:
     ap.add_argument('--speedup', type=float, default=1.0)
     ap.add_argument('--domain', type=int, default=66)
     ap.add_argument('--trees', nargs='*', default=[])
-    ap.add_argument(
-        '--dds', nargs='+', default=[UDP_LOOPBACK], choices=MODES
-    )
+    ap.add_argument('--dds', nargs='+', default=[AUTO], choices=MODES)
     args = ap.parse_args(argv)
     trees = [('this tree', REPO)] + [
         (t.split('=', 1)[0], Path(t.split('=', 1)[1])) for t in args.trees

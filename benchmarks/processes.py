@@ -19,15 +19,18 @@ from singular_filter.ros import dds_profile
 REPO = Path(__file__).resolve().parents[1]
 
 
-def node_env(domain_id: int, tree: Path = REPO, dds: str = dds_profile.DEFAULT) -> dict:
+def node_env(
+    domain_id: int, tree: Path = REPO, dds: str = dds_profile.FASTDDS_DEFAULTS
+) -> dict:
     """
     Return this process's environment for a node on ``domain_id`` run from ``tree``.
 
-    ``dds`` is the transport (`dds_profile.MODES`). A Fast DDS profile file of the caller's
-    is not passed on: the benchmarks compare Fast DDS's own transports.
+    ``dds`` is the transport (`dds_profile.MODES`). A Fast DDS profile file or transport
+    setting of the caller's is not passed on: the benchmarks compare Fast DDS's own transports.
     """
     env = dict(os.environ)
     env.pop('FASTRTPS_DEFAULT_PROFILES_FILE', None)
+    env.pop('FASTDDS_BUILTIN_TRANSPORTS', None)
     env.update(
         ROS_DOMAIN_ID=str(domain_id),
         ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
@@ -46,7 +49,11 @@ def node_command(module: str, params: dict) -> list[str]:
 
 
 def spawn(
-    args: list[str], log: Path, domain_id: int, tree: Path = REPO, dds: str = dds_profile.DEFAULT
+    args: list[str],
+    log: Path,
+    domain_id: int,
+    tree: Path = REPO,
+    dds: str = dds_profile.FASTDDS_DEFAULTS,
 ) -> subprocess.Popen:
     """Start ``args`` with its output (both streams) in ``log``, on transport ``dds``."""
     return subprocess.Popen(

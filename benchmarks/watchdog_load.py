@@ -36,11 +36,11 @@ not scheduled, the case the watchdog must not call a stale joint state. ``--busy
 sets the busy processes' niceness (negative: they outrank the nodes, so the filter is not
 scheduled for longer).
 
-``--dds default udp_loopback`` runs every phase with Fast DDS's shared memory and again with
-``config/fastdds_udp_loopback.xml`` (UDP only), interleaved.
+``--dds fastdds_defaults udp_loopback`` runs every phase with Fast DDS's shared memory and
+again with ``config/fastdds_udp_loopback.xml`` (UDP only), interleaved.
 
 ``python -m benchmarks.watchdog_load [--window S] [--phases idle load load_rt]
-[--dds default udp_loopback]`` (as root, for SCHED_FIFO). ``SINGULAR_FILTER_BENCH_DOMAIN``
+[--dds fastdds_defaults udp_loopback]`` (as root, for SCHED_FIFO). ``SINGULAR_FILTER_BENCH_DOMAIN``
 sets the ROS domain (default 64).
 """
 
@@ -73,11 +73,19 @@ PAUSE = 0.15  # [s] the filter is frozen this long once a second in the paused p
 BUSY_NICE = 0  # niceness of the busy processes (negative: they outrank the nodes)
 
 
-def _spawn(args: list[str], log: Path, tree: Path = REPO, dds: str = 'default'):
+def _spawn(
+    args: list[str], log: Path, tree: Path = REPO, dds: str = dds_profile.FASTDDS_DEFAULTS
+):
     return spawn(args, log, DOMAIN_ID, tree, dds)
 
 
-def _node(module: str, params: dict, log: Path, tree: Path = REPO, dds: str = 'default'):
+def _node(
+    module: str,
+    params: dict,
+    log: Path,
+    tree: Path = REPO,
+    dds: str = dds_profile.FASTDDS_DEFAULTS,
+):
     return _spawn(node_command(module, params), log, tree, dds)
 
 
@@ -248,7 +256,7 @@ def run_phase(
     logdir: Path,
     busy_nice: int = BUSY_NICE,
     tree: Path = REPO,
-    dds: str = 'default',
+    dds: str = dds_profile.FASTDDS_DEFAULTS,
 ) -> Phase:
     """
     Start everything, run one phase, stop everything, return its figures.
@@ -401,7 +409,7 @@ def main(argv=None) -> int:
         '--dds',
         nargs='+',
         choices=dds_profile.MODES,
-        default=[dds_profile.DEFAULT],
+        default=[dds_profile.FASTDDS_DEFAULTS],
         help="every process's DDS transport, interleaved if several (udp_loopback: "
         'config/fastdds_udp_loopback.xml)',
     )

@@ -10,14 +10,17 @@ The filter subscribes ``cmd_vel`` (teleop) and ``joint_states`` (the joint_state
 and publishes its joint speeds on ``/<controller>/commands``, the topic of a
 JointGroupVelocityController whose ``joints`` are the filter's ``joint_names``. On Ctrl-C it
 sends a zero command before it exits (that controller holds its last command forever).
+``dds`` (default ``auto``) keeps the node off Fast DDS's shared memory, whose stalls README
+"DDS transport" measures; a driver that is not started here needs the same setting there.
 ``ros2 launch singular_filter filter.launch.py --show-args`` lists the arguments.
 """
 
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.actions import DeclareLaunchArgument, LogInfo, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
+from singular_filter.ros import dds_profile
 
 PACKAGE = 'singular_filter'
 
@@ -38,7 +41,11 @@ def launch_filter(context):
     }
     if overrides:
         parameters.append(overrides)
+    # the environment the node inherits: the user's settings in it win
+    dds = LaunchConfiguration('dds').perform(context)
+    dds_env, transport = dds_profile.changes(dds, dict(context.environment))
     return [
+        LogInfo(msg=f'DDS transport: {transport}'),
         Node(
             package=PACKAGE,
             executable='filter_node',
@@ -47,6 +54,7 @@ def launch_filter(context):
             parameters=parameters,
             remappings=[('commands', f'/{controller}/commands')],
             ros_arguments=['--log-level', LaunchConfiguration('log_level').perform(context)],
+            additional_env=dds_env,
         )
     ]
 
@@ -83,6 +91,12 @@ def generate_launch_description():
                 'log_level',
                 default_value='info',
                 description='Log level of the node (debug, info, warn, error, fatal).',
+            ),
+            DeclareLaunchArgument(
+                'dds',
+                default_value=dds_profile.AUTO,
+                choices=list(dds_profile.MODES),
+                description=dds_profile.DESCRIPTION,
             ),
             OpaqueFunction(function=launch_filter),
         ]

@@ -7,9 +7,10 @@ Launch the singular_filter node driving the joint simulator: an arm to teleopera
         params_file:=/path/to/arm.yaml
 
 then, in another terminal, ``ros2 run teleop_twist_keyboard teleop_twist_keyboard``.
-``dds:=udp_loopback`` runs both nodes on ``config/fastdds_udp_loopback.xml`` (UDP on this
-machine, no shared memory: Fast DDS's shared memory can stall their publishing, README "DDS
-transport").
+Both nodes run without Fast DDS's shared memory, which stalls their publishing whenever a
+process joins the graph (README "DDS transport"): ``dds:=auto`` (the default) is UDP, on
+this machine only under ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``; your own RMW or Fast DDS
+settings win (``singular_filter/ros/dds_profile.py``).
 ``ros2 launch singular_filter sim.launch.py --show-args`` lists the arguments.
 
 The filter reads ``params_file`` (by default the shipped ``config/<robot_model>.yaml`` of a
@@ -22,11 +23,12 @@ params file, so that ``commands`` and ``joint_states`` mean the same joints to b
 import os
 
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.actions import DeclareLaunchArgument, LogInfo, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
 from launch_ros.substitutions import FindPackageShare
+from singular_filter.ros import dds_profile
 import yaml
 
 PACKAGE = 'singular_filter'
@@ -34,8 +36,6 @@ FILTER_NODE = 'singular_filter'
 DEFAULT_MODEL = 'puma560'
 #: filter parameters the simulator must share, so both nodes mean the same joints
 SHARED = ('robot_model', 'robot_description', 'base_frame', 'tip_frame', 'joint_names')
-DDS_CHOICES = ('default', 'udp_loopback')
-DDS_PROFILE = 'fastdds_udp_loopback.xml'
 
 
 def filter_section(params_file):
@@ -66,20 +66,6 @@ def default_params_file(context, model):
     return path if os.path.isfile(path) else ''
 
 
-def udp_loopback_env(context):
-    """
-    Return the environment that puts a node on the package's UDP-loopback Fast DDS profile.
-
-    The discovery range must be SYSTEM_DEFAULT: under LOCALHOST, rmw_fastrtps adds shared
-    memory back whatever the profile says (singular_filter/ros/dds_profile.py, the same rule).
-    """
-    share = FindPackageShare(PACKAGE).perform(context)
-    return {
-        'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SYSTEM_DEFAULT',
-        'FASTRTPS_DEFAULT_PROFILES_FILE': os.path.join(share, 'config', DDS_PROFILE),
-    }
-
-
 def launch_nodes(context):
     """Resolve the arguments and return the two nodes."""
     model = LaunchConfiguration('robot_model').perform(context)
@@ -103,8 +89,10 @@ def launch_nodes(context):
         if frame in shared:
             shared[frame] = ParameterValue(str(shared[frame]), value_type=str)
     ros_args = ['--log-level', log_level]
-    env = udp_loopback_env(context) if dds == 'udp_loopback' else {}
+    # the environment the nodes inherit: the user's settings in it win
+    env, transport = dds_profile.changes(dds, dict(context.environment))
     return [
+        LogInfo(msg=f'DDS transport: {transport}'),
         Node(
             package=PACKAGE,
             executable='filter_node',
@@ -154,11 +142,9 @@ def generate_launch_description():
             ),
             DeclareLaunchArgument(
                 'dds',
-                default_value='default',
-                choices=list(DDS_CHOICES),
-                description='DDS transport of both nodes: default (your environment) or '
-                'udp_loopback (config/fastdds_udp_loopback.xml: UDP on this machine, no '
-                'shared memory, whose stalls README "DDS transport" measures).',
+                default_value=dds_profile.AUTO,
+                choices=list(dds_profile.MODES),
+                description=dds_profile.DESCRIPTION,
             ),
             OpaqueFunction(function=launch_nodes),
         ]

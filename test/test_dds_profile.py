@@ -68,42 +68,134 @@ def test_environment_switches_the_range_and_names_the_profile():
 
 
 @pytest.mark.parametrize(
+    'given, expected',
+    [
+        ({}, {'FASTDDS_BUILTIN_TRANSPORTS': 'UDPv4'}),
+        ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'}, {'FASTDDS_BUILTIN_TRANSPORTS': 'UDPv4'}),
+        (
+            {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SYSTEM_DEFAULT'},
+            {'FASTDDS_BUILTIN_TRANSPORTS': 'UDPv4'},
+        ),
+        ({'RMW_IMPLEMENTATION': 'rmw_fastrtps_cpp'}, {'FASTDDS_BUILTIN_TRANSPORTS': 'UDPv4'}),
+        (
+            {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'},
+            {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SYSTEM_DEFAULT', 'FASTRTPS_DEFAULT_PROFILES_FILE': ''},
+        ),
+        (
+            {'ROS_LOCALHOST_ONLY': '1'},
+            {
+                'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SYSTEM_DEFAULT',
+                'ROS_LOCALHOST_ONLY': '0',
+                'FASTRTPS_DEFAULT_PROFILES_FILE': '',
+            },
+        ),
+        ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'OFF'}, {}),
+    ],
+    ids=['unset', 'SUBNET', 'SYSTEM_DEFAULT', 'Fast DDS named', 'LOCALHOST', 'LOCALHOST_ONLY', 'OFF'],
+)
+def test_auto_keeps_the_range_without_shared_memory(given, expected, tmp_path):
+    """
+    Keep the user's range without shared memory: UDP everywhere, or the loopback profile.
+
+    Under LOCALHOST (or the deprecated ROS_LOCALHOST_ONLY=1) only the loopback profile with
+    the range switched removes shared memory; OFF has nothing to discover and is left as it is.
+    """
+    if 'FASTRTPS_DEFAULT_PROFILES_FILE' in expected:
+        expected['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(dds_profile.profile_path())
+    changed, what = dds_profile.changes(dds_profile.AUTO, given, tmp_path)
+    assert changed == expected
+    assert what
+
+
+@pytest.mark.parametrize('mode', dds_profile.MODES)
+@pytest.mark.parametrize(
     'given',
     [
         {'RMW_IMPLEMENTATION': 'rmw_cyclonedds_cpp'},
         {'FASTRTPS_DEFAULT_PROFILES_FILE': '/etc/my_profile.xml'},
+        {'FASTDDS_BUILTIN_TRANSPORTS': 'SHM'},
+        {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'ROS_STATIC_PEERS': '192.168.0.7'},
     ],
-    ids=['other RMW', 'own profile'],
+    ids=['other RMW', 'own profile', 'own transports', 'static peers under LOCALHOST'],
 )
-def test_a_users_own_dds_configuration_is_left_alone(given):
-    """Another RMW or a profile file of the user's: the environment is returned unchanged."""
+def test_a_users_own_dds_configuration_is_left_alone(given, mode, tmp_path):
+    """Another RMW, a profile, transports or static peers of the user's: nothing changes."""
     env = {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', **given}
-    out, what = dds_profile.udp_loopback_environment(env)
+    out, what = dds_profile.environment(mode, env, tmp_path)
     assert out == env
     assert what
 
 
-def test_two_processes_with_the_profile_find_each_other_without_shared_memory():
-    """Two participants on the profile hear each other, and neither runs a shared-memory thread."""
-    env, _ = dds_profile.udp_loopback_environment(dict(os.environ))
-    procs = [
-        subprocess.Popen(
+@pytest.mark.parametrize('mode', dds_profile.MODES)
+@pytest.mark.parametrize('discovery_range', ['SUBNET', 'LOCALHOST'])
+def test_a_profile_file_in_the_working_directory_is_left_alone(mode, discovery_range, tmp_path):
+    """Fast DDS loads DEFAULT_FASTRTPS_PROFILES.xml from the working directory: it wins."""
+    (tmp_path / dds_profile.CWD_PROFILE).write_text('<profiles/>')
+    env = {'ROS_AUTOMATIC_DISCOVERY_RANGE': discovery_range}
+    assert dds_profile.changes(mode, env, tmp_path)[0] == {}
+    assert dds_profile.changes(dds_profile.AUTO, env, tmp_path.parent)[0] != {}
+
+
+def test_an_unknown_transport_is_refused():
+    """A name that is not one of MODES is an error naming the choices, not a silent default."""
+    with pytest.raises(ValueError, match='udp_loopback'):
+        dds_profile.environment('shm', {})
+
+
+def _peers(envs: dict[str, dict]) -> dict[str, tuple[set[str], list[str]]]:
+    """Run a `_PEER` per name at once; return, per name, the names it heard and its threads."""
+    procs = {
+        name: subprocess.Popen(
             [sys.executable, '-c', _PEER, name, '30'],
             env=env,
             stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT,
             text=True,
         )
-        for name in ('a', 'b')
-    ]
-    outputs = [p.communicate(timeout=60)[0] for p in procs]
-    for proc, out in zip(procs, outputs):
+        for name, env in envs.items()
+    }
+    found = {}
+    for name, proc in procs.items():
+        out = proc.communicate(timeout=60)[0]
         assert proc.returncode == 0, out
         lines = dict(line.split(' ', 1) for line in out.splitlines() if ' ' in line)
-        assert lines.get('heard') == 'a,b', out
-        threads = lines['threads'].split(',')
-        assert any(t.startswith('dds.udp') for t in threads), threads
-        assert not any(t.startswith('dds.shm') for t in threads), threads
+        found[name] = (set(lines.get('heard', '').split(',')), lines['threads'].split(','))
+    return found
+
+
+def _no_shared_memory(threads: list[str]) -> bool:
+    return any(t.startswith('dds.udp') for t in threads) and not any(
+        t.startswith('dds.shm') for t in threads
+    )
+
+
+def test_two_processes_with_the_profile_find_each_other_without_shared_memory():
+    """Two participants on the profile hear each other, and neither runs a shared-memory thread."""
+    env, _ = dds_profile.udp_loopback_environment(dict(os.environ))
+    for heard, threads in _peers({'a': env, 'b': env}).values():
+        assert heard == {'a', 'b'}
+        assert _no_shared_memory(threads), threads
+
+
+@pytest.mark.parametrize('discovery_range', ['SUBNET', 'LOCALHOST'])
+def test_auto_has_no_shared_memory_and_talks_with_fast_dds_defaults(discovery_range):
+    """
+    On ``auto``, no shared-memory thread in either range, and talk with Fast DDS's defaults.
+
+    The other participant is a user's ``ros2`` tool or teleop: same range, defaults; each
+    hears the other.
+    """
+    user = {
+        k: v
+        for k, v in os.environ.items()
+        if k not in ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_BUILTIN_TRANSPORTS')
+    }
+    user['ROS_AUTOMATIC_DISCOVERY_RANGE'] = discovery_range
+    ours, _ = dds_profile.environment(dds_profile.AUTO, user)
+    found = _peers({'a': ours, 'b': user})
+    assert found['a'][0] == found['b'][0] == {'a', 'b'}
+    assert _no_shared_memory(found['a'][1]), found['a'][1]
+    assert not _no_shared_memory(found['b'][1])  # the user's side keeps Fast DDS's defaults
 
 
 def test_without_the_range_switch_rmw_adds_shared_memory_back():

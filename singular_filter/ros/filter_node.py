@@ -55,6 +55,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist, TwistStamped
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -71,7 +72,7 @@ from singular_filter.core.validation import (
     resolve_frame,
 )
 from singular_filter.core.watchdog import Freshness, JointStateWatchdog
-from singular_filter.ros import filter_config, filter_params, scheduling
+from singular_filter.ros import filter_config, filter_params, graph_joins, scheduling
 from singular_filter.ros.declare import (
     coerce_integers,
     declare_checked,
@@ -170,6 +171,8 @@ class FilterNode(Node):
         self._last_warn: dict[str, float] = {}
         self._period_worst: Tick | None = None
         self._blind = False  # True after a stale joint state, until the next computed cycle
+        self._joins = graph_joins.JoinWatch()
+        self._stale_onset: float | None = None  # monotonic [s], until its cause is judged
         self._mapper = JointStateMapper(self.joint_names)
         self._watch = JointStateWatchdog(values['joint_state_timeout'], 1.0 / values['rate_hz'])
         self._deferred = False  # a cycle waits for the joint state queued behind it
@@ -207,6 +210,10 @@ class FilterNode(Node):
         self._diag_timer = self.create_timer(
             values['diagnostics_period'], self._publish_diagnostics
         )
+        # wall time: nodes join in real time, also while a simulated clock is paused
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(graph_joins.POLL_PERIOD, self._poll_graph, clock=steady)
+        self._poll_graph()  # the baseline: who was there first did not join
 
         self.add_pre_set_parameters_callback(coerce_integers(filter_params.SPEC_BY_NAME))
         self.add_on_set_parameters_callback(self._check_parameters)
@@ -317,6 +324,32 @@ class FilterNode(Node):
         if now - self._last_warn.get(key, -math.inf) >= _THROTTLE_S or now < self._last_warn[key]:
             self._last_warn[key] = now
             self.get_logger().warning(text)
+
+    def _poll_graph(self, now: float | None = None) -> None:
+        """
+        Date the nodes that join; name a join as the cause of a stale joint state near it.
+
+        Reported once per stale episode, throttled: the stall sits in the joint_states
+        publisher (the driver), so the warning says what to set there (graph_joins.advice).
+        """
+        now = time.monotonic() if now is None else now
+        self._joins.observe(now, graph_joins.full_names(self.get_node_names_and_namespaces()))
+        onset = self._stale_onset
+        if onset is None:
+            return
+        joined = self._joins.joined_near(onset)
+        if joined:
+            self._stale_onset = None
+            topic = self.resolve_topic_name('joint_states')
+            infos = self.get_publishers_info_by_topic(topic)
+            publishers = graph_joins.full_names((i.node_name, i.node_namespace) for i in infos)
+            self._warn(
+                'joint_state_stale_join',
+                f'the stale {topic} came as {", ".join(joined)} joined the ROS graph: '
+                + graph_joins.advice(sorted(set(publishers))),
+            )
+        elif now - onset > graph_joins.COINCIDENCE:
+            self._stale_onset = None  # no join near it: the publisher stopped for itself
 
     def _store_twist(self, linear, angular, frame: str, now: float) -> None:
         v = self.values
@@ -438,6 +471,8 @@ class FilterNode(Node):
             return None
         if verdict.freshness is Freshness.STALE:
             self.counters.stale_joint_state_cycles += 1
+            if not self._blind:  # the onset: _poll_graph judges whether a join caused it
+                self._stale_onset = time.monotonic()
             self._blind = True
             status = Status.JOINT_STATE_STALE
             missed = f', about {verdict.missed} missed' if verdict.missed >= 0 else ''

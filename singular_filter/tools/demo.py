@@ -123,12 +123,13 @@ def parse_args(argv=None) -> argparse.Namespace:
     )
     p.add_argument(
         '--dds',
-        default=dds_profile.UDP_LOOPBACK,
+        default=dds_profile.AUTO,
         choices=dds_profile.MODES,
-        help='Fast DDS transport of every process of the demo: udp_loopback (default) is '
-        'config/fastdds_udp_loopback.xml, UDP on this machine without shared memory, whose '
-        'port set-up stalls publishers when a process starts (README, "DDS transport"); '
-        "default is Fast DDS's shared memory and UDP",
+        help='Fast DDS transport of every process of the demo: auto (default), under the '
+        "demo's localhost discovery, is udp_loopback, config/fastdds_udp_loopback.xml: UDP "
+        'on this machine without shared memory, whose port set-up stalls publishers when a '
+        'process starts (README, "DDS transport"); fastdds_defaults is shared memory and UDP; '
+        'your own RMW or Fast DDS settings win',
     )
     p.add_argument('--no-plot', action='store_true', help='skip the PNG')
     p.add_argument(

@@ -1,0 +1,66 @@
+"""
+Which nodes joined the ROS graph lately: the likely cause of a stale joint state, for its report.
+
+Fast DDS's shared-memory transport (the default of Jazzy's rmw_fastrtps_cpp) makes a running
+publisher wait while it opens the port of a participant that is starting: a driver's
+``joint_states`` stop for a third of a second whenever someone runs ``ros2 topic echo``,
+``ros2 node list`` or rqt (README, "DDS transport"). The filter cannot prevent that in a
+process that is not its own, but it can say so: `JoinWatch` dates the nodes that appear in the
+graph, and a stale joint state within `COINCIDENCE` s of one is reported with its cause and
+the fix (`advice`). Wall time (monotonic), not the node clock: joins happen in real time,
+also while a simulated clock is paused.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+#: s between polls of the node's graph (a poll reads the local graph cache: a few us)
+POLL_PERIOD = 0.5
+#: s either side of a stale joint state's onset within which a join counts as its likely
+#: cause: the stall begins at discovery, the joined node's name may arrive a little later,
+#: and polls are POLL_PERIOD apart
+COINCIDENCE = 1.5
+
+
+def full_names(names_and_namespaces) -> list[str]:
+    """Return ``/namespace/name`` for each ``(name, namespace)``, as ``ros2 node list`` does."""
+    return [f'{ns.rstrip("/")}/{name}' for name, ns in names_and_namespaces]
+
+
+def advice(publishers: list[str]) -> str:
+    """Return what to set, naming the ``joint_states`` publishers (or the driver)."""
+    who = ', '.join(publishers) if publishers else 'the joint_states publisher (the driver)'
+    return (
+        f"Fast DDS's shared-memory transport makes a publisher wait while it opens a new "
+        f"participant's port. Run {who} without shared memory: FASTDDS_BUILTIN_TRANSPORTS=UDPv4 "
+        'in its environment, or under ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST '
+        'ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT and FASTRTPS_DEFAULT_PROFILES_FILE='
+        'share/singular_filter/config/fastdds_udp_loopback.xml (README, "DDS transport")'
+    )
+
+
+class JoinWatch:
+    """
+    The graph's nodes as last polled, and when each newcomer was first seen.
+
+    The first poll is the baseline: what was there before this node started is not a join.
+    """
+
+    def __init__(self, keep: float = 10.0) -> None:
+        self._known: set[str] | None = None
+        self._joins: deque[tuple[float, str]] = deque()
+        self._keep = keep  # s a join is remembered
+
+    def observe(self, now: float, names) -> None:
+        """Record the fully qualified node ``names`` in the graph at ``now`` [s]."""
+        names = set(names)
+        if self._known is not None:
+            self._joins.extend((now, name) for name in sorted(names - self._known))
+        self._known = names
+        while self._joins and self._joins[0][0] < now - self._keep:
+            self._joins.popleft()
+
+    def joined_near(self, t: float, window: float = COINCIDENCE) -> list[str]:
+        """Return the nodes first seen within ``window`` s of ``t``, oldest first."""
+        return [name for seen, name in self._joins if abs(seen - t) <= window]

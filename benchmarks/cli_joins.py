@@ -16,8 +16,8 @@ look caused), and how many CLI calls got their answer.
 
 Needs the real ``ros2`` (ros2-tools or a ROS 2 installation) and colcon: the package is built
 into ``--logs``/ws once, as a user's workspace. ``python -m benchmarks.cli_joins [--target
-launch demo] [--dds auto fastdds_defaults udp udp_loopback] [--ranges SUBNET LOCALHOST]
-[--joins 20] [--every 1.5] [--repeats 1]``
+launch demo] [--dds auto fastdds_defaults udp udp_loopback udp_profile] [--ranges SUBNET
+LOCALHOST] [--joins 20] [--every 1.5] [--repeats 1]`` (``udp_profile``: `UDP_PROFILE`).
 """
 
 from __future__ import annotations
@@ -38,8 +38,31 @@ from singular_filter.core.status import FILTER_STATE_FIELDS, Status  # noqa: E40
 from singular_filter.ros import dds_profile  # noqa: E402
 
 TARGETS = ('launch', 'demo')
+#: a candidate measured beside `dds_profile.MODES` (launch only): an XML profile with UDPv4
+#: on every interface and no built-in transports, the alternative to
+#: FASTDDS_BUILTIN_TRANSPORTS=UDPv4 (``udp``) for keeping remote discovery
+UDP_PROFILE = 'udp_profile'
+UDP_PROFILE_XML = """<?xml version="1.0" encoding="UTF-8" ?>
+<profiles xmlns="http://www.eprosima.com">
+  <transport_descriptors>
+    <transport_descriptor>
+      <transport_id>udp_all</transport_id>
+      <type>UDPv4</type>
+    </transport_descriptor>
+  </transport_descriptors>
+  <participant profile_name="udp_all" is_default_profile="true">
+    <rtps>
+      <useBuiltinTransports>false</useBuiltinTransports>
+      <userTransports>
+        <transport_id>udp_all</transport_id>
+      </userTransports>
+    </rtps>
+  </participant>
+</profiles>
+"""
 RANGES = ('SUBNET', 'LOCALHOST')
 STATUS = FILTER_STATE_FIELDS.index('status')
+QDOT_NORM = FILTER_STATE_FIELDS.index('qdot_norm')
 STATE_TOPIC = '/singular_filter/filter_state'
 _FAST_DDS_SETTINGS = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_BUILTIN_TRANSPORTS')
 _ANSWER = 30.0  # s a CLI call may take on a loaded machine
@@ -53,6 +76,7 @@ class Looked:
     answered: int  # of them, those that got their answer
     stale: int  # JOINT_STATE_STALE cycles from the first join to the end of the last
     cycles: int  # filter_state messages over the same time
+    moving: int  # of them, cycles that sent a non-zero command
     window: float  # s
 
 
@@ -124,14 +148,15 @@ class StaleCount:
         self.states = self.observer.record(Float64MultiArray, STATE_TOPIC)
         if teleop:  # a slow twist, as a teleop on Fast DDS's defaults sends
             twist = Twist()
-            twist.linear.y = 0.02
+            twist.linear.y = 0.005  # 0.2 m in a session: far from the reach
             self.observer.publish_periodically(Twist, '/cmd_vel', 0.05).msg = twist
 
-    def between(self, t0: float, t1: float) -> tuple[int, int]:
-        """Return (JOINT_STATE_STALE cycles, all cycles) heard between ``t0`` and ``t1``."""
+    def between(self, t0: float, t1: float) -> tuple[int, int, int]:
+        """Return the JOINT_STATE_STALE, all and moving cycles heard from ``t0`` to ``t1``."""
         inside = [m for t, m in list(self.states) if t0 <= t <= t1]
         stale = sum(int(m.data[STATUS]) == Status.JOINT_STATE_STALE for m in inside)
-        return stale, len(inside)
+        moving = sum(m.data[QDOT_NORM] > 0.0 for m in inside)  # NaN (not solved) is not
+        return stale, len(inside), moving
 
     def close(self) -> None:
         """Shut the participant down."""
@@ -139,19 +164,30 @@ class StaleCount:
 
 
 def session(
-    target: str, mode: str, env: dict, domain: int, joins: int, every: float, logs: Path
+    target: str, mode: str | None, env: dict, domain: int, joins: int, every: float, logs: Path
 ) -> Looked:
-    """Run ``target`` on transport ``mode``, look at it with the CLI; return what happened."""
+    """
+    Run ``target`` on transport ``mode``, look at it with the CLI; return what happened.
+
+    ``mode`` None: no transport argument, the launch file's or the demo's default.
+    """
     logs.mkdir(parents=True, exist_ok=True)
     counter = StaleCount(domain, env['ROS_AUTOMATIC_DISCOVERY_RANGE'], teleop=target == 'launch')
+    nodes_env = env
+    if mode == UDP_PROFILE:  # the nodes only; the CLI keeps Fast DDS's defaults
+        profile = logs / 'fastdds_udp_all.xml'
+        profile.write_text(UDP_PROFILE_XML)
+        nodes_env = dict(env, FASTRTPS_DEFAULT_PROFILES_FILE=str(profile))
+        mode = dds_profile.FASTDDS_DEFAULTS
     if target == 'launch':
-        args = ['ros2', 'launch', 'singular_filter', 'sim.launch.py', f'dds:={mode}']
+        args = ['ros2', 'launch', 'singular_filter', 'sim.launch.py']
+        args += [f'dds:={mode}'] if mode else []
     else:  # the script played slowly enough to last the joins and the start-up
         speedup = max(0.1, 10.0 / (joins * every + 15.0))
-        args = [sys.executable, '-m', 'singular_filter.tools.demo', '--dds', mode, '--no-plot']
+        args = [sys.executable, '-m', 'singular_filter.tools.demo', '--no-plot']
         args += ['--domain-id', str(domain), '--speedup', f'{speedup:.3f}']
-        args += ['--output', str(logs / 'demo.png')]
-    nodes = Background(args, env, logs / f'{target}.log', cwd=logs)
+        args += ['--output', str(logs / 'demo.png')] + (['--dds', mode] if mode else [])
+    nodes = Background(args, nodes_env, logs / f'{target}.log', cwd=logs)
     try:
         up = wait_until(lambda: len(counter.states) > 50, 60.0)
         assert up, f'no filter_state from {target}:\n{nodes.output()}'
@@ -159,21 +195,22 @@ def session(
         t0 = time.monotonic()
         started, answered = look(env, joins, every, logs)
         t1 = time.monotonic()
-        stale, cycles = counter.between(t0, t1)
+        stale, cycles, moving = counter.between(t0, t1)
         assert nodes.running(), f'{target} ended during the joins:\n{nodes.output()}'
     finally:
         nodes.interrupt(30.0)
         nodes.kill()
         counter.close()
         ros2_cli.run(['ros2', 'daemon', 'stop'], env, 30.0)  # the node list's daemon
-    return Looked(started, answered, stale, cycles, t1 - t0)
+    return Looked(started, answered, stale, cycles, moving, t1 - t0)
 
 
 def main(argv=None) -> int:
     """Command line: see the module docstring."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     ap.add_argument('--target', nargs='+', choices=TARGETS, default=['launch'])
-    ap.add_argument('--dds', nargs='+', choices=dds_profile.MODES, default=list(dds_profile.MODES))
+    choices = [*dds_profile.MODES, UDP_PROFILE]
+    ap.add_argument('--dds', nargs='+', choices=choices, default=list(dds_profile.MODES))
     ap.add_argument('--ranges', nargs='+', choices=RANGES, default=list(RANGES))
     ap.add_argument('--joins', type=int, default=20)
     ap.add_argument('--every', type=float, default=1.5)

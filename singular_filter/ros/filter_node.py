@@ -345,8 +345,8 @@ class FilterNode(Node):
             publishers = graph_joins.full_names((i.node_name, i.node_namespace) for i in infos)
             self._warn(
                 'joint_state_stale_join',
-                f'the stale {topic} came as {", ".join(joined)} joined the ROS graph: '
-                + graph_joins.advice(sorted(set(publishers))),
+                f'the stale {topic} came as {", ".join(joined)} joined the ROS graph, the '
+                'likely cause: ' + graph_joins.advice(sorted(set(publishers))),
             )
         elif now - onset > graph_joins.COINCIDENCE:
             self._stale_onset = None  # no join near it: the publisher stopped for itself

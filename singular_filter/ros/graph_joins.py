@@ -29,14 +29,16 @@ def full_names(names_and_namespaces) -> list[str]:
 
 
 def advice(publishers: list[str]) -> str:
-    """Return what to set, naming the ``joint_states`` publishers (or the driver)."""
+    """Return the likely cause and what to set, naming the ``joint_states`` publishers."""
     who = ', '.join(publishers) if publishers else 'the joint_states publisher (the driver)'
     return (
-        f"Fast DDS's shared-memory transport makes a publisher wait while it opens a new "
-        f"participant's port. Run {who} without shared memory: FASTDDS_BUILTIN_TRANSPORTS=UDPv4 "
-        'in its environment, or under ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST '
-        'ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT and FASTRTPS_DEFAULT_PROFILES_FILE='
-        'share/singular_filter/config/fastdds_udp_loopback.xml (README, "DDS transport")'
+        "on Fast DDS's shared-memory transport (its default) a publisher waits while it opens "
+        f"a new participant's port. If {who} runs on it, run it without shared memory: "
+        'FASTDDS_BUILTIN_TRANSPORTS=UDPv4 in its environment, or, under '
+        'ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT '
+        'with FASTRTPS_DEFAULT_PROFILES_FILE=<share/singular_filter>/config/'
+        'fastdds_udp_loopback.xml (README, "DDS transport"); the launch files do this for '
+        'the nodes they start (dds:=auto)'
     )
 
 

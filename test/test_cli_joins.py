@@ -1,0 +1,43 @@
+"""
+Looking must not stop the arm: the real ros2 CLI joins and leaves beside the package's defaults.
+
+``sim.launch.py`` without arguments (in the user's default discovery range and under
+LOCALHOST) and the demo without ``--dds``, while 20 ``ros2 topic echo --once /joint_states``
+start one every 1.5 s, with ``ros2 node list`` and ``ros2 param get`` among them, all on Fast
+DDS's defaults: no JOINT_STATE_STALE cycle, and the CLI and a teleop on Fast DDS's defaults
+still talk to the nodes. With Fast DDS's shared memory the same looks cost 36-49 stale cycles
+per run (``python -m benchmarks.cli_joins``, README "DDS transport").
+
+About 45 s per case (marked slow); skipped where ``ros2`` is not on PATH.
+"""
+
+from benchmarks import cli_joins
+import pytest
+import ros2_cli
+
+pytestmark = [ros2_cli.requires('ros2', ros2_cli.MISSING_ROS2), pytest.mark.slow]
+
+JOINS, EVERY = 20, 1.5
+RATE_HZ = 250.0  # the shipped configs' rate_hz
+
+
+@pytest.mark.parametrize(
+    'target, discovery_range',
+    [('launch', 'SUBNET'), ('launch', 'LOCALHOST'), ('demo', 'SUBNET')],
+    ids=['sim.launch.py, default range', 'sim.launch.py, LOCALHOST', 'demo, CLI default range'],
+)
+def test_the_cli_joining_and_leaving_never_stops_the_arm(
+    target, discovery_range, colcon_overlay, tmp_path
+):
+    """20 CLI joins at 1.5 s: 0 stale cycles, the loop runs, the CLI and the teleop are heard."""
+    domain = ros2_cli.private_domain_triple()
+    env = cli_joins.user_env(colcon_overlay, domain, discovery_range, tmp_path)
+    looked = cli_joins.session(target, None, env, domain, JOINS, EVERY, tmp_path)
+    assert looked.stale == 0, looked
+    # the filter ran through the window: its cycles were heard at (nearly) its rate
+    assert looked.cycles >= 0.8 * RATE_HZ * looked.window, looked
+    if target == 'launch':  # a teleop on Fast DDS's defaults drove the arm meanwhile
+        assert looked.moving > 0.5 * looked.cycles, looked
+    # the CLI on Fast DDS's defaults got answers (an echo may miss the type on a loaded
+    # machine: ros2 topic echo gives up if discovery takes longer than its wait)
+    assert looked.answered >= looked.joins // 2, looked

@@ -10,9 +10,11 @@ import os
 from pathlib import Path
 import subprocess
 import sys
+import time
 import xml.etree.ElementTree as ET
 
 import pytest
+import ros2_cli
 from singular_filter.ros import dds_profile
 
 REPO = Path(__file__).resolve().parents[1]
@@ -79,7 +81,10 @@ def test_environment_switches_the_range_and_names_the_profile():
         ({'RMW_IMPLEMENTATION': 'rmw_fastrtps_cpp'}, {'FASTDDS_BUILTIN_TRANSPORTS': 'UDPv4'}),
         (
             {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'},
-            {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SYSTEM_DEFAULT', 'FASTRTPS_DEFAULT_PROFILES_FILE': ''},
+            {
+                'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SYSTEM_DEFAULT',
+                'FASTRTPS_DEFAULT_PROFILES_FILE': '',
+            },
         ),
         (
             {'ROS_LOCALHOST_ONLY': '1'},
@@ -91,7 +96,15 @@ def test_environment_switches_the_range_and_names_the_profile():
         ),
         ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'OFF'}, {}),
     ],
-    ids=['unset', 'SUBNET', 'SYSTEM_DEFAULT', 'Fast DDS named', 'LOCALHOST', 'LOCALHOST_ONLY', 'OFF'],
+    ids=[
+        'unset',
+        'SUBNET',
+        'SYSTEM_DEFAULT',
+        'Fast DDS named',
+        'LOCALHOST',
+        'LOCALHOST_ONLY',
+        'OFF',
+    ],
 )
 def test_auto_keeps_the_range_without_shared_memory(given, expected, tmp_path):
     """
@@ -210,3 +223,65 @@ def test_without_the_range_switch_rmw_adds_shared_memory_back():
         timeout=60,
     ).stdout
     assert any(t.startswith('dds.shm') for t in out.split('threads ', 1)[1].split(',')), out
+
+
+_ROS2 = ros2_cli.requires('ros2', ros2_cli.MISSING_ROS2)
+#: a profile a user keeps in the working directory: Fast DDS's built-in transports as they are
+_OWN_CWD_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
+<profiles xmlns="http://www.eprosima.com">
+  <participant profile_name="mine" is_default_profile="true"><rtps/></participant>
+</profiles>
+"""
+
+
+@_ROS2
+def test_filter_launch_keeps_off_shared_memory_unless_the_user_says_otherwise(
+    colcon_overlay, tmp_path
+):
+    """
+    filter.launch.py's default: no shared memory in either range; the user's own settings win.
+
+    The launch file is what a real arm's user starts. Four launches at once, each on its own
+    domain: the default under SUBNET and under LOCALHOST (UDP threads only), and the default
+    beside FASTDDS_BUILTIN_TRANSPORTS=DEFAULT or a DEFAULT_FASTRTPS_PROFILES.xml in the working
+    directory (Fast DDS's shared memory is there: the user's choice was left alone).
+    """
+    first, second = ros2_cli.private_domain_triple(), ros2_cli.private_domain_triple()
+    cases = {
+        'SUBNET': ({}, False),
+        'LOCALHOST': ({}, False),
+        'own transports': ({'FASTDDS_BUILTIN_TRANSPORTS': 'DEFAULT'}, True),
+        'own cwd profile': ({}, True),
+    }
+    share = ros2_cli.package_share(colcon_overlay)
+    launches = {}
+    try:
+        for i, (name, (extra, _)) in enumerate(cases.items()):
+            cwd = tmp_path / name.replace(' ', '_')
+            cwd.mkdir()
+            if name == 'own cwd profile':
+                (cwd / dds_profile.CWD_PROFILE).write_text(_OWN_CWD_PROFILE)
+            domain = (first, first + 1, first + 2, second)[i]
+            env = ros2_cli.ros_environment(colcon_overlay, domain, cwd / 'ros_log')
+            env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST' if name == 'LOCALHOST' else 'SUBNET'
+            env.update(extra)
+            args = ['ros2', 'launch', 'singular_filter', 'filter.launch.py']
+            args.append(f'params_file:={share / "config" / "puma560.yaml"}')
+            launches[name] = ros2_cli.Background(args, env, cwd / 'launch.log', cwd=cwd)
+        for name, (_, shared_memory) in cases.items():
+            launch = launches[name]
+
+            def dds_threads():
+                return [t for t in launch.thread_names('filter_node') if t.startswith('dds.')]
+
+            up = ros2_cli.wait_until(
+                lambda: any(t.startswith('dds.udp') for t in dds_threads()), 60.0
+            )
+            assert up, f'{name}: no filter_node with DDS threads:\n{launch.output()}'
+            time.sleep(0.5)  # the transports are set up together; let every thread start
+            has_shm = any(t.startswith('dds.shm') for t in dds_threads())
+            assert has_shm == shared_memory, (name, dds_threads(), launch.output())
+    finally:
+        for launch in launches.values():
+            launch.interrupt(30.0)
+            launch.kill()

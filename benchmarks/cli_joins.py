@@ -78,6 +78,7 @@ class Looked:
     cycles: int  # filter_state messages over the same time
     moving: int  # of them, cycles that sent a non-zero command
     window: float  # s
+    silent_seconds: int  # whole seconds of the window in which no cycle was heard
 
 
 def user_env(base: dict[str, str], domain: int, discovery_range: str, logs: Path) -> dict:
@@ -151,12 +152,20 @@ class StaleCount:
             twist.linear.y = 0.005  # 0.2 m in a session: far from the reach
             self.observer.publish_periodically(Twist, '/cmd_vel', 0.05).msg = twist
 
-    def between(self, t0: float, t1: float) -> tuple[int, int, int]:
-        """Return the JOINT_STATE_STALE, all and moving cycles heard from ``t0`` to ``t1``."""
-        inside = [m for t, m in list(self.states) if t0 <= t <= t1]
+    def between(self, t0: float, t1: float) -> tuple[int, int, int, int]:
+        """
+        Return the JOINT_STATE_STALE, all and moving cycles heard from ``t0`` to ``t1``.
+
+        And the whole seconds of that time without any cycle heard: a stale cycle that was
+        never published (the filter itself stuck) would not be counted.
+        """
+        heard = [(t, m) for t, m in list(self.states) if t0 <= t <= t1]
+        inside = [m for _, m in heard]
         stale = sum(int(m.data[STATUS]) == Status.JOINT_STATE_STALE for m in inside)
         moving = sum(m.data[QDOT_NORM] > 0.0 for m in inside)  # NaN (not solved) is not
-        return stale, len(inside), moving
+        seconds = {int(t - t0) for t, _ in heard}
+        silent = sum(k not in seconds for k in range(int(t1 - t0)))
+        return stale, len(inside), moving, silent
 
     def close(self) -> None:
         """Shut the participant down."""
@@ -195,14 +204,14 @@ def session(
         t0 = time.monotonic()
         started, answered = look(env, joins, every, logs)
         t1 = time.monotonic()
-        stale, cycles, moving = counter.between(t0, t1)
+        stale, cycles, moving, silent = counter.between(t0, t1)
         assert nodes.running(), f'{target} ended during the joins:\n{nodes.output()}'
     finally:
         nodes.interrupt(30.0)
         nodes.kill()
         counter.close()
         ros2_cli.run(['ros2', 'daemon', 'stop'], env, 30.0)  # the node list's daemon
-    return Looked(started, answered, stale, cycles, moving, t1 - t0)
+    return Looked(started, answered, stale, cycles, moving, t1 - t0, silent)
 
 
 def main(argv=None) -> int:

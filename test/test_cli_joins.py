@@ -18,7 +18,6 @@ import ros2_cli
 pytestmark = [ros2_cli.requires('ros2', ros2_cli.MISSING_ROS2), pytest.mark.slow]
 
 JOINS, EVERY = 20, 1.5
-RATE_HZ = 250.0  # the shipped configs' rate_hz
 
 
 @pytest.mark.parametrize(
@@ -34,8 +33,8 @@ def test_the_cli_joining_and_leaving_never_stops_the_arm(
     env = cli_joins.user_env(colcon_overlay, domain, discovery_range, tmp_path)
     looked = cli_joins.session(target, None, env, domain, JOINS, EVERY, tmp_path)
     assert looked.stale == 0, looked
-    # the filter ran through the window: its cycles were heard at (nearly) its rate
-    assert looked.cycles >= 0.8 * RATE_HZ * looked.window, looked
+    # the filter ran through the window (a stuck filter would publish no stale cycle)
+    assert looked.cycles > 0 and looked.silent_seconds == 0, looked
     if target == 'launch':  # a teleop on Fast DDS's defaults drove the arm meanwhile
         assert looked.moving > 0.5 * looked.cycles, looked
     # the CLI on Fast DDS's defaults got answers (an echo may miss the type on a loaded

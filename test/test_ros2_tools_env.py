@@ -101,8 +101,9 @@ def test_launch_file_imports_are_exec_depends(path):
             imported.add(node.module.split('.')[0])
         elif isinstance(node, ast.Import):
             imported.update(a.name.split('.')[0] for a in node.names)
-    # yaml (python3-yaml) is not declared on its own: launch depends on it and loads YAML too
-    ros_packages = imported - set(sys.stdlib_module_names) - {'yaml'}
+    # yaml (python3-yaml) is not declared on its own: launch depends on it and loads YAML too;
+    # singular_filter is this package (its DDS transport choice, dds_profile)
+    ros_packages = imported - set(sys.stdlib_module_names) - {'yaml', 'singular_filter'}
     assert ros_packages <= deps, sorted(ros_packages - deps)
 
 

@@ -1,9 +1,9 @@
 """
-A stale joint state that coincides with a node joining the graph is reported with its cause.
+A stale joint state as a node joins or leaves the graph is reported with its likely cause.
 
 Fast DDS's shared memory stalls a publisher while it opens a newcomer's port (README, "DDS
-transport"): the filter's log must name the join and the fix, and must not blame a join
-when none was near. The joins are real participants (their own rclpy context); the cycles
+transport"): the filter's log must name the join or leave and the fix, and must not blame
+one when none was near. The joins are real participants (their own rclpy context); the cycles
 are given explicit times, as in test_filter_watchdog.py.
 """
 
@@ -46,14 +46,22 @@ def newcomer():
     opened = []
 
     def start(name):
+        """Start the participant; return a function that ends it (as a CLI process exits)."""
         context = Context()
         rclpy.init(context=context)
-        opened.append((context, rclpy.create_node(name, context=context)))
+        n = rclpy.create_node(name, context=context)
+
+        def close():
+            n.destroy_node()
+            rclpy.shutdown(context=context)
+
+        opened.append((context, close))
+        return close
 
     yield start
-    for context, n in opened:
-        n.destroy_node()
-        rclpy.shutdown(context=context)
+    for context, close in opened:
+        if context.ok():
+            close()
 
 
 def _go_stale(node):
@@ -67,14 +75,14 @@ def _go_stale(node):
         node._run_cycle(t)
 
 
-def _poll_until_seen(node, name, timeout=20.0):
+def _poll_until_seen(node, name, present=True, timeout=20.0):
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         node._poll_graph()
-        if any(name in entry for entry in node._joins._known or ()):
+        if any(name in entry for entry in node._graph._known or ()) == present:
             return
         time.sleep(0.05)
-    raise AssertionError(f'{name} not in the graph after {timeout} s')
+    raise AssertionError(f'{name} {"not " if present else ""}in the graph after {timeout} s')
 
 
 def _cause_reports(node):
@@ -111,11 +119,25 @@ def test_a_stale_joint_state_without_a_join_blames_no_one(node):
     assert [key for key, _ in node.warnings] == ['joint_state_stale']
 
 
+def test_a_node_that_left_before_the_onset_is_named_too(node, newcomer):
+    """A ``ros2 topic echo --once`` is gone a second after it came: its leaving counts."""
+    close = newcomer('brief_look')
+    _poll_until_seen(node, 'brief_look')
+    close()
+    _poll_until_seen(node, 'brief_look', present=False)
+    node.warnings.clear()
+    _go_stale(node)
+    node._poll_graph()
+    (report,) = _cause_reports(node)
+    assert '/brief_look left' in report
+
+
 def test_nodes_already_there_at_start_are_not_joins():
     """The first poll is the baseline: a graph that was there before is nobody's join."""
-    watch = graph_joins.JoinWatch()
+    watch = graph_joins.GraphChanges()
     watch.observe(0.0, ['/joint_simulator', '/singular_filter'])
     watch.observe(0.5, ['/joint_simulator', '/singular_filter', '/_ros2cli_42'])
-    assert watch.joined_near(0.6) == ['/_ros2cli_42']
-    assert watch.joined_near(0.5 + graph_joins.COINCIDENCE + 0.01) == []
+    watch.observe(1.0, ['/joint_simulator', '/singular_filter'])
+    assert watch.changes_near(0.6) == ['/_ros2cli_42 joined', '/_ros2cli_42 left']
+    assert watch.changes_near(1.0 + graph_joins.COINCIDENCE + 0.01) == []
     assert graph_joins.full_names([('a', '/'), ('b', '/ns')]) == ['/a', '/ns/b']

@@ -171,7 +171,7 @@ class FilterNode(Node):
         self._last_warn: dict[str, float] = {}
         self._period_worst: Tick | None = None
         self._blind = False  # True after a stale joint state, until the next computed cycle
-        self._joins = graph_joins.JoinWatch()
+        self._graph = graph_joins.GraphChanges()
         self._stale_onset: float | None = None  # monotonic [s], until its cause is judged
         self._mapper = JointStateMapper(self.joint_names)
         self._watch = JointStateWatchdog(values['joint_state_timeout'], 1.0 / values['rate_hz'])
@@ -327,29 +327,29 @@ class FilterNode(Node):
 
     def _poll_graph(self, now: float | None = None) -> None:
         """
-        Date the nodes that join; name a join as the cause of a stale joint state near it.
+        Date the nodes that join or leave; name them as the cause of a stale joint state near.
 
         Reported once per stale episode, throttled: the stall sits in the joint_states
         publisher (the driver), so the warning says what to set there (graph_joins.advice).
         """
         now = time.monotonic() if now is None else now
-        self._joins.observe(now, graph_joins.full_names(self.get_node_names_and_namespaces()))
+        self._graph.observe(now, graph_joins.full_names(self.get_node_names_and_namespaces()))
         onset = self._stale_onset
         if onset is None:
             return
-        joined = self._joins.joined_near(onset)
-        if joined:
+        changes = self._graph.changes_near(onset)
+        if changes:
             self._stale_onset = None
             topic = self.resolve_topic_name('joint_states')
             infos = self.get_publishers_info_by_topic(topic)
             publishers = graph_joins.full_names((i.node_name, i.node_namespace) for i in infos)
             self._warn(
                 'joint_state_stale_join',
-                f'the stale {topic} came as {", ".join(joined)} joined the ROS graph, the '
-                'likely cause: ' + graph_joins.advice(sorted(set(publishers))),
+                f'the stale {topic} came as the ROS graph changed ({", ".join(changes)}), '
+                'the likely cause: ' + graph_joins.advice(sorted(set(publishers))),
             )
         elif now - onset > graph_joins.COINCIDENCE:
-            self._stale_onset = None  # no join near it: the publisher stopped for itself
+            self._stale_onset = None  # nobody came or went: the publisher stopped for itself
 
     def _store_twist(self, linear, angular, frame: str, now: float) -> None:
         v = self.values

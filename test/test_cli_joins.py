@@ -32,7 +32,7 @@ def test_the_cli_joining_and_leaving_never_stops_the_arm(
     domain = ros2_cli.private_domain_triple()
     env = cli_joins.user_env(colcon_overlay, domain, discovery_range, tmp_path)
     looked = cli_joins.session(target, None, env, domain, JOINS, EVERY, tmp_path)
-    assert looked.stale == 0, looked
+    assert looked.stale == 0, (looked, _stale_lines(tmp_path))
     # the filter ran through the window (a stuck filter would publish no stale cycle)
     assert looked.cycles > 0 and looked.silent_seconds == 0, looked
     if target == 'launch':  # a teleop on Fast DDS's defaults drove the arm meanwhile
@@ -40,3 +40,19 @@ def test_the_cli_joining_and_leaving_never_stops_the_arm(
     # the CLI on Fast DDS's defaults got answers (an echo may miss the type on a loaded
     # machine: ros2 topic echo gives up if discovery takes longer than its wait)
     assert looked.answered >= looked.joins // 2, looked
+
+
+def _stale_lines(logs):
+    """
+    Return the nodes' stale warnings, with the cause the filter named, to tell them apart.
+
+    A stall named with a graph change is the transport's; one without any, on a loaded
+    machine, is the simulator not being scheduled (this test then fails all the same).
+    """
+    return [
+        line
+        for log in sorted(logs.rglob('*.log'))
+        if not log.name.startswith('cli_')
+        for line in log.read_text(errors='replace').splitlines()
+        if 'stale' in line or 'DDS transport' in line
+    ]

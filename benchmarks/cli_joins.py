@@ -61,7 +61,7 @@ UDP_PROFILE_XML = """<?xml version="1.0" encoding="UTF-8" ?>
 </profiles>
 """
 RANGES = ('SUBNET', 'LOCALHOST')
-STATUS = FILTER_STATE_FIELDS.index('status')
+STATUS = FILTER_STATE_FIELDS.index('status_code')
 QDOT_NORM = FILTER_STATE_FIELDS.index('qdot_norm')
 STATE_TOPIC = '/singular_filter/filter_state'
 _FAST_DDS_SETTINGS = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_BUILTIN_TRANSPORTS')

@@ -120,7 +120,7 @@ def test_random_message_sequences_never_reach_the_output(node, data):
         if kind == 'twist':
             node._on_twist(data.draw(twists))
         elif kind == 'stamped':
-            node._on_twist_stamped(data.draw(stamped(node._now())))
+            node._on_twist_stamped(data.draw(stamped(node._ros_now())))
         else:
             node._on_joint_state(data.draw(joint_states()))
         TALLY['messages'] += 1
@@ -154,9 +154,9 @@ def test_clock_jumping_back_makes_inputs_stale_not_fresh(node):
 def test_stamped_command_ages_from_its_stamp(node):
     """A TwistStamped stamped 0.4 s ago stops 0.75 s after its stamp, not after its arrival."""
     node._on_joint_state(JointState(name=NAMES, position=[0.0, -0.78, 2.36, 0.0, 0.52, 0.0]))
-    now = node._now()
+    now = node._now()  # steady: arrivals and timeouts
     msg = TwistStamped(twist=Twist(linear=vec([0.05, 0.0, 0.0])))
-    t = now - 0.4
+    t = node._ros_now() - 0.4  # stamps are on the ROS clock
     msg.header.stamp = Time(sec=int(t), nanosec=int((t % 1) * 1e9))
     node._on_twist_stamped(msg)
     node._on_joint_state(JointState(name=NAMES, position=[0.0, -0.78, 2.36, 0.0, 0.52, 0.0]))

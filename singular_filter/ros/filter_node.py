@@ -2,8 +2,17 @@
 ROS 2 node ``singular_filter``: teleop twists in, joint velocity commands out.
 
 A thin translation between messages and the core (:class:`~singular_filter.core.controller.
-TeleopController`): the callbacks only validate an input and store it with its arrival time
-on the node clock; a timer at ``rate_hz`` does the work.
+TeleopController`): the callbacks only validate an input and store it with its arrival time;
+a timer at ``rate_hz`` does the work.
+
+Two clocks, each for what it can do (:mod:`singular_filter.core.clock_watch`): the cycle and
+diagnostics timers, the arrival times of inputs and every timeout run on *steady* time, which
+cannot stop or jump; header stamps (``cmd_vel_stamped``, the ``/diagnostics`` stamp) are on
+the *ROS* clock (``use_sim_time``). So sim time with no ``/clock``, a paused or dead clock, or
+a clock that jumps back (also ``ros2 param set ... use_sim_time true`` at runtime, which rclpy
+applies) cannot stall the loop: each cycle judges the ROS clock, and while it has not started
+or has stood still for ``clock_timeout`` the command is zero, status INPUT_REJECTED with the
+clock named, a throttled warning in the log; a jump back drops the stored command.
 
 Topics (names relative, so a namespace or a remap moves them):
 
@@ -55,12 +64,14 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist, TwistStamped
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
+from singular_filter.core.clock_watch import ClockState, ClockWatch
 from singular_filter.core.controller import TeleopController
 from singular_filter.core.errors import ConfigError, InputError, SingularFilterError
 from singular_filter.core.status import describe, FILTER_STATE_FIELDS, Status
@@ -97,13 +108,13 @@ _THROTTLE_S = 2.0  # seconds between repeats of one warning
 
 class _Joint(NamedTuple):
     q: np.ndarray
-    time: float  # arrival, node clock [s]
+    time: float  # arrival, steady time [s]
 
 
 class _Command(NamedTuple):
     twist: np.ndarray  # (6,) [v m/s; w rad/s] as received (before twist_scale)
     frame: str  # "base" or "tip"
-    time: float  # arrival, node clock [s]
+    time: float  # arrival (or stamp, if earlier), steady time [s]
     rejected: str  # reason if this message was rejected (twist is then zero), else ""
 
 
@@ -172,6 +183,8 @@ class FilterNode(Node):
         self._blind = False  # True after a stale joint state, until the next computed cycle
         self._mapper = JointStateMapper(self.joint_names)
         self._watch = JointStateWatchdog(values['joint_state_timeout'], 1.0 / values['rate_hz'])
+        self._clock_watch = ClockWatch(values['clock_timeout'])
+        self._clock_bad = False  # the last cycle found the ROS clock unusable
         self._deferred = False  # a cycle waits for the joint state queued behind it
         self.last_tick: Tick | None = None
         self._last_tick_start = -math.inf
@@ -203,9 +216,11 @@ class FilterNode(Node):
         self._cmd_pub = self.create_publisher(Float64MultiArray, 'commands', 10)
         self._state_pub = self.create_publisher(Float64MultiArray, '~/filter_state', 10)
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self._timer = self.create_timer(1.0 / values['rate_hz'], self._on_tick)
+        # steady time: a timer on the ROS clock stops with it (sim time, no /clock)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._timer = self.create_timer(1.0 / values['rate_hz'], self._on_tick, clock=steady)
         self._diag_timer = self.create_timer(
-            values['diagnostics_period'], self._publish_diagnostics
+            values['diagnostics_period'], self._publish_diagnostics, clock=steady
         )
 
         self.add_pre_set_parameters_callback(coerce_integers(filter_params.SPEC_BY_NAME))
@@ -293,6 +308,7 @@ class FilterNode(Node):
             else 'parameters set to the values already in force'
         )
         self._watch.configure(values['joint_state_timeout'], 1.0 / values['rate_hz'])
+        self._clock_watch.configure(values['clock_timeout'])
         thresholds = ('linear_speed_reject_threshold', 'angular_speed_reject_threshold')
         if any(values[k] != old[k] for k in thresholds):
             self._recheck_twist()
@@ -303,18 +319,19 @@ class FilterNode(Node):
 
     # ------------------------------------------------------------------ inputs
     def _now(self) -> float:
-        handle = self._clock_handle  # the node's clock, without building a Time per call
+        """Return steady time [s]: arrivals, timeouts and the cycle run on it."""
+        return time.monotonic()  # CLOCK_MONOTONIC, the clock of rcl's STEADY_TIME timers
+
+    def _ros_now(self) -> float:
+        """Return the node's ROS clock [s] (sim time if use_sim_time): stamps are on it."""
+        handle = self._clock_handle  # without building a Time per call
         with handle:
             return handle.get_now().nanoseconds * 1e-9
 
     def _warn(self, key: str, text: str) -> None:
-        """
-        Log a warning at most every _THROTTLE_S [s, node clock] per key.
-
-        A clock that jumps back (simulation restarted) re-arms it.
-        """
+        """Log a warning at most every _THROTTLE_S [s, steady time] per key."""
         now = self._now()
-        if now - self._last_warn.get(key, -math.inf) >= _THROTTLE_S or now < self._last_warn[key]:
+        if now - self._last_warn.get(key, -math.inf) >= _THROTTLE_S:
             self._last_warn[key] = now
             self.get_logger().warning(text)
 
@@ -367,6 +384,7 @@ class FilterNode(Node):
     def _on_twist_stamped(self, msg: TwistStamped) -> None:
         self.counters.twist_received += 1
         now = self._now()
+        ros_now = self._ros_now()
         v = self.values
         stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
         try:
@@ -378,19 +396,16 @@ class FilterNode(Node):
             self._reject_twist(str(exc), now)
             return
         try:
-            check_stamp(stamp, now, v['stamp_max_age'], v['stamp_max_future'])
+            check_stamp(stamp, ros_now, v['stamp_max_age'], v['stamp_max_future'])
         except SingularFilterError as exc:
             self.counters.stamp_rejected += 1
             self._reject_twist(str(exc), now)
             return
         # A stamped command ages from its stamp when that is earlier than its arrival, so
-        # stamp_max_age + transport cannot extend how long it drives the arm.
-        self._store_twist(
-            _xyz(msg.twist.linear),
-            _xyz(msg.twist.angular),
-            frame,
-            min(now, stamp) if stamp > 0.0 else now,
-        )
+        # stamp_max_age + transport cannot extend how long it drives the arm: its age on the
+        # ROS clock is carried over to steady time.
+        age = max(0.0, ros_now - stamp) if stamp > 0.0 else 0.0
+        self._store_twist(_xyz(msg.twist.linear), _xyz(msg.twist.angular), frame, now - age)
 
     def _on_joint_state(self, msg: JointState) -> None:
         """
@@ -417,20 +432,23 @@ class FilterNode(Node):
     # ------------------------------------------------------------------ the cycle
     def compute(self, now: float) -> Tick | None:
         """
-        One cycle on the stored inputs at node time ``now`` [s] (no publishing).
+        One cycle on the stored inputs at steady time ``now`` [s] (no publishing).
 
         None when the cycle waits for a joint state (see :mod:`singular_filter.core.watchdog`:
         the stored one is old because this node was not running, and a newer one is queued).
         """
         v = self.values
         zero = self._zero
+        clock = self._judge_clock(now)
+        if clock is not None:
+            return clock
         if self._joint is None:
             status = Status.WAITING_FOR_JOINT_STATE
             topic = self.resolve_topic_name('joint_states')
             return Tick(zero, status, describe(status, detail=f'none on {topic} yet'), _NAN_STATE)
         # Stale by listening time, not by age: a cycle that runs late (this node was not
-        # scheduled) has not yet taken the states queued meanwhile. A negative age (the
-        # clock jumped back: use_sim_time reset, NTP step) is stale too.
+        # scheduled) has not yet taken the states queued meanwhile. A negative age (a
+        # caller's time before the arrival) is stale too.
         verdict = self._watch.judge(now, self._joint.time)
         age = verdict.age
         if verdict.freshness is Freshness.DEFER:
@@ -497,6 +515,23 @@ class FilterNode(Node):
         if override is None:
             return Tick(qdot, out.status, partial(getattr, out, 'message'), state)
         return Tick(qdot, override, partial(describe, override, detail=detail), state)
+
+    def _judge_clock(self, now: float) -> Tick | None:
+        """Return a zero cycle while the ROS clock is unusable, else None (clock_watch)."""
+        verdict = self._clock_watch.check(
+            now, self._ros_now(), self.get_clock().ros_time_is_active
+        )
+        if verdict.state is ClockState.RUNNING:
+            if self._clock_bad:
+                self._clock_bad = False
+                self.get_logger().info('ROS clock running again: commands resume')
+            return None
+        if verdict.state is ClockState.JUMPED_BACK:
+            self._cmd = None  # its age is unknown on the new time line: wait for a new one
+        self._clock_bad = True
+        self._warn('clock', f'sending zeros: {verdict.reason}')
+        status = Status.INPUT_REJECTED
+        return Tick(self._zero, status, describe(status, detail=verdict.reason), _NAN_STATE)
 
     def _on_tick(self) -> None:
         started = time.monotonic()

@@ -275,6 +275,18 @@ SPECS: tuple[ParamSpec, ...] = ROBOT_SPECS + (
         'offsets between machines.',
         ParamRange(0.0, 10.0),
     ),
+    ParamSpec(
+        'clock_timeout',
+        DOUBLE,
+        0.5,
+        'With use_sim_time true, a ROS clock that has not advanced for this long [s, '
+        'steady time] counts as stopped (simulator paused or gone): zero command and '
+        'status INPUT_REJECTED naming the clock; with no /clock yet (ROS time 0) the '
+        'command is zero from the first cycle. The cycle and every timeout run on steady '
+        'time, so a stopped clock cannot stop them. Default 0.5: five periods of a 10 Hz '
+        '/clock.',
+        ParamRange(1e-3, 10.0),
+    ),
     # --- input handling ---
     ParamSpec(
         'twist_scale_linear',

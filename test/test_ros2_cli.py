@@ -344,6 +344,47 @@ def test_topic_pub_of_a_nan_twist_gives_zeros_and_input_rejected(arm, env, logs,
     assert all(math.isfinite(x) for m in later_commands for x in m.data)
 
 
+# ---------------------------------------------------------------------------- use_sim_time
+
+
+def test_param_set_use_sim_time_with_no_clock_stops_the_arm_and_says_why(arm, env, observer):
+    """
+    ros2 param set use_sim_time true while a twist flows, and no /clock: zeros, not silence.
+
+    The loop runs on steady time, so it goes on publishing: zero commands, INPUT_REJECTED,
+    the log names /clock. Set back to false, the same twist moves the arm again.
+    """
+    filt, _ = arm
+    observer.twist.msg = Twist()
+    observer.twist.msg.linear.x = 0.05
+    start = len(observer.commands)
+    assert wait_until(lambda: any(any(m.data) for _, m in observer.commands[start:]), 20.0)
+    try:
+        result = call_service(_param('set', 'use_sim_time', 'true'), env)
+        assert 'Set parameter successful' in result.output, result
+        switched = time.monotonic()
+        assert wait_until(
+            lambda: any(
+                t > switched and _status(m) == Status.INPUT_REJECTED for t, m in observer.states
+            ),
+            10.0,
+        ), f'no INPUT_REJECTED after use_sim_time true:\n{filt.output()}'
+        first = next(
+            t for t, m in observer.states if t > switched and _status(m) == Status.INPUT_REJECTED
+        )
+        time.sleep(0.5)  # half a second of cycles with the clock at 0
+        later = [m for t, m in observer.commands if t > first]
+        assert later and all(not any(m.data) for m in later)
+        assert wait_until(lambda: 'no /clock has arrived' in filt.output(), 5.0), filt.output()
+    finally:
+        back = call_service(_param('set', 'use_sim_time', 'false'), env)
+    assert 'Set parameter successful' in back.output, back
+    start = len(observer.commands)
+    moving = wait_until(lambda: any(any(m.data) for _, m in observer.commands[start:]), 10.0)
+    observer.twist.msg = None
+    assert moving, f'no motion after use_sim_time false:\n{filt.output()}'
+
+
 # ---------------------------------------------------------------------------- teleop keyboard
 
 

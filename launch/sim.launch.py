@@ -17,6 +17,16 @@ built-in model) and then ``robot_model`` / ``robot_description`` from the comman
 take precedence. The simulator gets the same robot, frames and joint order as the filter:
 ``base_frame``, ``tip_frame`` and ``joint_names`` are read from the filter's section of the
 params file, so that ``commands`` and ``joint_states`` mean the same joints to both nodes.
+The simulator also reads ``params_file`` itself, so its own section applies, e.g.
+
+    joint_simulator:
+      ros__parameters:
+        initial_positions: [0.0, -1.2, 1.5, -1.8, -1.5, 0.4]
+
+(rcl's rules: sections named ``joint_simulator``, ``/**/joint_simulator`` or ``/**``; the
+robot, frames and joints above still come from the filter's section). Without
+``initial_positions`` the simulator starts at the built-in model's home pose, or for a URDF
+at a non-singular pose searched from the middle of the joint ranges (simulator_node.py).
 """
 
 import os
@@ -119,7 +129,8 @@ def launch_nodes(context):
             executable='simulator_node',
             name='joint_simulator',
             output='screen',
-            parameters=[{**robot, **shared}],
+            # its own section of params_file, then the filter's robot and joints
+            parameters=[*([params_file] if params_file else []), {**robot, **shared}],
             ros_arguments=ros_args,
             additional_env=env,
         ),

@@ -13,6 +13,7 @@ pytest.importorskip('rclpy')
 
 from singular_filter.core.kinematics import ArmKinematics  # noqa: E402
 from singular_filter.core.models import HOME_POSES  # noqa: E402
+from singular_filter.tools.demo_scenario import get_script  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -72,10 +73,12 @@ def test_demo_joint_speeds_stay_within_the_urdf_limits(demo_run):
 
 
 def test_demo_gets_near_the_singularity_and_pays_a_bounded_tracking_error(demo_run):
-    """σ̂_min falls well below its home value; damping costs some, not total, tracking error."""
+    """σ̂_min falls well below its start value; damping costs some, not total, tracking error."""
     _, summary, _ = demo_run
     kin = ArmKinematics.from_builtin('puma560')
-    home_jacobian = kin.jacobian(np.array(HOME_POSES['puma560']))
+    start = get_script('wrist_singularity').start_pose  # the demo's own, not HOME_POSES
+    assert start and not np.allclose(start, HOME_POSES['puma560'])
+    home_jacobian = kin.jacobian(np.array(start))
     home_sigma = np.linalg.svd(home_jacobian, compute_uv=False)[-1]
     assert summary['min_sigma_min'] < 0.25 * home_sigma
     assert 0.0 < summary['mean_tracking_error'] < summary['peak_tracking_error'] <= 1.0

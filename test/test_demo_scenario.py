@@ -37,7 +37,7 @@ def _run(script, formulation, axes):
     values = {'robot_model': script.robot_model, 'formulation': formulation, 'task_axes': axes}
     config = filter_config.build_config(values, kin)
     controller = TeleopController(kin, config)
-    q = np.array(HOME_POSES[script.robot_model])
+    q = np.array(script.start_pose or HOME_POSES[script.robot_model])
     qs, speeds, cmd_norms = [q.copy()], [], []
     scales = []
     t = 0.0
@@ -68,6 +68,57 @@ def test_home_poses_are_inside_the_limits_and_away_from_singularities(model):
     rows = slice(None) if kin.n == 6 else [0, 1]
     s = np.linalg.svd(kin.jacobian(q)[rows], compute_uv=False)
     assert s[-1] > 0.1
+
+
+#: base-frame axis twists from the PUMA's home pose and how far each must run [m or rad]
+AXIS_TWISTS = [(axis, sign) for axis in range(6) for sign in (1.0, -1.0)]
+ROOM = (0.10, 0.10, 0.10, 0.3, 0.3, 0.3)
+
+
+@pytest.mark.parametrize('axis,sign', AXIS_TWISTS)
+def test_puma_home_pose_has_room_along_every_axis_before_the_damping_zone(axis, sign):
+    """
+    From the PUMA's home pose each axis twist runs 10 cm (0.3 rad) outside the damping zone.
+
+    The node's default configuration drives the arm cycle by cycle (as the filter would) at
+    2 cm/s (0.06 rad/s): every cycle has σ_min of the scaled Jacobian at or above the zone
+    edge 1/θ̇_max, no damping, no joint blocked or scaled, and the tool moves exactly along
+    the commanded axis (forward kinematics, independent of the solver).
+    """
+    kin = ArmKinematics.from_builtin('puma560')
+    config = filter_config.build_config({'robot_model': 'puma560'}, kin)
+    controller = TeleopController(kin, config)
+    edge = 1.0 / config.solver.qdot_max
+    length = config.task.characteristic_length
+    speed = 0.02 if axis < 3 else 0.06
+    twist = np.zeros(6)
+    twist[axis] = sign * speed
+    q = np.array(HOME_POSES['puma560'])
+    R0, p0 = kin.forward(q)
+    steps = int(round(ROOM[axis] / speed / DT))
+    for i in range(steps):
+        J = kin.jacobian(q)
+        J[3:] *= length
+        sigma = np.linalg.svd(J, compute_uv=False)[-1]
+        assert sigma >= edge, f'in the damping zone after {i * DT * speed:.3f}: {sigma} < {edge}'
+        out = controller.update(q, twist, 'base', DT, 0.0)
+        assert out.step.lam == 0.0 and out.step.alpha == 0.0, (i, out.step)
+        assert out.velocity_scale == 1.0 and not np.any(out.blocked), i
+        q = q + out.qdot * DT
+    R, p = kin.forward(q)
+    moved = np.r_[p - p0, _rotation_vector(R @ R0.T)]
+    expected = np.zeros(6)
+    expected[axis] = sign * ROOM[axis]
+    # Euler integration of an exact resolved rate: error O(DT * path curvature)
+    np.testing.assert_allclose(moved, expected, atol=2e-3)
+
+
+def _rotation_vector(R):
+    angle = math.acos(max(-1.0, min(1.0, (np.trace(R) - 1.0) / 2.0)))
+    if angle < 1e-12:
+        return np.zeros(3)
+    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    return angle * w / (2.0 * math.sin(angle))
 
 
 def test_twist_at_is_piecewise_constant_and_ends():

@@ -329,3 +329,24 @@ def test_solve_pose_reaches_a_reachable_pose_and_refuses_an_unreachable_one():
     assert np.allclose(p2, p, atol=1e-9) and np.allclose(R2, R, atol=1e-9)
     with pytest.raises(ModelError, match='solve_pose'):
         solve_pose(kin, R, p + np.array([5.0, 0.0, 0.0]), q_true, iterations=50)
+
+
+PANDA_URDF = UR5_URDF.parents[2] / 'panda_description/urdf/panda.urdf'
+
+
+def test_default_tip_ending_in_a_gripper_finger_is_refused_with_the_fix():
+    """
+    Panda with no tip_frame: the deepest link is a finger; one message names the fix.
+
+    The chain to it would pull in panda_finger_joint2 (8 joints); an explicit tip works.
+    """
+    if not PANDA_URDF.is_file():
+        pytest.skip('example-robot-data not installed')
+    with pytest.raises(ModelError) as caught:
+        ArmKinematics.from_urdf_file(PANDA_URDF)
+    text = str(caught.value)
+    assert 'panda_finger_joint2' in text and 'set tip_frame' in text and "'panda_hand'" in text
+    assert '\n' not in text
+    arm = ArmKinematics.from_urdf_file(PANDA_URDF, tip_frame='panda_link8')
+    assert arm.n == 7 and not any('finger' in nm for nm in arm.joint_names)
+    assert ArmKinematics.from_urdf_file(PANDA_URDF, tip_frame='panda_leftfinger').n == 8

@@ -18,6 +18,7 @@ from sensor_msgs.msg import JointState
 from singular_filter.core.kinematics import ArmKinematics
 from singular_filter.core.models import HOME_POSES
 from std_msgs.msg import Float64MultiArray
+import yaml
 
 pytestmark = ros2_cli.requires('ros2', ros2_cli.MISSING_ROS2)
 
@@ -149,11 +150,16 @@ def test_sim_launch_with_a_urdf_a_params_file_and_the_udp_profile(env, domain, s
     sim.launch.py with robot_model:=<URDF path> params_file:=<file> runs that robot in both nodes.
 
     The simulator publishes the URDF's joints and the filter commands as many; Ctrl-C ends both.
-    With dds:=udp_loopback both nodes run without a shared-memory thread, and this test's
-    participant (Fast DDS defaults) still reaches them.
+    The params file's joint_simulator section reaches the simulator: it starts at its
+    initial_positions. With dds:=udp_loopback both nodes run without a shared-memory thread,
+    and this test's participant (Fast DDS defaults) still reaches them.
     """
     urdf = share / 'models' / 'planar_2link.urdf'
-    params = share / 'config' / 'planar_2link.yaml'
+    params = logs / 'planar_2link_with_simulator.yaml'
+    sections = yaml.safe_load((share / 'config' / 'planar_2link.yaml').read_text())
+    start = [0.4, 1.2]
+    sections['joint_simulator'] = {'ros__parameters': {'initial_positions': start}}
+    params.write_text(yaml.safe_dump(sections))
     run_ = LaunchRun(
         env,
         domain + 1,
@@ -170,6 +176,7 @@ def test_sim_launch_with_a_urdf_a_params_file_and_the_udp_profile(env, domain, s
         assert wait_until(lambda: run_.joint_states, DISCOVERY), 'no joint_states'
         assert list(run_.joint_states[-1][1].name) == joints
         assert len(run_.commands[-1][1].data) == len(joints)
+        assert f'from q0={start} rad (initial_positions)' in run_.launch.output()
         run_.ctrl_c()
         run_.assert_clean_exit(['filter_node', 'simulator_node'])
     finally:

@@ -13,6 +13,7 @@ from ros_helpers import ros_harness  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from singular_filter.core.kinematics import ArmKinematics  # noqa: E402
 from singular_filter.core.models import HOME_POSES  # noqa: E402
+from singular_filter.core.start_pose import MARGIN, non_singular_start  # noqa: E402
 from singular_filter.ros.simulator_node import JointSimulator  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
@@ -148,10 +149,16 @@ def test_joint_names_parameter_sets_the_order_of_commands_and_states():
 
 
 def test_urdf_text_in_robot_description_is_used():
-    """robot_description (URDF XML) overrides robot_model; without a home pose q0 is 0 clipped."""
+    """
+    robot_description (URDF XML) overrides robot_model, and q0 is the searched start.
+
+    A URDF has no home pose: the simulator starts at non_singular_start's pose, whose σ_min
+    lies outside the damping zone by its margin.
+    """
     urdf = PUMA.urdf
     with ros_harness() as ros:
         _, probe = _sim(ros, robot_description=urdf, robot_model='planar_2link')
         assert list(probe.last.name) == list(PUMA.joint_names)
-        expected = np.clip(np.zeros(6), PUMA.lower, PUMA.upper)
-        np.testing.assert_allclose(probe.last.position, expected, atol=1e-12)
+        start = non_singular_start(PUMA)
+        assert start.sigma_min >= MARGIN * start.zone_sigma
+        np.testing.assert_allclose(probe.last.position, start.q, atol=1e-12)

@@ -148,6 +148,36 @@ def _default_tip(model: pin.Model) -> str:
     return best
 
 
+#: words that mark a link or joint as part of a gripper rather than of the arm
+_GRIPPER_WORDS = ('finger', 'gripper', 'knuckle')
+
+
+def _check_default_tip(root: ET.Element, tip: str, chain: Sequence[str]) -> None:
+    """
+    Refuse a guessed tip that is a gripper part or whose chain holds gripper joints.
+
+    The deepest link of an arm with a hand is often a finger (the Panda's chain to it adds
+    panda_finger_joint2, a mimic joint): controlling that chain would drive a finger as an
+    arm joint. So the tip must then be given; the message names the link carrying the
+    gripper, the usual choice.
+    """
+    mimic = {j.get('name') for j in root.iter('joint') if j.find('mimic') is not None}
+    suspects = [
+        nm for nm in chain if nm in mimic or any(w in nm.lower() for w in _GRIPPER_WORDS)
+    ]
+    if not suspects and not any(w in tip.lower() for w in _GRIPPER_WORDS):
+        return
+    parents = {j.get('name'): j.find('parent') for j in root.iter('joint')}
+    first = parents.get(suspects[0]) if suspects else None
+    carrier = first.get('link') if first is not None else ''
+    hint = f' (e.g. {carrier!r}, the link carrying the gripper)' if carrier else ''
+    raise ModelError(
+        f'tip_frame not given and the deepest link {tip!r} is a gripper part: its chain '
+        f'{list(chain)} includes {suspects or [tip]}; set tip_frame to the arm\'s flange or '
+        f'tool link{hint}'
+    )
+
+
 def _xml_velocity_limit(root: ET.Element, name: str) -> float:
     """Velocity limit of joint ``name`` as written in the URDF [rad/s]; inf if absent or 0."""
     for j in root.iter('joint'):
@@ -235,6 +265,8 @@ class ArmKinematics:
         _body_frame(full, base, 'base')
         _body_frame(full, tip, 'tip')
         public = _resolve_chain(full, base, tip, joint_names)
+        if tip_frame is None:  # a guessed tip must not be a finger
+            _check_default_tip(root, tip, _resolve_chain(full, base, tip, None))
 
         keep = {full.getJointId(nm) for nm in public}
         lock = [j for j in range(1, full.njoints) if j not in keep]

@@ -20,6 +20,7 @@ Parameters: :mod:`singular_filter.ros.simulator_params` (read at start-up).
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -27,7 +28,9 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from singular_filter.core.errors import SingularFilterError
 from singular_filter.core.joint_integrator import JointIntegrator
+from singular_filter.core.kinematics import ArmKinematics
 from singular_filter.core.models import HOME_POSES
+from singular_filter.core.start_pose import non_singular_start
 from singular_filter.ros import simulator_params
 from singular_filter.ros.declare import declare_checked, declare_derived
 from singular_filter.ros.publish import publish_unless_shutting_down
@@ -39,13 +42,23 @@ NODE_NAME = 'joint_simulator'
 _WARN_PERIOD = 1.0  # s between repeated warnings of one kind
 
 
-def default_initial_positions(
-    model: str, lower: np.ndarray, upper: np.ndarray, from_description: bool
-) -> np.ndarray:
-    """Home pose of a built-in model, else zeros clipped into [lower, upper]."""
-    if not from_description and model in HOME_POSES and len(HOME_POSES[model]) == len(lower):
-        return np.array(HOME_POSES[model], dtype=float)
-    return np.clip(np.zeros(len(lower)), lower, upper)
+def default_initial_positions(kin, model: str, from_description: bool) -> tuple[np.ndarray, str]:
+    """
+    Return the start pose when none is configured, and how it was chosen.
+
+    The home pose of a built-in model, else a non-singular pose searched from the middle of
+    the joint ranges (:func:`~singular_filter.core.start_pose.non_singular_start`).
+    """
+    if not from_description and model in HOME_POSES:
+        chain = ArmKinematics.from_builtin(model).joint_names  # the order of HOME_POSES
+        if sorted(chain) == sorted(kin.joint_names):  # mapped by name: joint_names may reorder
+            home = dict(zip(chain, HOME_POSES[model]))
+            return np.array([home[nm] for nm in kin.joint_names]), f'home pose of {model}'
+    start = non_singular_start(kin)
+    judged = '' if math.isnan(start.sigma_min) else (
+        f', sigma_min {start.sigma_min:.3g} m/rad, damping zone below {start.zone_sigma:.3g}'
+    )  # fmt: skip
+    return start.q, start.how + judged
 
 
 class JointSimulator(Node):
@@ -65,8 +78,12 @@ class JointSimulator(Node):
         self.kinematics = k = load_kinematics(values)
         values['joint_names'] = declare_derived(self, table['joint_names'], list(k.joint_names))
         from_description = bool(values['robot_description'].strip())
-        home = default_initial_positions(values['robot_model'], k.lower, k.upper, from_description)
-        q0 = declare_derived(self, table['initial_positions'], home.tolist())
+        if values['initial_positions']:
+            how = 'initial_positions'
+        else:  # searched only when not configured: it costs about 0.2 s
+            home, how = default_initial_positions(k, values['robot_model'], from_description)
+            values['initial_positions'] = home.tolist()
+        q0 = declare_derived(self, table['initial_positions'], values['initial_positions'])
         rate, timeout = values['rate_hz'], values['command_timeout']
         self.integrator = JointIntegrator(k.lower, k.upper, list(q0), float(timeout))
         self.rejected_commands = 0
@@ -77,7 +94,7 @@ class JointSimulator(Node):
         self._timer = self.create_timer(1.0 / float(rate), self._tick)
         self.get_logger().info(
             f'simulating {k.n} joints {list(k.joint_names)} from q0={np.round(q0, 4).tolist()} '
-            f'rad at {rate:g} Hz, command timeout {timeout:g} s'
+            f'rad ({how}) at {rate:g} Hz, command timeout {timeout:g} s'
         )
 
     def _on_command(self, msg: Float64MultiArray) -> None:

@@ -27,8 +27,10 @@ SPECS: tuple[ParamSpec, ...] = ROBOT_SPECS + (
         DOUBLE_ARRAY,
         [],
         'Initial joint positions [rad or m], in joint_names order. Not given: the built-in '
-        "model's home pose (singular_filter.core.models.HOME_POSES), else 0 clipped into the "
-        'position limits; the parameter then holds the pose used.',
+        "model's home pose (singular_filter.core.models.HOME_POSES), else for a URDF the "
+        'middle of the joint ranges if it lies outside the damping zone, or a pose searched '
+        'outwards from there until sigma_min is twice the zone edge '
+        '(singular_filter.core.start_pose; logged); the parameter then holds the pose used.',
         read_only=True,
         derived=True,
     ),

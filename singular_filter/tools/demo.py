@@ -252,6 +252,13 @@ class _Display:
             sys.stdout.flush()
 
 
+def start_positions(script) -> dict:
+    """Return the simulator parameters of the script's start pose (none: the home pose)."""
+    if not script.start_pose:
+        return {}
+    return {'initial_positions': '[' + ', '.join(repr(float(x)) for x in script.start_pose) + ']'}
+
+
 def _child_env(domain_id: int) -> dict:
     env = dict(os.environ)
     env['ROS_DOMAIN_ID'] = str(domain_id)
@@ -343,7 +350,11 @@ def run(args: argparse.Namespace) -> int:
             Child(
                 'joint_simulator',
                 'singular_filter.ros.simulator_node',
-                {'robot_model': script.robot_model},
+                {
+                    'robot_model': script.robot_model,
+                    # the script's own start, not the central home pose
+                    **start_positions(script),
+                },
                 env,
                 log_dir,
             )

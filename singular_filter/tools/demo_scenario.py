@@ -8,8 +8,12 @@ would do with a joystick, pushing one way, letting go, pushing back. Twists are 
 the arm's base frame: ``linear`` [m/s] is the velocity of the tool-frame origin, ``angular``
 [rad/s] the tool's angular velocity. The filter node turns them into joint speeds.
 
-``wrist_singularity`` (the default, for ``puma560``): from the home pose
-``HOME_POSES["puma560"]`` = (0, -45, 135, 0, 30, 0) deg, the tool is translated diagonally
+Each script starts from a pose of its own (``start_pose``, given to the simulator), not from
+the model's home pose: the home pose is central, with room for teleop in every direction,
+while a script starts where its motion shows the singularity it is about.
+
+``wrist_singularity`` (the default, for ``puma560``): from (0, -45, 135, 0, 30, 0) deg, 30
+deg from the wrist singularity, the tool is translated diagonally
 down and towards the base at a fixed orientation. As the elbow folds, the forearm axis z3
 swings towards the fixed approach axis of the tool, and theta_5 (the angle between them)
 runs down to 0, the PUMA's wrist singularity, where joints 4 and 6 are aligned.
@@ -48,10 +52,11 @@ class TwistSegment(NamedTuple):
 
 class TeleopScript(NamedTuple):
     """
-    A named sequence of twist segments, meant for ``robot_model`` from its home pose.
+    A named sequence of twist segments, meant for ``robot_model`` from ``start_pose``.
 
     ``singular_joint``: the joint whose crossing of 0 marks passing the singularity the
-    script aims at ("" if none); the demo reports whether it changed sign.
+    script aims at ("" if none); the demo reports whether it changed sign. ``start_pose``
+    [rad]: the simulator's initial positions (empty: the model's home pose).
     """
 
     name: str
@@ -59,6 +64,7 @@ class TeleopScript(NamedTuple):
     description: str
     segments: tuple[TwistSegment, ...]
     singular_joint: str = ''
+    start_pose: tuple[float, ...] = ()
 
     @property
     def duration(self) -> float:
@@ -96,6 +102,7 @@ SCRIPTS: dict[str, TeleopScript] = {
                 TwistSegment(0.5),
             ),
             singular_joint='joint5',
+            start_pose=tuple(a * _DEG for a in (0.0, -45.0, 135.0, 0.0, 30.0, 0.0)),
         ),
         TeleopScript(
             name='reach_out',
@@ -110,6 +117,7 @@ SCRIPTS: dict[str, TeleopScript] = {
                 TwistSegment(0.5),
             ),
             singular_joint='joint2',
+            start_pose=tuple(a * _DEG for a in (30.0, 90.0)),
         ),
         TeleopScript(
             name='idle',

@@ -23,9 +23,12 @@ BUILTIN_MODELS: dict[str, str] = {
 }
 
 #: Initial joint positions [rad] of the simulator for each built-in model (away from any
-#: singularity, inside every position limit).
+#: singularity, inside every position limit). The PUMA's is central: a twist along or about
+#: any base axis, either sign, runs 20 cm (0.6 rad) before the damping zone of the default
+#: settings and of the paper's (test_demo_scenario checks 10 cm and 0.3 rad; the demo starts
+#: from a pose of its own, near the wrist singularity it crosses).
 HOME_POSES: dict[str, tuple[float, ...]] = {
-    'puma560': tuple(a * _DEG for a in (0.0, -45.0, 135.0, 0.0, 30.0, 0.0)),
+    'puma560': tuple(a * _DEG for a in (0.0, -30.0, 195.0, 0.0, 60.0, 0.0)),
     'planar_2link': tuple(a * _DEG for a in (30.0, 90.0)),
 }
 

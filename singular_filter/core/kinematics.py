@@ -173,7 +173,7 @@ def _check_default_tip(root: ET.Element, tip: str, chain: Sequence[str]) -> None
     hint = f' (e.g. {carrier!r}, the link carrying the gripper)' if carrier else ''
     raise ModelError(
         f'tip_frame not given and the deepest link {tip!r} is a gripper part: its chain '
-        f'{list(chain)} includes {suspects or [tip]}; set tip_frame to the arm\'s flange or '
+        f'{list(chain)} includes {suspects or [tip]}; set tip_frame to the arm flange or '
         f'tool link{hint}'
     )
 

@@ -8,7 +8,9 @@ participant records what the filter publishes. Skipped where ``ros2`` is not on 
 """
 
 import math
+from pathlib import Path
 import subprocess
+import sysconfig
 import time
 
 from geometry_msgs.msg import Twist
@@ -30,6 +32,10 @@ GAIN = 'max_joint_speed_ratio'
 CONFIG = 'puma560_paper.yaml'  # it sets the bound, so a refused set can be checked against it
 #: discovery of a new participant takes 3-5 s on a loaded 2-core machine
 DISCOVERY = 30.0
+PANDA_URDF = (
+    Path(sysconfig.get_paths()['purelib'])
+    / 'cmeel.prefix/share/example-robot-data/robots/panda_description/urdf/panda.urdf'
+)
 
 
 @pytest.fixture(scope='module')
@@ -280,6 +286,8 @@ def startup_errors(env, domain, logs):
         'out_of_range': ['-p', f'{GAIN}:=-1.0'],
         'missing_params_file': ['--params-file', str(logs / 'no_such_file.yaml')],
         'malformed_params_file': ['--params-file', str(malformed)],
+        # example-robot-data's Panda with no tip_frame: the deepest link is a finger
+        'gripper_tip': ['-p', f'robot_model:={PANDA_URDF}'],
     }
     commands = [['ros2', 'run', PKG, 'filter_node', '--ros-args', *a] for a in cases.values()]
     return dict(zip(cases, run_all(commands, _on_domain(env, domain + 2), timeout=60.0)))
@@ -292,10 +300,13 @@ def startup_errors(env, domain, logs):
         ('out_of_range', GAIN),
         ('missing_params_file', 'no_such_file.yaml'),
         ('malformed_params_file', 'malformed.yaml'),
+        ('gripper_tip', 'panda_finger_joint2'),
     ],
 )
 def test_startup_error_gives_one_fatal_line_and_exit_2(startup_errors, case, needle):
     """A bad configuration at start-up: one FATAL line naming the culprit, exit 2, no traceback."""
+    if case == 'gripper_tip' and not PANDA_URDF.is_file():
+        pytest.skip(f'example-robot-data not installed ({PANDA_URDF})')
     result = startup_errors[case]
     fatal = [line for line in result.output.splitlines() if 'FATAL' in line]
     assert result.returncode == 2, result

@@ -37,12 +37,15 @@ JOINTS = tuple(f'joint{i}' for i in range(1, 7))
 def _setup():
     from geometry_msgs.msg import Twist
     import rclpy
+    from rclpy.parameter import Parameter
     from sensor_msgs.msg import JointState
     from singular_filter.ros.filter_node import FilterNode
 
     context = rclpy.Context()
     rclpy.init(context=context)
-    node = FilterNode(context=context)
+    node = FilterNode(
+        context=context, parameter_overrides=[Parameter('robot_model', value='puma560')]
+    )
     js = JointState()
     js.name = list(JOINTS)
     tw = Twist()

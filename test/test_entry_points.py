@@ -43,7 +43,8 @@ def _dump(ros, peer, node_name):
 @pytest.mark.parametrize('node_class', [FilterNode, JointSimulator], ids=['filter', 'simulator'])
 def test_every_parameter_has_a_value_so_a_dump_lists_them_all(ros, node_class):
     """Check that one get_parameters request for every name answers for all of them."""
-    node = ros.add(node_class(context=ros.context))
+    puma = [Parameter('robot_model', value='puma560')]
+    node = ros.add(node_class(context=ros.context, parameter_overrides=puma))
     peer = ros.add(Node('peer', context=ros.context))
     dumped = _dump(ros, peer, node.get_name())
     assert len(dumped) >= 5
@@ -53,7 +54,8 @@ def test_every_parameter_has_a_value_so_a_dump_lists_them_all(ros, node_class):
 
 def test_derived_parameters_hold_what_is_in_force(ros):
     """Check that joint_names and velocity_limits, not given, hold the URDF's chain and limits."""
-    node = ros.add(FilterNode(context=ros.context))
+    puma = [Parameter('robot_model', value='puma560')]
+    node = ros.add(FilterNode(context=ros.context, parameter_overrides=puma))
     assert node.get_parameter('joint_names').value == PUMA_JOINTS
     urdf_limits = node.kinematics.velocity_limits
     np.testing.assert_array_equal(node.get_parameter('velocity_limits').value, urdf_limits)
@@ -173,7 +175,9 @@ def test_a_second_sigint_during_shutdown_still_exits_cleanly_with_zeros(ros):
 
     peer.create_timer(0.001, publish_state)
     proc = subprocess.Popen(
-        [str(Path(sys.executable).parent / 'filter_node')],  # the console script users run
+        # the console script users run
+        [str(Path(sys.executable).parent / 'filter_node'), '--ros-args', '-p',
+         'robot_model:=puma560'],  # fmt: skip
         cwd=ROOT,
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,

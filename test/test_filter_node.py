@@ -62,6 +62,8 @@ class Rig:
 
     def __init__(self, ros, overrides=None, q=Q_FREE, cli_args=None):
         self.ros = ros
+        if not cli_args:  # name the built-in unless a params file says what to run
+            overrides = {'robot_model': 'puma560', **(overrides or {})}
         kwargs = {
             'context': ros.context,
             'parameter_overrides': [Parameter(k, value=v) for k, v in (overrides or {}).items()],
@@ -222,7 +224,7 @@ def test_commands_are_ordered_as_joint_names(ros):
     rig.twist = ((0.05, 0.0, 0.02), (0.0, 0.0, 0.0))
     assert rig.moving()
     assert np.array_equal(rig.calls[-1][0], [Q_FREE[n] for n in order])
-    kin = robot_params.load_kinematics({})  # chain order joint1..joint6
+    kin = robot_params.load_kinematics({'robot_model': 'puma560'})  # chain order joint1..6
     ref = TeleopController(kin, filter_config.build_config({}, kin))
     perm = [kin.joint_names.index(n) for n in order]  # order[i] == kin.joint_names[perm[i]]
     for q, twist, frame, out, timing in rig.calls:
@@ -372,7 +374,8 @@ def test_velocity_limits_set_as_integers_tighten_the_urdf(ros):
 
 def test_descriptors_come_from_the_table(ros):
     """Each declared parameter carries its spec's description, range and read-only flag."""
-    node = ros.add(FilterNode(context=ros.context))
+    puma = [Parameter('robot_model', value='puma560')]
+    node = ros.add(FilterNode(context=ros.context, parameter_overrides=puma))
     for spec in filter_params.SPECS:
         d = node.describe_parameter(spec.name)
         assert d.description.startswith(spec.description) and d.read_only == spec.read_only
@@ -455,8 +458,8 @@ def test_params_file_with_wildcard_node_name(ros):
     [
         (['-p', 'robot_model:=no_such_model'], 'robot_model'),
         (['-p', 'robot_model:=planar_2link'], 'task_axes'),  # 6 task axes, 2 joints
-        (['-p', 'lambda_max:=0.001'], 'lambda_max'),
-        (['-p', 'tip_frame:=no_such_link'], 'tip_frame'),
+        (['-p', 'robot_model:=puma560', '-p', 'lambda_max:=0.001'], 'lambda_max'),
+        (['-p', 'robot_model:=puma560', '-p', 'tip_frame:=no_such_link'], 'tip_frame'),
         (['-p', "robot_description:=<robot name='x'><link"], 'robot_description'),
     ],
 )
@@ -505,7 +508,8 @@ def test_main_publishes_zeros_when_signalled(ros, sig):
     """
     rig = _Peer(ros).rig
     proc = subprocess.Popen(
-        [sys.executable, '-m', 'singular_filter.ros.filter_node'],
+        [sys.executable, '-m', 'singular_filter.ros.filter_node', '--ros-args', '-p',
+         'robot_model:=puma560'],  # fmt: skip
         cwd=ROOT,
         env=dict(os.environ),
         stdout=subprocess.DEVNULL,
@@ -556,6 +560,8 @@ def test_events_executor_option_runs_the_loop(tmp_path):
             '--ros-args',
             '-p',
             'executor:=events',
+            '-p',
+            'robot_model:=puma560',
         ],
         env=env,
         stdout=subprocess.DEVNULL,

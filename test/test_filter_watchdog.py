@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import rclpy
 from rclpy.context import Context
+from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from singular_filter.core.status import Status
 from singular_filter.ros.filter_node import FilterNode
@@ -22,7 +23,8 @@ HOME = [0.0, -0.78, 2.36, 0.0, 0.52, 0.0]
 def node():
     context = Context()
     rclpy.init(context=context)
-    n = FilterNode(context=context)
+    puma = [Parameter('robot_model', value='puma560')]
+    n = FilterNode(context=context, parameter_overrides=puma)
     yield n
     n.destroy_node()
     rclpy.shutdown(context=context)
@@ -93,8 +95,6 @@ def test_a_pause_with_no_state_queued_stops_on_the_next_cycle(node):
 
 def test_changing_the_timeout_reaches_the_watchdog(node):
     """A lowered joint_state_timeout applies to the watchdog from the next cycle."""
-    from rclpy.parameter import Parameter
-
     results = node.set_parameters([Parameter('joint_state_timeout', value=0.02)])
     assert results[0].successful
     assert node._watch.timeout == pytest.approx(0.02)
@@ -102,8 +102,6 @@ def test_changing_the_timeout_reaches_the_watchdog(node):
 
 def test_lowering_the_reject_threshold_rejects_the_stored_twist(node):
     """A twist accepted earlier is judged again when the threshold drops below it: zeros."""
-    from rclpy.parameter import Parameter
-
     node._on_joint_state(_state(node))
     node._on_twist(Twist(linear=Vector3(x=0.5)))
     node._run_cycle(node._now())

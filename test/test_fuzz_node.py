@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 import rclpy
 from rclpy.context import Context
+from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from singular_filter.ros.filter_node import FilterNode
 
@@ -34,7 +35,8 @@ adversarial = st.one_of(
 def node():
     context = Context()
     rclpy.init(context=context)
-    n = FilterNode(context=context)
+    puma = [Parameter('robot_model', value='puma560')]
+    n = FilterNode(context=context, parameter_overrides=puma)
     yield n
     n.destroy_node()
     rclpy.shutdown(context=context)

@@ -133,7 +133,6 @@ def test_unknown_parameter_is_rejected():
 
 # Each cross-field rule: an update that breaks it, and the names its reason must mention.
 CROSS_FIELD = [
-    ({'robot_description': '', 'robot_model': ''}, ['robot_description', 'robot_model']),
     ({'base_frame': 'link3', 'tip_frame': 'link3'}, ['tip_frame', 'base_frame']),
     ({'joint_names': ['joint1', 'joint1']}, ['joint_names']),
     ({'joint_names': ['joint1', ' ']}, ['joint_names']),
@@ -269,14 +268,18 @@ def test_small_nonzero_bound_or_length_is_refused():
 
 
 def test_model_source_prefers_robot_description():
-    """robot_description (the URDF text) wins over robot_model when it is not empty."""
-    assert robot_params.model_source({}) == 'puma560'
-    assert robot_params.model_source({'robot_description': '<robot/>'}) == '<robot/>'
+    """robot_description (the URDF text) wins over robot_model; neither given: nothing."""
+    assert robot_params.model_source({}) == ''  # the filter then waits for the topic
+    assert robot_params.model_source({'robot_model': 'puma560'}) == 'puma560'
+    given = {'robot_description': '<robot/>', 'robot_model': 'puma560'}
+    assert robot_params.model_source(given) == '<robot/>'
 
 
-def test_default_model_loads_with_default_config():
-    """The defaults describe a usable arm: the PUMA 560 with six joints and a full 6-D task."""
-    kin = robot_params.load_kinematics({})
+def test_no_model_is_guessed_and_the_named_builtin_loads_with_default_config():
+    """No model named: loading refuses, naming both parameters; the PUMA when named."""
+    with pytest.raises(ModelError, match='robot_description and robot_model are both empty'):
+        robot_params.load_kinematics({})
+    kin = robot_params.load_kinematics({'robot_model': 'puma560'})
     assert kin.n == 6 and (kin.base_frame, kin.tip_frame) == ('base_link', 'tool')
     filter_config.build_config({}, kin)
 
@@ -284,7 +287,7 @@ def test_default_model_loads_with_default_config():
 def test_bad_model_names_the_parameter():
     """An unknown frame or model raises ModelError whose text says which parameter to fix."""
     with pytest.raises(ModelError, match='tip_frame'):
-        robot_params.load_kinematics({'tip_frame': 'no_such_link'})
+        robot_params.load_kinematics({'robot_model': 'puma560', 'tip_frame': 'no_such_link'})
     with pytest.raises(ModelError, match='robot_model'):
         robot_params.load_kinematics({'robot_model': '/no/such/file.urdf'})
 
@@ -311,11 +314,11 @@ def test_builtin_config_files_are_valid(name):
 
 
 def test_ur5_config_needs_a_urdf_and_works_with_one():
-    """ur5.yaml alone names the missing URDF; with the UR5 URDF it matches the UR joints."""
+    """ur5.yaml alone is valid (the URDF comes from the topic); with the UR5 URDF it matches."""
     values = _yaml_params('ur5.yaml')
     assert set(values) <= set(filter_params.SPEC_BY_NAME)
-    (reason,) = filter_config.validate(values)
-    assert 'robot_description' in reason and 'robot_model' in reason
+    assert filter_config.validate(values) == []
+    assert robot_params.model_source(values) == ''
     if not UR5_URDF.is_file():
         pytest.skip(f'example-robot-data UR5 URDF not found at {UR5_URDF}')
     values['robot_model'] = str(UR5_URDF)

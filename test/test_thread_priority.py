@@ -32,7 +32,8 @@ class _Node:
 
     def __init__(self, prefix, priority):
         self.proc = subprocess.Popen(
-            [*prefix, FILTER_NODE, '--ros-args', '-p', f'thread_priority:={priority}'],
+            [*prefix, FILTER_NODE, '--ros-args', '-p', 'robot_model:=puma560', '-p',
+             f'thread_priority:={priority}'],  # fmt: skip
             cwd=ROOT,
             stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT,

@@ -89,6 +89,7 @@ from singular_filter.ros.declare import (
     declare_derived,
     plain,
 )
+from singular_filter.ros.description_topic import DescriptionWaiter
 from singular_filter.ros.diagnostics import (
     Counters,
     diagnostic_array,
@@ -96,7 +97,7 @@ from singular_filter.ros.diagnostics import (
     LEVELS,
 )
 from singular_filter.ros.param_schema import coerce
-from singular_filter.ros.robot_params import load_kinematics
+from singular_filter.ros.robot_params import load_kinematics, model_source
 from singular_filter.ros.runner import main_exit, run
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
@@ -152,18 +153,45 @@ class FilterNode(Node):
 
     def __init__(self, **node_kwargs) -> None:
         super().__init__(NODE_NAME, **node_kwargs)
+        #: True until the model is loaded: a ModelError / ConfigError until then (also from a
+        #: URDF arriving on the topic) is a start-up error (runner.py: one FATAL line, exit 2)
+        self.starting = True
+        self._waiter = None
         try:
-            self._setup()
+            self.counters = Counters()
+            self.values = declare_checked(self, filter_params.SPECS, filter_config.validate)
+            if model_source(self.values).strip():
+                self._setup(load_kinematics(self.values))
+            else:  # nothing named: never guess a model, wait for the one ROS publishes
+                self._wait_for_description()
         except BaseException:
             super().destroy_node()
             raise
 
     # ------------------------------------------------------------------ set-up
-    def _setup(self) -> None:
-        self.counters = Counters()
+    def _wait_for_description(self) -> None:
+        """Refuse our parameters and send nothing until a URDF arrives on the topic."""
+        self._waiter = DescriptionWaiter(
+            self, self._on_description, self.values['diagnostics_period']
+        )
+        self.add_on_set_parameters_callback(self._not_yet)
+
+    def _not_yet(self, parameters: list[Parameter]) -> SetParametersResult:
+        if any(p.name in filter_params.SPEC_BY_NAME for p in parameters):
+            return SetParametersResult(successful=False, reason=self._waiter.waiting)
+        return SetParametersResult(successful=True)
+
+    def _on_description(self, urdf: str) -> None:
+        """Load the URDF from the topic; a bad one is a start-up error (raised)."""
+        kinematics = load_kinematics({**self.values, 'robot_description': urdf})
+        self.remove_on_set_parameters_callback(self._not_yet)
+        self.get_logger().info(f'robot model from the URDF on {self._waiter.topic}')
+        self._setup(kinematics)
+
+    def _setup(self, kinematics) -> None:
         table = filter_params.SPEC_BY_NAME
-        values = declare_checked(self, filter_params.SPECS, filter_config.validate)
-        self.kinematics = load_kinematics(values)
+        values = self.values
+        self.kinematics = kinematics
         # declared with what is in force, so a dump shows it and loads back unchanged
         values['joint_names'] = declare_derived(
             self, table['joint_names'], list(self.kinematics.joint_names)
@@ -226,6 +254,7 @@ class FilterNode(Node):
         self.add_pre_set_parameters_callback(coerce_integers(filter_params.SPEC_BY_NAME))
         self.add_on_set_parameters_callback(self._check_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
+        self.starting = False
         self.get_logger().info(
             f'filtering {self.kinematics.base_frame}->{self.kinematics.tip_frame}, joints '
             f'{list(self.joint_names)}, {config.solver.formulation} at {values["rate_hz"]:g} Hz'
@@ -600,6 +629,8 @@ class FilterNode(Node):
     # ------------------------------------------------------------------ shutdown
     def publish_zeros(self) -> None:
         """Send a zero command (the velocity controller would hold the last one forever)."""
+        if self.starting:
+            return  # no model yet: nothing was ever sent, and the joint count is unknown
         if self.context.ok():
             self._publish_command(np.zeros(len(self.joint_names)))
             # give the zeros a chance to reach reliable subscribers before the writer goes

@@ -1,11 +1,19 @@
 """
 The robot model parameters both nodes share, and loading the model they name.
 
-``robot_description`` is the URDF *text*, as ``robot_state_publisher`` and ros2_control expect
-it; ``robot_model`` is a built-in model name or a URDF file path, used only when
-``robot_description`` is empty. Empty frames mean the URDF's root and deepest link;
-``joint_names`` not given means the chain's joints. All of them are read-only: the model,
-frames and joint order need a restart.
+Where the robot comes from, first match wins:
+
+1. the ``robot_description`` parameter: the URDF *text*, as robot_state_publisher takes it;
+2. the ``robot_model`` parameter: a built-in model name or a URDF file path;
+3. the filter only: the ``robot_description`` topic (std_msgs/String, transient local),
+   where robot_state_publisher publishes the URDF and the controller manager reads it
+   (:mod:`.description_topic`); the filter waits for it and sends nothing meanwhile.
+
+``robot_model`` defaults to empty in the filter, so it never runs on kinematics it guessed:
+the built-in arm only when named. The simulator stands in for a robot and defaults to
+``puma560``. Empty frames mean the URDF's root and deepest link (refused when that is a
+gripper finger: give ``tip_frame``); ``joint_names`` not given means the chain's joints. All
+of them are read-only: the model, frames and joint order need a restart.
 """
 
 from __future__ import annotations
@@ -21,17 +29,19 @@ ROBOT_SPECS: tuple[ParamSpec, ...] = (
         'robot_description',
         STRING,
         '',
-        'URDF XML of the robot (the ROS convention; pass the same text as to '
-        'robot_state_publisher). Empty: use robot_model.',
+        'URDF XML of the robot (the same text as robot_state_publisher takes; a params '
+        'file or a launch file, not -p on the command line, which rcl parses as YAML). '
+        'Empty: robot_model, else the robot_description topic.',
         read_only=True,
     ),
     ParamSpec(
         'robot_model',
         STRING,
-        'puma560',
+        '',
         'Built-in model name (puma560, planar_2link) or a URDF file path; used only when '
-        "robot_description is empty. Default puma560: the paper's arm, so the node runs "
-        'out of the box.',
+        'robot_description is empty. Default empty: the URDF on the robot_description topic '
+        '(transient local, as robot_state_publisher publishes it), waited for; a node for a '
+        'real arm never runs on a model it guessed.',
         read_only=True,
     ),
     ParamSpec(
@@ -47,7 +57,8 @@ ROBOT_SPECS: tuple[ParamSpec, ...] = (
         STRING,
         '',
         'Link whose origin follows the twist. Empty: the deepest link (tool for the '
-        'built-in models).',
+        'built-in models), refused when that is a gripper part or its chain holds a finger '
+        'joint (give the flange or tool link then).',
         read_only=True,
     ),
     ParamSpec(
@@ -67,11 +78,6 @@ ROBOT_SPECS: tuple[ParamSpec, ...] = (
 def robot_reasons(v: Mapping[str, Any]) -> list[str]:
     """Cross-field rules of the robot parameters; ``v`` has passed the per-field checks."""
     reasons = []
-    if not v['robot_description'].strip() and not v['robot_model'].strip():
-        reasons.append(
-            'robot_description and robot_model are both empty: give the URDF '
-            'text in robot_description or a model name / URDF path in robot_model'
-        )
     if v['base_frame'] and v['base_frame'] == v['tip_frame']:
         reasons.append(
             f'tip_frame={v["tip_frame"]!r} equals base_frame: choose a tip link '
@@ -87,7 +93,11 @@ def robot_reasons(v: Mapping[str, Any]) -> list[str]:
 
 
 def model_source(values: Mapping[str, Any]) -> str:
-    """Return what ``ArmKinematics.load`` reads: the URDF text if given, else robot_model."""
+    """
+    Return what ``ArmKinematics.load`` reads: the URDF text if given, else robot_model.
+
+    Empty when neither is given (the filter then waits for the topic).
+    """
     v = {**defaults(ROBOT_SPECS), **values}
     return v['robot_description'] if v['robot_description'].strip() else v['robot_model']
 
@@ -101,6 +111,11 @@ def load_kinematics(values: Mapping[str, Any]) -> ArmKinematics:
     """
     v = {**defaults(ROBOT_SPECS), **values}
     source = model_source(v)
+    if not source.strip():
+        raise ModelError(
+            'robot_description and robot_model are both empty: give the URDF text in '
+            'robot_description or a model name / URDF path in robot_model'
+        )
     origin = 'robot_description' if v['robot_description'].strip() else 'robot_model'
     try:
         return ArmKinematics.load(

@@ -13,7 +13,9 @@ process) only sets the flag again.
 
 Start-up errors are one FATAL log line and exit status 2: a bad configuration
 (ConfigError, ModelError), a parameter rclpy itself refuses at declaration (out of range,
-wrong type), and a missing or malformed params file (rcl fails to initialise).
+wrong type), and a missing or malformed params file (rcl fails to initialise). A node whose
+``starting`` attribute is true is still starting (the filter waiting for its URDF on a
+topic): an unusable URDF that arrives then is a start-up error too.
 """
 
 from __future__ import annotations
@@ -73,7 +75,7 @@ def run(
         while not stop.requested and rclpy.ok() and not (until and until(node)):
             executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
     except STARTUP_ERRORS as exc:
-        if node is not None:
+        if node is not None and not getattr(node, 'starting', False):
             raise  # after start-up these are bugs: let them show
         logger.fatal(f'cannot start: {_one_line(exc)}')
         return 2

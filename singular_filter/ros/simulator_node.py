@@ -8,7 +8,9 @@ It stands in for a robot with a ros2_control ``JointGroupVelocityController`` an
   ``joint_names`` [rad/s or m/s]), the filter node's output;
 - integrates the positions exactly (see :mod:`singular_filter.core.joint_integrator`) and
   publishes ``joint_states`` (sensor_msgs/JointState: names, positions, velocities, stamp)
-  at ``rate_hz``.
+  at ``rate_hz``;
+- publishes the URDF it simulates once on ``robot_description`` (std_msgs/String, transient
+  local), as robot_state_publisher does, so a filter started without a model reads it there.
 
 Unlike the real controller it stops the joints when commands stop for ``command_timeout``,
 clamps at the URDF position limits (the clamped joint reports speed 0; a throttled warning
@@ -31,12 +33,12 @@ from singular_filter.core.joint_integrator import JointIntegrator
 from singular_filter.core.kinematics import ArmKinematics
 from singular_filter.core.models import HOME_POSES
 from singular_filter.core.start_pose import non_singular_start
-from singular_filter.ros import simulator_params
+from singular_filter.ros import description_topic, simulator_params
 from singular_filter.ros.declare import declare_checked, declare_derived
 from singular_filter.ros.publish import publish_unless_shutting_down
 from singular_filter.ros.robot_params import load_kinematics
 from singular_filter.ros.runner import main_exit, run
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, String
 
 NODE_NAME = 'joint_simulator'
 _WARN_PERIOD = 1.0  # s between repeated warnings of one kind
@@ -89,6 +91,9 @@ class JointSimulator(Node):
         self.rejected_commands = 0
 
         self._pub = self.create_publisher(JointState, 'joint_states', 10)
+        self._description = self.create_publisher(String, description_topic.TOPIC,
+                                                  description_topic.QOS)  # fmt: skip
+        self._description.publish(String(data=k.urdf))
         self._sub = self.create_subscription(Float64MultiArray, 'commands', self._on_command, 10)
         self.integrator.step(time.monotonic())
         self._timer = self.create_timer(1.0 / float(rate), self._tick)

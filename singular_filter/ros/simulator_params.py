@@ -2,12 +2,15 @@
 The simulator node's parameters, through the same schema as the filter's.
 
 The robot parameters are the filter's own (:data:`~.robot_params.ROBOT_SPECS`), so both
-nodes agree on the model and the joint order when given the same params file. All of them
+nodes agree on the model and the joint order when given the same params file, except that
+``robot_model`` defaults to ``puma560`` here: a simulator is a stand-in robot, and it
+publishes the URDF it simulates on ``robot_description`` for a filter given none. All of them
 are read at start-up.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any, Mapping
 
 from singular_filter.ros.param_schema import (
@@ -21,7 +24,20 @@ from singular_filter.ros.param_schema import (
 )
 from singular_filter.ros.robot_params import robot_reasons, ROBOT_SPECS
 
-SPECS: tuple[ParamSpec, ...] = ROBOT_SPECS + (
+_ROBOT_SPECS = tuple(
+    dataclasses.replace(
+        s,
+        default='puma560',
+        description='Built-in model name (puma560, planar_2link) or a URDF file path; used '
+        'only when robot_description is empty. Default puma560: a stand-in robot, so the '
+        'simulator runs out of the box.',
+    )
+    if s.name == 'robot_model'
+    else s
+    for s in ROBOT_SPECS
+)
+
+SPECS: tuple[ParamSpec, ...] = _ROBOT_SPECS + (
     ParamSpec(
         'initial_positions',
         DOUBLE_ARRAY,

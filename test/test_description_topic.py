@@ -84,26 +84,25 @@ def test_a_description_published_before_the_filter_starts_is_received(ros):
     assert node.kinematics.joint_names == PLANAR.joint_names
 
 
-def test_robot_model_parameter_wins_over_the_topic(ros):
-    """A named model is used and the topic's (different) robot ignored."""
+def test_precedence_description_parameter_then_robot_model_then_the_topic(ros):
+    """
+    The topic's robot (planar) only when no parameter names one; robot_model next; the URDF
+    text of robot_description first, whatever the other two say.
+    """
     Peer(ros, builtin_urdf_path('planar_2link').read_text())
-    node = _filter(ros, robot_model='puma560')
-    assert not node.starting and node.joint_names == PUMA.joint_names
-    ros.spin_for(0.5)
-    assert node.joint_names == PUMA.joint_names
-
-
-def test_robot_description_parameter_wins_over_robot_model_and_topic(ros):
-    """The URDF text of the parameter is used, whatever robot_model and the topic say."""
-    Peer(ros, PUMA.urdf)
-    node = _filter(
-        ros,
-        robot_description=builtin_urdf_path('planar_2link').read_text(),
-        robot_model='puma560',
-        task_axes='vx,vy',
-    )
-    ros.spin_for(0.3)
-    assert node.joint_names == PLANAR.joint_names
+    planar_text = builtin_urdf_path('planar_2link').read_text()
+    cases = [
+        ({'task_axes': 'vx,vy'}, PLANAR),  # the topic
+        ({'robot_model': 'puma560'}, PUMA),
+        ({'robot_description': planar_text, 'robot_model': 'puma560', 'task_axes': 'vx,vy'},
+         PLANAR),
+    ]  # fmt: skip
+    for params, expected in cases:
+        node = _filter(ros, **params)
+        assert ros.spin_until(lambda: not node.starting, 10.0), params
+        ros.spin_for(0.2)  # a topic message, if one were read, would have arrived
+        assert node.joint_names == expected.joint_names, params
+        ros.remove(node)
 
 
 def test_an_unusable_urdf_on_the_topic_is_a_start_up_error(ros):

@@ -86,6 +86,8 @@ def test_a_description_published_before_the_filter_starts_is_received(ros):
 
 def test_precedence_description_parameter_then_robot_model_then_the_topic(ros):
     """
+    Precedence: the robot_description parameter, then robot_model, then the topic.
+
     The topic's robot (planar) only when no parameter names one; robot_model next; the URDF
     text of robot_description first, whatever the other two say.
     """

@@ -3,8 +3,12 @@ Launch the singular_filter node alone, for a real arm driven through ros2_contro
 
     ros2 launch singular_filter filter.launch.py \
         params_file:=$(ros2 pkg prefix singular_filter)/share/singular_filter/config/ur5.yaml \
-        robot_description:="$(xacro my_robot.urdf.xacro)" \
         controller:=forward_velocity_controller
+
+The robot: ``robot_description:=<URDF text>`` (passed on in a params file, so any XML is
+safe), else ``robot_model:=<name or URDF path>``, else ``robot_model`` of ``params_file``,
+else the URDF on the ``robot_description`` topic (transient local, as robot_state_publisher
+publishes it), which the filter waits for.
 
 The filter subscribes ``cmd_vel`` (teleop) and ``joint_states`` (the joint_state_broadcaster)
 and publishes its joint speeds on ``/<controller>/commands``, the topic of a
@@ -65,7 +69,8 @@ def generate_launch_description():
                 'robot_model',
                 default_value='',
                 description='Built-in model name or URDF file path, used when '
-                'robot_description is empty. Empty: the value in params_file.',
+                'robot_description is empty. Empty: the value in params_file, else the URDF '
+                'on the robot_description topic (waited for).',
             ),
             DeclareLaunchArgument(
                 'params_file',

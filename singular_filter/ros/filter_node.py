@@ -22,6 +22,7 @@ name                       type                                dir.   rate
 ``cmd_vel``                geometry_msgs/Twist (base frame)    in     as published
 ``cmd_vel_stamped``        geometry_msgs/TwistStamped          in     as published
 ``joint_states``           sensor_msgs/JointState              in     as published
+``robot_description``      std_msgs/String (transient local)   in     once, if no model given
 ``commands``               std_msgs/Float64MultiArray          out    every cycle (rate_hz)
 ``~/filter_state``         std_msgs/Float64MultiArray          out    every cycle (rate_hz)
 ``/diagnostics``           diagnostic_msgs/DiagnosticArray     out    every diagnostics_period
@@ -47,6 +48,11 @@ estimate), lambda, alpha, sigma_eff [all m/rad, task units], tracking_error [1, 
 qdot_norm [rad/s] of the command actually sent (after position blocking and velocity
 scaling), velocity_scale [1], status (code of :class:`~singular_filter.core.status.Status`). The
 numbers are NaN in a cycle where the solver did not run (no or stale joint state).
+
+The robot: the ``robot_description`` parameter, else ``robot_model``, else the URDF on the
+``robot_description`` topic (:mod:`singular_filter.ros.description_topic`): with neither
+parameter the node waits for it, publishing no command, refusing its own parameters and
+saying so in the log and on ``/diagnostics``; it never runs on a model it was not given.
 
 After a stale joint state the core's singular-vector estimate is reset (the arm may have
 moved meanwhile), so the first cycle afterwards starts from an exact SVD.

@@ -1,11 +1,11 @@
 # singular_filter on a Universal Robots UR5 driven through ros2_control
 # (forward_velocity_controller, a JointGroupVelocityController with the six joints below).
-# The URDF is not shipped: pass the one of your robot, e.g.
+# The URDF is not shipped: robot_model is left empty on purpose, so the node reads the URDF
+# your robot_state_publisher publishes on /robot_description (it waits for it, and says so):
 #   ros2 run singular_filter filter_node --ros-args --params-file config/ur5.yaml \
-#     -p robot_description:="$(xacro $(ros2 pkg prefix ur_description)/share/ur_description/urdf/ur.urdf.xacro ur_type:=ur5 name:=ur5)" \
 #     -r commands:=/forward_velocity_controller/commands
-# or -p robot_model:=/path/to/ur5_robot.urdf. Left empty here on purpose: the node then
-# refuses to start with a message saying which parameter to set.
+# or add -p robot_model:=/path/to/ur5_robot.urdf. Not -p robot_description:="$(xacro ...)":
+# rcl parses -p values as YAML, and a ": " anywhere in the XML (comments too) breaks it.
 /**/singular_filter:
   ros__parameters:
     robot_model: ""

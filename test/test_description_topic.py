@@ -115,3 +115,26 @@ def test_an_unusable_urdf_on_the_topic_is_a_start_up_error(ros):
     with pytest.raises(ModelError, match='no_such_link'):
         ros.spin_until(lambda: False, 5.0)
     assert node.starting and not peer.commands
+
+
+def test_entry_point_exits_2_with_one_fatal_line_on_an_unusable_urdf_from_the_topic(capfd):
+    """filter_node's main: the topic's URDF unusable (tip not in it) is a start-up error."""
+    import os
+
+    import rclpy
+    import ros2_cli
+    from singular_filter.ros import filter_node
+
+    publisher = ros2_cli.Observer(int(os.environ['ROS_DOMAIN_ID']))
+    try:
+        pub = publisher.node.create_publisher(String, 'robot_description', description_topic.QOS)
+        pub.publish(String(data=PUMA.urdf))
+        with pytest.raises(SystemExit) as exc:
+            filter_node.main(['--ros-args', '-p', 'tip_frame:=no_such_link'])
+    finally:
+        publisher.close()
+    assert exc.value.code == 2
+    err = capfd.readouterr().err
+    fatal = [line for line in err.splitlines() if 'cannot start' in line]
+    assert len(fatal) == 1 and 'no_such_link' in fatal[0], err
+    assert 'Traceback' not in err and not rclpy.ok()

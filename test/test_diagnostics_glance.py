@@ -15,6 +15,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Twist, Vector3
 import numpy as np
 import pytest
+from rclpy.parameter import Parameter
 from singular_filter.core.controller import ControllerConfig, TeleopController
 from singular_filter.core.kinematics import ArmKinematics
 from singular_filter.core.status import (
@@ -33,6 +34,8 @@ from test_filter_node import Rig
 
 ROOT = Path(__file__).resolve().parents[1]
 PUMA = ArmKinematics.load('puma560', base_frame='base_link', tip_frame='tool')
+#: the node waits for /robot_description unless told a model (issue 13): these tests name it
+PUMA_MODEL = Parameter('robot_model', value='puma560')
 Q_FREE = np.array([0.1, -0.8, 0.9, 0.2, 0.5, 0.3])  # the node tests' pose away from singularities
 FAST = np.array([1.5, -0.8, 0.6, 0.0, 0.0, 0.0])  # 1.8 m/s
 #: the node's defaults at a tenth of the URDF limits: FAST is slowed to about a quarter
@@ -111,7 +114,7 @@ def test_blocking_still_counts_as_tracking_error():
 
 def test_a_cycle_that_solved_nothing_reports_nan(ros):
     """A numerical failure (zeros sent) reports NaN for every solver figure, not 0 or 1."""
-    node = ros.add(FilterNode(context=ros.context))
+    node = ros.add(FilterNode(context=ros.context, parameter_overrides=[PUMA_MODEL]))
     zeros = node.controller.zero_output(Status.NON_FINITE_OUTPUT, 'injected')
     assert math.isnan(zeros.tracking_error) and math.isnan(zeros.sigma_min)
     node.controller.update = lambda *args, **kwargs: zeros

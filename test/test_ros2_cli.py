@@ -8,7 +8,9 @@ participant records what the filter publishes. Skipped where ``ros2`` is not on 
 """
 
 import math
+from pathlib import Path
 import subprocess
+import sysconfig
 import time
 
 from geometry_msgs.msg import Twist
@@ -30,6 +32,10 @@ GAIN = 'max_joint_speed_ratio'
 CONFIG = 'puma560_paper.yaml'  # it sets the bound, so a refused set can be checked against it
 #: discovery of a new participant takes 3-5 s on a loaded 2-core machine
 DISCOVERY = 30.0
+PANDA_URDF = (
+    Path(sysconfig.get_paths()['purelib'])
+    / 'cmeel.prefix/share/example-robot-data/robots/panda_description/urdf/panda.urdf'
+)
 
 
 @pytest.fixture(scope='module')
@@ -316,6 +322,8 @@ def startup_errors(env, domain, logs):
         'out_of_range': ['-p', f'{GAIN}:=-1.0'],
         'missing_params_file': ['--params-file', str(logs / 'no_such_file.yaml')],
         'malformed_params_file': ['--params-file', str(malformed)],
+        # example-robot-data's Panda with no tip_frame: the deepest link is a finger
+        'gripper_tip': ['-p', f'robot_model:={PANDA_URDF}'],
     }
     commands = [['ros2', 'run', PKG, 'filter_node', '--ros-args', *a] for a in cases.values()]
     return dict(zip(cases, run_all(commands, _on_domain(env, domain + 2), timeout=60.0)))
@@ -328,10 +336,13 @@ def startup_errors(env, domain, logs):
         ('out_of_range', GAIN),
         ('missing_params_file', 'no_such_file.yaml'),
         ('malformed_params_file', 'malformed.yaml'),
+        ('gripper_tip', 'panda_finger_joint2'),
     ],
 )
 def test_startup_error_gives_one_fatal_line_and_exit_2(startup_errors, case, needle):
     """A bad configuration at start-up: one FATAL line naming the culprit, exit 2, no traceback."""
+    if case == 'gripper_tip' and not PANDA_URDF.is_file():
+        pytest.skip(f'example-robot-data not installed ({PANDA_URDF})')
     result = startup_errors[case]
     fatal = [line for line in result.output.splitlines() if 'FATAL' in line]
     assert result.returncode == 2, result
@@ -378,6 +389,47 @@ def test_topic_pub_of_a_nan_twist_gives_zeros_and_input_rejected(arm, env, logs,
     assert all(_field(m, 'status_code') == 13 for m in later_states)  # the documented code
     assert later_commands and all(not any(m.data) for m in later_commands)
     assert all(math.isfinite(x) for m in later_commands for x in m.data)
+
+
+# ---------------------------------------------------------------------------- use_sim_time
+
+
+def test_param_set_use_sim_time_with_no_clock_stops_the_arm_and_says_why(arm, env, observer):
+    """
+    ros2 param set use_sim_time true while a twist flows, and no /clock: zeros, not silence.
+
+    The loop runs on steady time, so it goes on publishing: zero commands, INPUT_REJECTED,
+    the log names /clock. Set back to false, the same twist moves the arm again.
+    """
+    filt, _ = arm
+    observer.twist.msg = Twist()
+    observer.twist.msg.linear.x = 0.05
+    start = len(observer.commands)
+    assert wait_until(lambda: any(any(m.data) for _, m in observer.commands[start:]), 20.0)
+    try:
+        result = call_service(_param('set', 'use_sim_time', 'true'), env)
+        assert 'Set parameter successful' in result.output, result
+        switched = time.monotonic()
+        assert wait_until(
+            lambda: any(
+                t > switched and _status(m) == Status.INPUT_REJECTED for t, m in observer.states
+            ),
+            10.0,
+        ), f'no INPUT_REJECTED after use_sim_time true:\n{filt.output()}'
+        first = next(
+            t for t, m in observer.states if t > switched and _status(m) == Status.INPUT_REJECTED
+        )
+        time.sleep(0.5)  # half a second of cycles with the clock at 0
+        later = [m for t, m in observer.commands if t > first]
+        assert later and all(not any(m.data) for m in later)
+        assert wait_until(lambda: 'no /clock has arrived' in filt.output(), 5.0), filt.output()
+    finally:
+        back = call_service(_param('set', 'use_sim_time', 'false'), env)
+    assert 'Set parameter successful' in back.output, back
+    start = len(observer.commands)
+    moving = wait_until(lambda: any(any(m.data) for _, m in observer.commands[start:]), 10.0)
+    observer.twist.msg = None
+    assert moving, f'no motion after use_sim_time false:\n{filt.output()}'
 
 
 # ---------------------------------------------------------------------------- teleop keyboard

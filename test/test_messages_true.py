@@ -244,7 +244,9 @@ def test_velocity_limits_above_the_urdf_are_refused_at_startup(ros):
     with pytest.raises(ConfigError, match='velocity_limits above the URDF .*joint6 5 > 4'):
         FilterNode(
             context=ros.context,
-            parameter_overrides=[PUMA_MODEL, Parameter('velocity_limits', value=[2.0] * 5 + [5.0])],
+            parameter_overrides=[
+                PUMA_MODEL, Parameter('velocity_limits', value=[2.0] * 5 + [5.0])
+            ],
         )
 
 

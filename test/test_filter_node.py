@@ -577,3 +577,27 @@ def test_events_executor_option_runs_the_loop(tmp_path):
         node.send_signal(subprocess.signal.SIGINT)
         node.wait(10)
     assert int(out.stdout.strip() or 0) >= 20
+
+
+def test_filter_state_reports_the_limit_damping_the_core_applied(ros):
+    """
+    At the wrist singularity with tight limits, ~/filter_state carries the core's limit_damping.
+
+    The joint limits take part of the singular component (issue 16): the published share is
+    the one the controller returned in that cycle, and it is > 0.
+    """
+    from singular_filter.core.status import FILTER_STATE_FIELDS
+
+    wrist = {**Q_FREE, 'joint5': 0.0}
+    rig = Rig(ros, overrides={'velocity_limits': [0.05] * 6}, q=wrist)
+    rig.twist = ((0.03, -0.02, 0.02), (0.0, 0.0, 0.0))
+    field = FILTER_STATE_FIELDS.index('limit_damping')
+
+    def published():
+        n = len(FILTER_STATE_FIELDS)
+        return {float(m.data[field]) for m in rig.states if len(m.data) == n}
+
+    assert ros.spin_until(lambda: any(v > 0.0 for v in published()), 5.0), rig.states[-1:]
+    from_core = {float(c[3].limit_damping) for c in rig.calls}
+    shares = {v for v in published() if v > 0.0}
+    assert shares and shares <= from_core and all(0.0 < v <= 1.0 for v in shares)

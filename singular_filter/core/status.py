@@ -214,6 +214,7 @@ FILTER_STATE_FIELDS = (
     'tracking_error',
     'qdot_norm',
     'velocity_scale',
+    'limit_damping',
     'status_code',
 )
 
@@ -228,6 +229,7 @@ FILTER_STATE_UNITS = {
     'tracking_error': '1; eq. 37 of the sent speeds against the scaled command',
     'qdot_norm': 'rad/s',
     'velocity_scale': '1; uniform factor applied for the limits',
+    'limit_damping': '1; share of a singular component the limits took',
     'status_code': 'singular_filter Status; MoveIt Servo codes 0-6',
 }
 

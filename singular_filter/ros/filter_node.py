@@ -48,7 +48,9 @@ publishers (teleop_twist_keyboard has used both), and a lost message costs at mo
 the arm's task Jacobian, angular rows times L), lambda, alpha, sigma_eff [all m/rad, task
 units], tracking_error [1, eq. 37 of the speeds sent against the command scaled as they
 were: direction and shape, not speed] and qdot_norm [rad/s] of the command actually sent
-(after position blocking and velocity scaling), velocity_scale [1], status_code (of
+(after position blocking and velocity scaling), velocity_scale [1], limit_damping [1, the
+largest share of a singular direction's command component that the joint limits took out
+before any uniform scaling: core.limit_fit], status_code (of
 :class:`~singular_filter.core.status.Status`). The numbers are NaN in a cycle where the solver
 did not run (no or stale joint state, a numerical failure).
 
@@ -657,7 +659,7 @@ class FilterNode(Node):
         s = out.step
         qdot_norm = math.sqrt(float(qdot @ qdot))  # what is sent, after limits and blocking
         if s is None:  # the core solved nothing (zeros for a numerical failure): no figures
-            state = (*_NAN_STATE[:5], qdot_norm, math.nan)
+            state = (*_NAN_STATE[:5], qdot_norm, math.nan, math.nan)
         else:  # sigma_min of the arm, also when the speeds come from a blocked re-solve
             state = (
                 float(out.sigma_min),
@@ -667,6 +669,7 @@ class FilterNode(Node):
                 float(out.tracking_error),
                 qdot_norm,
                 float(out.velocity_scale),
+                float(out.limit_damping),
             )
         if override is None:
             return Tick(qdot, out.status, partial(getattr, out, 'message'), state)

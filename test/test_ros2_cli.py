@@ -285,7 +285,11 @@ def test_ros2_param_load_of_a_dump_restores_every_runtime_value(env, logs, domai
     path = logs / 'load.yaml'
     path.write_text(text)
     load_env = _on_domain(env, domain + 1)
-    target = Background(['ros2', 'run', PKG, 'filter_node'], load_env, logs / 'loaded.log')
+    target = Background(
+        ['ros2', 'run', PKG, 'filter_node', '--ros-args', '-p', 'robot_model:=puma560'],
+        load_env,
+        logs / 'loaded.log',
+    )
     try:
         before = ros2_cli.parse_dump(call_service(_param('dump'), load_env).output, FILTER)
         assert before['singular_directions'] == 2, before  # the default: a real change

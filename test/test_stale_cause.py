@@ -12,6 +12,7 @@ import time
 import pytest
 import rclpy
 from rclpy.context import Context
+from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from singular_filter.core.status import Status
 from singular_filter.ros import graph_joins
@@ -26,7 +27,10 @@ def node(monkeypatch):
     """Return a filter node whose warnings are also kept in ``node.warnings``."""
     context = Context()
     rclpy.init(context=context)
-    n = FilterNode(context=context)
+    # the built-in arm named: with no model the node waits for /robot_description
+    n = FilterNode(
+        context=context, parameter_overrides=[Parameter('robot_model', value='puma560')]
+    )
     n.warnings = []
     log = n._warn
 

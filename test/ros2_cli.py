@@ -208,6 +208,8 @@ def run(args: list[str], env: dict[str, str], timeout: float = 30.0, cwd=None) -
 
 #: attempts of a ``ros2 param`` call before a hang counts as a failure (see call_service)
 SERVICE_ATTEMPTS = 3
+#: discovery spin [s] of a ``ros2 param --no-daemon`` call (the CLI's default is 0.5)
+PARAM_SPIN_TIME = 3.0
 
 
 def call_service(args: list[str], env: dict[str, str], timeout: float = 30.0) -> Result:
@@ -226,6 +228,10 @@ def call_service(args: list[str], env: dict[str, str], timeout: float = 30.0) ->
     other test runs, right after another call had found the node); a node that is not there
     still fails after every attempt.
     """
+    if args[:2] == ['ros2', 'param'] and '--no-daemon' in args and '--spin-time' not in args:
+        # the CLI's own discovery spin is 0.5 s by default (ros2cli DirectNode), which the
+        # filter's participant outlasts about half the time here, even on an idle machine
+        args = [*args[:3], '--spin-time', str(PARAM_SPIN_TIME), *args[3:]]
     hangs = []
     for attempt in range(SERVICE_ATTEMPTS):
         try:

@@ -20,7 +20,7 @@ LABEL = FILTER_STATE_LABEL
 
 
 def _state(sigma=0.1, err=0.0, status=Status.NO_WARNING):
-    return [sigma, 0.01, 0.02, 0.2, err, 0.5, 1.0, float(int(status))]
+    return [sigma, 0.01, 0.02, 0.2, err, 0.5, 1.0, 0.0, float(int(status))]
 
 
 def _recording():

@@ -269,6 +269,7 @@ def test_filter_state_and_diagnostics_carry_the_core_values(ros):
             o.tracking_error,
             float(np.linalg.norm(o.qdot)),
             o.velocity_scale,
+            o.limit_damping,
             float(o.status),
         )
         for *_, o, _h in rig.calls
@@ -304,6 +305,7 @@ def test_filter_state_rows_match_core_cycles(ros):
                 o.tracking_error,
                 np.linalg.norm(o.qdot),
                 o.velocity_scale,
+                o.limit_damping,
                 float(o.status),
             ]
         )

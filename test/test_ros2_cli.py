@@ -298,7 +298,9 @@ def test_ros2_param_load_of_a_dump_restores_every_runtime_value(env, logs, domai
         )
         assert load.returncode == 0, f'{load}\n{target.output()}'
         failed = [line for line in load.output.splitlines() if ' failed' in line]
-        assert failed and all('read-only' in line for line in failed), load
+        assert failed and all('read-only' in line for line in failed), [
+            line for line in failed if 'read-only' not in line
+        ]
         for name in ('estimator', 'singular_directions', 'alpha_law', GAIN):
             assert f'Set parameter {name} successful' in load.output, load
         after = ros2_cli.parse_dump(call_service(_param('dump'), load_env).output, FILTER)

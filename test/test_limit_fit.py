@@ -41,6 +41,28 @@ def test_result_lies_in_the_box(seed, limit, lam):
     assert np.all(fit.qdot <= hi * (1 + 1e-12)) and np.all(fit.qdot >= lo * (1 + 1e-12))
 
 
+@given(seeds, st.floats(0.05, 5.0), st.integers(0, 5))
+@settings(max_examples=200, deadline=None)
+def test_a_joint_at_its_margin_is_never_turned_into_it(seed, limit, joint):
+    """
+    A joint with no room one way, moving the other, keeps the arm moving (scale > 0).
+
+    Damping along û changes every joint's speed; were the stuck joint turned towards its
+    zero bound, the only uniform factor left would be 0 and the arm would stop.
+    """
+    J, U, x, _ = _near_singular(seed)
+    M = J @ J.T
+    free = J.T @ np.linalg.solve(M, x)
+    lo, hi = np.full(6, -limit), np.full(6, limit)
+    if free[joint] > 0.0:
+        lo[joint] = 0.0  # no room downwards; it moves up
+    else:
+        hi[joint] = 0.0
+    fit = fit_to_box(J, x, M, U[:, ::-1][:, :2], lo, hi, free)
+    assert fit.scale > 0.0 and np.any(fit.qdot != 0.0)
+    assert np.all(fit.qdot <= hi) and np.all(fit.qdot >= lo)
+
+
 @given(seeds, st.floats(0.0, 0.05), st.floats(0.0, 0.05))
 @settings(max_examples=100, deadline=None)
 def test_speeds_that_fit_are_the_solution_of_the_system(seed, lam, alpha):

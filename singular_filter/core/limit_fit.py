@@ -119,9 +119,9 @@ def _overshoot_lines(a, b, lo, hi):
     return np.concatenate([a, a]) * r, np.concatenate([b, b]) * r
 
 
-def _least_overshoot(a, b, lo, hi, c_max, Ja, Jb, xdot) -> float:
+def _least_overshoot(a, b, lo, hi, c_min, c_max, Ja, Jb, xdot) -> float:
     """
-    Return the c in [0, c_max] whose uniformly scaled speeds track ẋ best (f's breakpoints).
+    Return the c in [c_min, c_max] whose uniformly scaled speeds track ẋ best (f's breakpoints).
 
     The scale the box allows at c is 1/f(c); f is convex and piecewise linear, so its
     breakpoints (the ends and where two lines cross) are the candidates at which the scale
@@ -130,8 +130,8 @@ def _least_overshoot(a, b, lo, hi, c_max, Ja, Jb, xdot) -> float:
     p, s = _overshoot_lines(a, b, lo, hi)
     with np.errstate(divide='ignore', invalid='ignore'):
         cross = ((p[:, None] - p[None, :]) / (s[None, :] - s[:, None])).ravel()
-    cross = cross[np.isfinite(cross) & (cross > 0.0) & (cross < c_max)]
-    c = np.concatenate([[0.0, c_max], cross])
+    cross = cross[np.isfinite(cross) & (cross > c_min) & (cross < c_max)]
+    c = np.concatenate([[c_min, c_max], cross])
     f = np.max(p[:, None] + s[:, None] * c[None, :], axis=0)
     scale = np.minimum(1.0, 1.0 / np.maximum(f, 1e-300))
     moved = (Ja[:, None] + Jb[:, None] * c[None, :]) * scale[None, :]
@@ -175,6 +175,11 @@ def fit_to_box(J, xdot, M, U, lo, hi, qdot=None) -> LimitFit:
     z, W = Z[:, 0].copy(), Z[:, 1:].copy()  # W[:, i] = M_i⁻¹ ûᵢ is kept current below
     removed = np.zeros(k)
     qdot = J.T @ z if qdot is None else np.array(qdot, dtype=float)
+    # A joint with no room one way (at its margin) must not be turned that way by the damping:
+    # no uniform factor could then bring it back but 0. Its bound is a hard window on c.
+    stuck = (hi <= 0.0) | (lo >= 0.0)
+    free_lo = np.where(stuck, lo, -np.inf)
+    free_hi = np.where(stuck, hi, np.inf)
     for i in range(k):
         if inside(qdot, lo, hi):
             break
@@ -189,7 +194,10 @@ def fit_to_box(J, xdot, M, U, lo, hi, qdot=None) -> LimitFit:
             # the least damping that fits; the clip only absorbs the round-off of a + c b
             removed[i] = interval[0] / c_max
             return LimitFit(np.clip(qdot + interval[0] * b, lo, hi), removed, 1.0)
-        c = _least_overshoot(qdot, b, lo, hi, c_max, J @ qdot, J @ b, xdot)
+        window = _feasible_c(qdot, b, free_lo, free_hi, c_max) if stuck.any() else (0.0, c_max)
+        if window is None:
+            continue  # the damping would turn a stuck joint into its limit: leave it
+        c = _least_overshoot(qdot, b, lo, hi, window[0], window[1], J @ qdot, J @ b, xdot)
         if c <= 0.0:
             continue
         removed[i] = c / c_max
@@ -198,6 +206,8 @@ def fit_to_box(J, xdot, M, U, lo, hi, qdot=None) -> LimitFit:
         # the later directions see M + δ ûûᵀ: the same rank-one update applied to their W
         for j in range(i + 1, k):
             W[:, j] = W[:, j] - c * float(u @ W[:, j]) * w
+    if removed.any():  # a stuck joint at the edge of its window: round-off only
+        qdot = np.where(stuck, np.clip(qdot, lo, hi), qdot)
     scale = uniform_scale(qdot, lo, hi)
     if scale < 1.0:
         qdot = np.clip(qdot * scale, lo, hi)

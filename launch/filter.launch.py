@@ -3,21 +3,28 @@ Launch the singular_filter node alone, for a real arm driven through ros2_contro
 
     ros2 launch singular_filter filter.launch.py \
         params_file:=$(ros2 pkg prefix singular_filter)/share/singular_filter/config/ur5.yaml \
-        robot_description:="$(xacro my_robot.urdf.xacro)" \
         controller:=forward_velocity_controller
+
+The robot: ``robot_description:=<URDF text>`` (passed on in a params file, so any XML is
+safe), else ``robot_model:=<name or URDF path>``, else ``robot_model`` of ``params_file``,
+else the URDF on the ``robot_description`` topic (transient local, as robot_state_publisher
+publishes it), which the filter waits for.
 
 The filter subscribes ``cmd_vel`` (teleop) and ``joint_states`` (the joint_state_broadcaster)
 and publishes its joint speeds on ``/<controller>/commands``, the topic of a
 JointGroupVelocityController whose ``joints`` are the filter's ``joint_names``. On Ctrl-C it
 sends a zero command before it exits (that controller holds its last command forever).
+``dds`` (default ``auto``) keeps the node off Fast DDS's shared memory, whose stalls README
+"DDS transport" measures; a driver that is not started here needs the same setting there.
 ``ros2 launch singular_filter filter.launch.py --show-args`` lists the arguments.
 """
 
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.actions import DeclareLaunchArgument, LogInfo, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
+from singular_filter.ros import dds_profile
 
 PACKAGE = 'singular_filter'
 
@@ -38,7 +45,11 @@ def launch_filter(context):
     }
     if overrides:
         parameters.append(overrides)
+    # the environment the node inherits: the user's settings in it win
+    dds = LaunchConfiguration('dds').perform(context)
+    dds_env, transport = dds_profile.changes(dds, dict(context.environment))
     return [
+        LogInfo(msg=f'DDS transport: {transport}'),
         Node(
             package=PACKAGE,
             executable='filter_node',
@@ -47,6 +58,7 @@ def launch_filter(context):
             parameters=parameters,
             remappings=[('commands', f'/{controller}/commands')],
             ros_arguments=['--log-level', LaunchConfiguration('log_level').perform(context)],
+            additional_env=dds_env,
         )
     ]
 
@@ -65,7 +77,8 @@ def generate_launch_description():
                 'robot_model',
                 default_value='',
                 description='Built-in model name or URDF file path, used when '
-                'robot_description is empty. Empty: the value in params_file.',
+                'robot_description is empty. Empty: the value in params_file, else the URDF '
+                'on the robot_description topic (waited for).',
             ),
             DeclareLaunchArgument(
                 'params_file',
@@ -83,6 +96,12 @@ def generate_launch_description():
                 'log_level',
                 default_value='info',
                 description='Log level of the node (debug, info, warn, error, fatal).',
+            ),
+            DeclareLaunchArgument(
+                'dds',
+                default_value=dds_profile.AUTO,
+                choices=list(dds_profile.MODES),
+                description=dds_profile.DESCRIPTION,
             ),
             OpaqueFunction(function=launch_filter),
         ]

@@ -29,6 +29,8 @@ import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 PUMA = ArmKinematics.load('puma560', base_frame='base_link', tip_frame='tool')
+#: the node waits for /robot_description unless told a model (issue 13): these tests name it
+PUMA_MODEL = Parameter('robot_model', value='puma560')
 DECLARED = set(filter_params.SPEC_BY_NAME) | set(simulator_params.SPEC_BY_NAME)
 DECLARED |= set(teleop_params.SPEC_BY_NAME) | {'use_sim_time'}
 
@@ -99,7 +101,6 @@ def _bad_sets():
     yield {'estimator': 'norm'}
     yield {'rate_hz': 1.0, 'command_timeout': 0.5}
     yield {'stamp_max_age': 2.0}
-    yield {'robot_model': '', 'robot_description': ''}
     yield {'joint_names': ['joint1', 'joint1']}
 
 
@@ -210,7 +211,7 @@ def test_startup_speeds_are_never_slowed_in_runs_of_the_core(values):
 
 def test_startup_line_of_the_node_is_the_checked_one(ros, capfd):
     """The node logs the sentence the test above checks, for the configuration in force."""
-    node = ros.add(FilterNode(context=ros.context))
+    node = ros.add(FilterNode(context=ros.context, parameter_overrides=[PUMA_MODEL]))
     err = capfd.readouterr().err
     expected = unscaled_speeds(node.controller.config, node.controller)
     assert LINE.search(expected) and expected in err, err
@@ -243,7 +244,9 @@ def test_velocity_limits_above_the_urdf_are_refused_at_startup(ros):
     with pytest.raises(ConfigError, match='velocity_limits above the URDF .*joint6 5 > 4'):
         FilterNode(
             context=ros.context,
-            parameter_overrides=[Parameter('velocity_limits', value=[2.0] * 5 + [5.0])],
+            parameter_overrides=[
+                PUMA_MODEL, Parameter('velocity_limits', value=[2.0] * 5 + [5.0])
+            ],
         )
 
 
@@ -270,7 +273,7 @@ def test_task_axes_given_at_startup_are_stored_in_one_spelling(ros):
     node = ros.add(
         FilterNode(
             context=ros.context,
-            parameter_overrides=[Parameter('task_axes', value='wx vx  vy,vz')],
+            parameter_overrides=[PUMA_MODEL, Parameter('task_axes', value='wx vx  vy,vz')],
         )
     )
     assert node.get_parameter('task_axes').value == 'vx,vy,vz,wx'
@@ -327,7 +330,7 @@ def test_a_dump_loads_back_through_the_parameter_service(ros, tmp_path):
     source = FilterNode(
         context=ros.context,
         namespace='source',
-        parameter_overrides=[Parameter(k, value=v) for k, v in PAIRS.items()],
+        parameter_overrides=[PUMA_MODEL] + [Parameter(k, value=v) for k, v in PAIRS.items()],
     )
     dumped = _dump_file(source, tmp_path / 'dump.yaml')
     source.destroy_node()

@@ -2,8 +2,17 @@
 ROS 2 node ``singular_filter``: teleop twists in, joint velocity commands out.
 
 A thin translation between messages and the core (:class:`~singular_filter.core.controller.
-TeleopController`): the callbacks only validate an input and store it with its arrival time
-on the node clock; a timer at ``rate_hz`` does the work.
+TeleopController`): the callbacks only validate an input and store it with its arrival time;
+a timer at ``rate_hz`` does the work.
+
+Two clocks, each for what it can do (:mod:`singular_filter.core.clock_watch`): the cycle and
+diagnostics timers, the arrival times of inputs and every timeout run on *steady* time, which
+cannot stop or jump; header stamps (``cmd_vel_stamped``, the ``/diagnostics`` stamp) are on
+the *ROS* clock (``use_sim_time``). So sim time with no ``/clock``, a paused or dead clock, or
+a clock that jumps back (also ``ros2 param set ... use_sim_time true`` at runtime, which rclpy
+applies) cannot stall the loop: each cycle judges the ROS clock, and while it has not started
+or has stood still for ``clock_timeout`` the command is zero, status INPUT_REJECTED with the
+clock named, a throttled warning in the log; a jump back drops the stored command.
 
 Topics (names relative, so a namespace or a remap moves them):
 
@@ -13,6 +22,7 @@ name                       type                                dir.   rate
 ``cmd_vel``                geometry_msgs/Twist (base frame)    in     as published
 ``cmd_vel_stamped``        geometry_msgs/TwistStamped          in     as published
 ``joint_states``           sensor_msgs/JointState              in     as published
+``robot_description``      std_msgs/String (transient local)   in     once, if no model given
 ``commands``               std_msgs/Float64MultiArray          out    every cycle (rate_hz)
 ``~/filter_state``         std_msgs/Float64MultiArray          out    every cycle (rate_hz)
 ``/diagnostics``           diagnostic_msgs/DiagnosticArray     out    every diagnostics_period
@@ -38,9 +48,16 @@ publishers (teleop_twist_keyboard has used both), and a lost message costs at mo
 the arm's task Jacobian, angular rows times L), lambda, alpha, sigma_eff [all m/rad, task
 units], tracking_error [1, eq. 37 of the speeds sent against the command scaled as they
 were: direction and shape, not speed] and qdot_norm [rad/s] of the command actually sent
-(after position blocking and velocity scaling), velocity_scale [1], status_code (of
+(after position blocking and velocity scaling), velocity_scale [1], limit_damping [1, the
+largest share of a singular direction's command component that the joint limits took out
+before any uniform scaling: core.limit_fit], status_code (of
 :class:`~singular_filter.core.status.Status`). The numbers are NaN in a cycle where the solver
 did not run (no or stale joint state, a numerical failure).
+
+The robot: the ``robot_description`` parameter, else ``robot_model``, else the URDF on the
+``robot_description`` topic (:mod:`singular_filter.ros.description_topic`): with neither
+parameter the node waits for it, publishing no command, refusing its own parameters and
+saying so in the log and on ``/diagnostics``; it never runs on a model it was not given.
 
 After a stale joint state the core's singular-vector estimate is reset (the arm may have
 moved meanwhile), so the first cycle afterwards starts from an exact SVD.
@@ -58,12 +75,14 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist, TwistStamped
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
+from singular_filter.core.clock_watch import ClockState, ClockWatch
 from singular_filter.core.controller import TeleopController
 from singular_filter.core.errors import ConfigError, InputError, SingularFilterError
 from singular_filter.core.limits import never_scaled_task_speed
@@ -80,13 +99,14 @@ from singular_filter.core.validation import (
     resolve_frame,
 )
 from singular_filter.core.watchdog import Freshness, JointStateWatchdog
-from singular_filter.ros import filter_config, filter_params, scheduling
+from singular_filter.ros import filter_config, filter_params, graph_joins, scheduling
 from singular_filter.ros.declare import (
     coerce_integers,
     declare_checked,
     declare_derived,
     plain,
 )
+from singular_filter.ros.description_topic import DescriptionWaiter
 from singular_filter.ros.diagnostics import (
     Counters,
     diagnostic_array,
@@ -95,7 +115,7 @@ from singular_filter.ros.diagnostics import (
 )
 from singular_filter.ros.param_requests import RequestScope
 from singular_filter.ros.param_schema import coerce
-from singular_filter.ros.robot_params import load_kinematics
+from singular_filter.ros.robot_params import load_kinematics, model_source
 from singular_filter.ros.runner import main_exit, run
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
@@ -107,13 +127,13 @@ _THROTTLE_S = 2.0  # seconds between repeats of one warning
 
 class _Joint(NamedTuple):
     q: np.ndarray
-    time: float  # arrival, node clock [s]
+    time: float  # arrival, steady time [s]
 
 
 class _Command(NamedTuple):
     twist: np.ndarray  # (6,) [v m/s; w rad/s] as received (before twist_scale)
     frame: str  # "base" or "tip"
-    time: float  # arrival, node clock [s]
+    time: float  # arrival (or stamp, if earlier), steady time [s]
     rejected: str  # reason if this message was rejected (twist is then zero), else ""
 
 
@@ -151,19 +171,46 @@ class FilterNode(Node):
 
     def __init__(self, **node_kwargs) -> None:
         super().__init__(NODE_NAME, **node_kwargs)
+        #: True until the model is loaded: a ModelError / ConfigError until then (also from a
+        #: URDF arriving on the topic) is a start-up error (runner.py: one FATAL line, exit 2)
+        self.starting = True
+        self._waiter = None
         try:
-            self._setup()
+            self.counters = Counters()
+            self.values = declare_checked(self, filter_params.SPECS, filter_config.validate)
+            self._normalise_task_axes(self.values)
+            if model_source(self.values).strip():
+                self._setup(load_kinematics(self.values))
+            else:  # nothing named: never guess a model, wait for the one ROS publishes
+                self._wait_for_description()
         except BaseException:
             super().destroy_node()
             raise
 
     # ------------------------------------------------------------------ set-up
-    def _setup(self) -> None:
-        self.counters = Counters()
+    def _wait_for_description(self) -> None:
+        """Refuse our parameters and send nothing until a URDF arrives on the topic."""
+        self._waiter = DescriptionWaiter(
+            self, self._on_description, self.values['diagnostics_period']
+        )
+        self.add_on_set_parameters_callback(self._not_yet)
+
+    def _not_yet(self, parameters: list[Parameter]) -> SetParametersResult:
+        if any(p.name in filter_params.SPEC_BY_NAME for p in parameters):
+            return SetParametersResult(successful=False, reason=self._waiter.waiting)
+        return SetParametersResult(successful=True)
+
+    def _on_description(self, urdf: str) -> None:
+        """Load the URDF from the topic; a bad one is a start-up error (raised)."""
+        kinematics = load_kinematics({**self.values, 'robot_description': urdf})
+        self.remove_on_set_parameters_callback(self._not_yet)
+        self.get_logger().info(f'robot model from the URDF on {self._waiter.topic}')
+        self._setup(kinematics)
+
+    def _setup(self, kinematics) -> None:
         table = filter_params.SPEC_BY_NAME
-        values = declare_checked(self, filter_params.SPECS, filter_config.validate)
-        self._normalise_task_axes(values)
-        self.kinematics = load_kinematics(values)
+        values = self.values
+        self.kinematics = kinematics
         # declared with what is in force, so a dump shows it and loads back unchanged
         values['joint_names'] = declare_derived(
             self, table['joint_names'], list(self.kinematics.joint_names)
@@ -184,8 +231,12 @@ class FilterNode(Node):
         self._last_warn: dict[str, float] = {}
         self._period_worst: Tick | None = None
         self._blind = False  # True after a stale joint state, until the next computed cycle
+        self._graph = graph_joins.GraphChanges()
+        self._stale_onset: float | None = None  # monotonic [s], until its cause is judged
         self._mapper = JointStateMapper(self.joint_names)
         self._watch = JointStateWatchdog(values['joint_state_timeout'], 1.0 / values['rate_hz'])
+        self._clock_watch = ClockWatch(values['clock_timeout'])
+        self._clock_bad = False  # the last cycle found the ROS clock unusable
         self._deferred = False  # a cycle waits for the joint state queued behind it
         self.last_tick: Tick | None = None
         self._last_tick_start = -math.inf
@@ -217,16 +268,23 @@ class FilterNode(Node):
         self._cmd_pub = self.create_publisher(Float64MultiArray, 'commands', 10)
         self._state_pub = self.create_publisher(Float64MultiArray, '~/filter_state', 10)
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self._timer = self.create_timer(1.0 / values['rate_hz'], self._on_tick)
+        # steady time: a timer on the ROS clock stops with it (sim time, no /clock)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._timer = self.create_timer(1.0 / values['rate_hz'], self._on_tick, clock=steady)
         self._diag_timer = self.create_timer(
-            values['diagnostics_period'], self._publish_diagnostics
+            values['diagnostics_period'], self._publish_diagnostics, clock=steady
         )
+        # wall time: nodes join in real time, also while a simulated clock is paused
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(graph_joins.POLL_PERIOD, self._poll_graph, clock=steady)
+        self._poll_graph()  # the baseline: who was there first did not join
 
         self._coerce = coerce_integers(filter_params.SPEC_BY_NAME)
         self.add_pre_set_parameters_callback(self._prepare_parameters)
         self.add_on_set_parameters_callback(self._check_parameters)
         self._request = RequestScope(self, self._close_request)
         self.add_post_set_parameters_callback(self._apply_parameters)
+        self.starting = False
         self.get_logger().info(
             f'filtering {self.kinematics.base_frame}->{self.kinematics.tip_frame}, joints '
             f'{list(self.joint_names)}, {config.solver.formulation} at {values["rate_hz"]:g} Hz'
@@ -382,6 +440,7 @@ class FilterNode(Node):
             else 'parameters set to the values already in force'
         )
         self._watch.configure(values['joint_state_timeout'], 1.0 / values['rate_hz'])
+        self._clock_watch.configure(values['clock_timeout'])
         if any(values[k] != old[k] for k in filter_params.TWIST_THRESHOLDS):
             self._recheck_twist()
         if values['rate_hz'] != old['rate_hz']:
@@ -391,20 +450,47 @@ class FilterNode(Node):
 
     # ------------------------------------------------------------------ inputs
     def _now(self) -> float:
-        handle = self._clock_handle  # the node's clock, without building a Time per call
+        """Return steady time [s]: arrivals, timeouts and the cycle run on it."""
+        return time.monotonic()  # CLOCK_MONOTONIC, the clock of rcl's STEADY_TIME timers
+
+    def _ros_now(self) -> float:
+        """Return the node's ROS clock [s] (sim time if use_sim_time): stamps are on it."""
+        handle = self._clock_handle  # without building a Time per call
         with handle:
             return handle.get_now().nanoseconds * 1e-9
 
     def _warn(self, key: str, text: str) -> None:
-        """
-        Log a warning at most every _THROTTLE_S [s, node clock] per key.
-
-        A clock that jumps back (simulation restarted) re-arms it.
-        """
+        """Log a warning at most every _THROTTLE_S [s, steady time] per key."""
         now = self._now()
-        if now - self._last_warn.get(key, -math.inf) >= _THROTTLE_S or now < self._last_warn[key]:
+        if now - self._last_warn.get(key, -math.inf) >= _THROTTLE_S:
             self._last_warn[key] = now
             self.get_logger().warning(text)
+
+    def _poll_graph(self, now: float | None = None) -> None:
+        """
+        Date the nodes that join or leave; name them as the cause of a stale joint state near.
+
+        Reported once per stale episode, throttled: the stall sits in the joint_states
+        publisher (the driver), so the warning says what to set there (graph_joins.advice).
+        """
+        now = time.monotonic() if now is None else now
+        self._graph.observe(now, graph_joins.full_names(self.get_node_names_and_namespaces()))
+        onset = self._stale_onset
+        if onset is None:
+            return
+        changes = self._graph.changes_near(onset)
+        if changes:
+            self._stale_onset = None
+            topic = self.resolve_topic_name('joint_states')
+            infos = self.get_publishers_info_by_topic(topic)
+            publishers = graph_joins.full_names((i.node_name, i.node_namespace) for i in infos)
+            self._warn(
+                'joint_state_stale_join',
+                f'the stale {topic} came as the ROS graph changed ({", ".join(changes)}), '
+                'the likely cause: ' + graph_joins.advice(sorted(set(publishers))),
+            )
+        elif now - onset > graph_joins.COINCIDENCE:
+            self._stale_onset = None  # nobody came or went: the publisher stopped for itself
 
     def _check_twist(self, linear, angular) -> np.ndarray:
         """:func:`check_twist` against the thresholds in force, its advice naming them."""
@@ -449,6 +535,7 @@ class FilterNode(Node):
     def _on_twist_stamped(self, msg: TwistStamped) -> None:
         self.counters.twist_received += 1
         now = self._now()
+        ros_now = self._ros_now()
         v = self.values
         stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
         try:
@@ -460,19 +547,16 @@ class FilterNode(Node):
             self._reject_twist(str(exc), now)
             return
         try:
-            check_stamp(stamp, now, v['stamp_max_age'], v['stamp_max_future'])
+            check_stamp(stamp, ros_now, v['stamp_max_age'], v['stamp_max_future'])
         except SingularFilterError as exc:
             self.counters.stamp_rejected += 1
             self._reject_twist(str(exc), now)
             return
         # A stamped command ages from its stamp when that is earlier than its arrival, so
-        # stamp_max_age + transport cannot extend how long it drives the arm.
-        self._store_twist(
-            _xyz(msg.twist.linear),
-            _xyz(msg.twist.angular),
-            frame,
-            min(now, stamp) if stamp > 0.0 else now,
-        )
+        # stamp_max_age + transport cannot extend how long it drives the arm: its age on the
+        # ROS clock is carried over to steady time.
+        age = max(0.0, ros_now - stamp) if stamp > 0.0 else 0.0
+        self._store_twist(_xyz(msg.twist.linear), _xyz(msg.twist.angular), frame, now - age)
 
     def _on_joint_state(self, msg: JointState) -> None:
         """
@@ -499,20 +583,23 @@ class FilterNode(Node):
     # ------------------------------------------------------------------ the cycle
     def compute(self, now: float) -> Tick | None:
         """
-        One cycle on the stored inputs at node time ``now`` [s] (no publishing).
+        One cycle on the stored inputs at steady time ``now`` [s] (no publishing).
 
         None when the cycle waits for a joint state (see :mod:`singular_filter.core.watchdog`:
         the stored one is old because this node was not running, and a newer one is queued).
         """
         v = self.values
         zero = self._zero
+        clock = self._judge_clock(now)
+        if clock is not None:
+            return clock
         if self._joint is None:
             status = Status.WAITING_FOR_JOINT_STATE
             topic = self.resolve_topic_name('joint_states')
             return Tick(zero, status, describe(status, detail=f'none on {topic} yet'), _NAN_STATE)
         # Stale by listening time, not by age: a cycle that runs late (this node was not
-        # scheduled) has not yet taken the states queued meanwhile. A negative age (the
-        # clock jumped back: use_sim_time reset, NTP step) is stale too.
+        # scheduled) has not yet taken the states queued meanwhile. A negative age (a
+        # caller's time before the arrival) is stale too.
         verdict = self._watch.judge(now, self._joint.time)
         age = verdict.age
         if verdict.freshness is Freshness.DEFER:
@@ -520,6 +607,8 @@ class FilterNode(Node):
             return None
         if verdict.freshness is Freshness.STALE:
             self.counters.stale_joint_state_cycles += 1
+            if not self._blind:  # the onset: _poll_graph judges whether a join caused it
+                self._stale_onset = time.monotonic()
             self._blind = True
             status = Status.JOINT_STATE_STALE
             missed = f', about {verdict.missed} missed' if verdict.missed >= 0 else ''
@@ -570,7 +659,7 @@ class FilterNode(Node):
         s = out.step
         qdot_norm = math.sqrt(float(qdot @ qdot))  # what is sent, after limits and blocking
         if s is None:  # the core solved nothing (zeros for a numerical failure): no figures
-            state = (*_NAN_STATE[:5], qdot_norm, math.nan)
+            state = (*_NAN_STATE[:5], qdot_norm, math.nan, math.nan)
         else:  # sigma_min of the arm, also when the speeds come from a blocked re-solve
             state = (
                 float(out.sigma_min),
@@ -580,10 +669,28 @@ class FilterNode(Node):
                 float(out.tracking_error),
                 qdot_norm,
                 float(out.velocity_scale),
+                float(out.limit_damping),
             )
         if override is None:
             return Tick(qdot, out.status, partial(getattr, out, 'message'), state)
         return Tick(qdot, override, partial(describe, override, detail=detail), state)
+
+    def _judge_clock(self, now: float) -> Tick | None:
+        """Return a zero cycle while the ROS clock is unusable, else None (clock_watch)."""
+        verdict = self._clock_watch.check(
+            now, self._ros_now(), self.get_clock().ros_time_is_active
+        )
+        if verdict.state is ClockState.RUNNING:
+            if self._clock_bad:
+                self._clock_bad = False
+                self.get_logger().info('ROS clock running again: commands resume')
+            return None
+        if verdict.state is ClockState.JUMPED_BACK:
+            self._cmd = None  # its age is unknown on the new time line: wait for a new one
+        self._clock_bad = True
+        self._warn('clock', f'sending zeros: {verdict.reason}')
+        status = Status.INPUT_REJECTED
+        return Tick(self._zero, status, describe(status, detail=verdict.reason), _NAN_STATE)
 
     def _on_tick(self) -> None:
         started = time.monotonic()
@@ -652,6 +759,8 @@ class FilterNode(Node):
     # ------------------------------------------------------------------ shutdown
     def publish_zeros(self) -> None:
         """Send a zero command (the velocity controller would hold the last one forever)."""
+        if self.starting:
+            return  # no model yet: nothing was ever sent, and the joint count is unknown
         if self.context.ok():
             self._publish_command(np.zeros(len(self.joint_names)))
             # give the zeros a chance to reach reliable subscribers before the writer goes

@@ -123,12 +123,13 @@ def parse_args(argv=None) -> argparse.Namespace:
     )
     p.add_argument(
         '--dds',
-        default=dds_profile.UDP_LOOPBACK,
+        default=dds_profile.AUTO,
         choices=dds_profile.MODES,
-        help='Fast DDS transport of every process of the demo: udp_loopback (default) is '
-        'config/fastdds_udp_loopback.xml, UDP on this machine without shared memory, whose '
-        'port set-up stalls publishers when a process starts (README, "DDS transport"); '
-        "default is Fast DDS's shared memory and UDP",
+        help='Fast DDS transport of every process of the demo: auto (default), under the '
+        "demo's localhost discovery, is udp_loopback, config/fastdds_udp_loopback.xml: UDP "
+        'on this machine without shared memory, whose port set-up stalls publishers when a '
+        'process starts (README, "DDS transport"); fastdds_defaults is shared memory and UDP; '
+        'your own RMW or Fast DDS settings win',
     )
     p.add_argument('--no-plot', action='store_true', help='skip the PNG')
     p.add_argument(
@@ -252,6 +253,13 @@ class _Display:
             sys.stdout.flush()
 
 
+def start_positions(script) -> dict:
+    """Return the simulator parameters of the script's start pose (none: the home pose)."""
+    if not script.start_pose:
+        return {}
+    return {'initial_positions': '[' + ', '.join(repr(float(x)) for x in script.start_pose) + ']'}
+
+
 def _child_env(domain_id: int) -> dict:
     env = dict(os.environ)
     env['ROS_DOMAIN_ID'] = str(domain_id)
@@ -343,7 +351,11 @@ def run(args: argparse.Namespace) -> int:
             Child(
                 'joint_simulator',
                 'singular_filter.ros.simulator_node',
-                {'robot_model': script.robot_model},
+                {
+                    'robot_model': script.robot_model,
+                    # the script's own start, not the central home pose
+                    **start_positions(script),
+                },
                 env,
                 log_dir,
             )

@@ -334,3 +334,20 @@ def test_singularity_objective_raises_sigma_min_near_the_elbow():
             pass
         ends[label] = _smallest_sigma(kin, q, XYZ)
     assert ends['on'] > ends['off'] + 2e-3
+
+
+def test_the_node_parameters_reach_the_core():
+    """The node parameters posture, posture_gain, posture_max_speed map onto ControllerConfig."""
+    from singular_filter.ros import filter_config
+
+    kin = ArmKinematics.from_builtin('puma560')
+    auto = filter_config.build_config({'task_axes': 'vx,vy,vz'}, kin)
+    assert auto.posture is None and auto.posture_active(kin.n)  # 3 axes, 6 joints: spare
+    full = filter_config.build_config({}, kin)
+    assert not full.posture_active(kin.n)  # 6 axes on 6 joints: nothing spare
+    off = filter_config.build_config({'task_axes': 'vx,vy,vz', 'posture': 'off'}, kin)
+    assert off.posture is False and not off.posture_active(kin.n)
+    on = filter_config.build_config(
+        {'posture': 'on', 'posture_gain': 3.0, 'posture_max_speed': 0.1}, kin
+    )
+    assert on.posture is True and on.posture_gain == 3.0 and on.posture_max_speed == 0.1

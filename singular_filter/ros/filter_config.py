@@ -255,6 +255,9 @@ def build_config(values: Mapping[str, Any], kinematics: ArmKinematics) -> Contro
         position_margin=float(v['position_margin']),
         max_linear_speed=float(v['linear_speed_reject_threshold']),
         max_angular_speed=float(v['angular_speed_reject_threshold']),
+        posture={'auto': None, 'on': True, 'off': False}[v['posture']],
+        posture_gain=float(v['posture_gain']),
+        posture_max_speed=float(v['posture_max_speed']) or None,
     )
     config.validate(n)
     return config

@@ -345,6 +345,35 @@ SPECS: tuple[ParamSpec, ...] = ROBOT_SPECS + (
         ParamRange(1e-3, 1.0),
     ),
     ParamSpec(
+        'posture',
+        STRING,
+        'auto',
+        'Secondary objective in the null space of the task (core.posture: hold the posture '
+        'captured when motion starts, keep away from joint limits and from singularities): '
+        'auto = on where the task leaves spare joints (more joints than task_axes), on, or off '
+        '(the plain filter, output unchanged). Default auto: a redundant arm otherwise drifts '
+        '(Panda, 10 loops of a 10 cm square: 0.54 rad; with it 0.003 rad).',
+        choices=('auto', 'on', 'off'),
+    ),
+    ParamSpec(
+        'posture_gain',
+        DOUBLE,
+        _CONTROLLER.posture_gain,
+        'Pull towards the nominal posture [1/s]: g = k (q_nom - q), projected into the null '
+        'space. Default 2: the smallest gain that reaches the drift floor (benchmarks.posture '
+        '--gains).',
+        ParamRange(0.0, 50.0),
+    ),
+    ParamSpec(
+        'posture_max_speed',
+        DOUBLE,
+        0.0,
+        'Cap on the speed of the posture term [rad/s]; 0 = 0.2 x the smallest velocity '
+        'limit. The task always comes first: the posture term gives way before any limit '
+        'binds on the task.',
+        ParamRange(0.0, 10.0),
+    ),
+    ParamSpec(
         'position_margin',
         DOUBLE,
         _CONTROLLER.position_margin,

@@ -34,7 +34,9 @@ end = time.monotonic() + float(sys.argv[2])
 while time.monotonic() < end and len(heard) < 2:
     pub.publish(String(data=sys.argv[1]))
     rclpy.spin_once(node, timeout_sec=0.1)
-for _ in range(10):  # let the other one hear us too
+# Let the other one hear us too: hearing it says our subscription matched its publisher, not
+# that its subscription matched ours (endpoints match one pair at a time), so stay 3 s.
+for _ in range(30):
     pub.publish(String(data=sys.argv[1]))
     rclpy.spin_once(node, timeout_sec=0.1)
 task = f'/proc/{os.getpid()}/task'

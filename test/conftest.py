@@ -46,6 +46,24 @@ def colcon_overlay(tmp_path_factory):
     return ros2_cli.build_overlay(tmp_path_factory.mktemp('colcon_ws'), dict(os.environ))
 
 
+@pytest.fixture(scope='module')
+def domain():
+    """Return the real-tool test module's first ROS domain id; the next two are its too."""
+    return ros2_cli.private_domain_triple()
+
+
+@pytest.fixture(scope='module')
+def logs(request, tmp_path_factory):
+    """Return a folder for the module's logs and files, named after the module."""
+    return tmp_path_factory.mktemp(request.module.__name__.removeprefix('test_'))
+
+
+@pytest.fixture(scope='module')
+def env(colcon_overlay, domain, logs):
+    """Return the colcon workspace's environment on the module's domain."""
+    return ros2_cli.ros_environment(colcon_overlay, domain, logs / 'ros_log')
+
+
 @pytest.fixture
 def ros():
     """Give each test its own ROS context, executor and nodes, closed afterwards."""

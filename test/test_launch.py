@@ -28,24 +28,6 @@ SHUTDOWN = 30.0  # s; launch escalates to SIGTERM after 5 s and SIGKILL after 10
 
 
 @pytest.fixture(scope='module')
-def domain():
-    """Return this module's first ROS domain id; the next two are its too."""
-    return ros2_cli.private_domain_triple()
-
-
-@pytest.fixture(scope='module')
-def logs(tmp_path_factory):
-    """Return a folder for the module's logs."""
-    return tmp_path_factory.mktemp('launch')
-
-
-@pytest.fixture(scope='module')
-def env(colcon_overlay, domain, logs):
-    """Return the colcon workspace's environment on this module's domain."""
-    return ros2_cli.ros_environment(colcon_overlay, domain, logs / 'ros_log')
-
-
-@pytest.fixture(scope='module')
 def share(env):
     """Return the installed share folder of the package."""
     return ros2_cli.package_share(env)

@@ -8,7 +8,8 @@ from hypothesis.extra.numpy import arrays
 import numpy as np
 from singular_filter.core.controller import ControllerConfig, TeleopController
 from singular_filter.core.kinematics import ArmKinematics
-from singular_filter.core.limit_fit import fit_to_box, inside, joint_box, uniform_scale
+from singular_filter.core.limit_fit import fit_to_box, inside, uniform_scale
+from singular_filter.core.limits import joint_box
 from singular_filter.core.presets import derive_arm_defaults
 
 

@@ -11,7 +11,7 @@ import reference_controller
 from singular_filter.core.controller import ControllerConfig, TeleopController
 from singular_filter.core.errors import ConfigError, ModelError
 from singular_filter.core.kinematics import ArmKinematics
-from singular_filter.core.limit_fit import joint_box
+from singular_filter.core.limits import joint_box
 from singular_filter.core.posture import (
     limit_push,
     limit_zones,

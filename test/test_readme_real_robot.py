@@ -36,24 +36,6 @@ PANDA = ROBOTS / 'panda_description/urdf/panda.urdf'
 
 
 @pytest.fixture(scope='module')
-def domain():
-    """Return this module's first ROS domain id; the next two are its too."""
-    return ros2_cli.private_domain_triple()
-
-
-@pytest.fixture(scope='module')
-def logs(tmp_path_factory):
-    """Return a folder for the module's logs."""
-    return tmp_path_factory.mktemp('readme_real_robot')
-
-
-@pytest.fixture(scope='module')
-def env(colcon_overlay, domain, logs):
-    """Return the colcon workspace's environment on this module's domain."""
-    return ros2_cli.ros_environment(colcon_overlay, domain, logs / 'ros_log')
-
-
-@pytest.fixture(scope='module')
 def config(env):
     """Return the installed config folder ($CONFIG of the README)."""
     return ros2_cli.package_share(env) / 'config'

@@ -38,24 +38,6 @@ PANDA_URDF = (
 )
 
 
-@pytest.fixture(scope='module')
-def domain():
-    """Return this module's first ROS domain id; the next two are its too."""
-    return ros2_cli.private_domain_triple()
-
-
-@pytest.fixture(scope='module')
-def logs(tmp_path_factory):
-    """Return a folder for the module's logs and files."""
-    return tmp_path_factory.mktemp('ros2_cli')
-
-
-@pytest.fixture(scope='module')
-def env(colcon_overlay, domain, logs):
-    """Return the colcon workspace's environment on this module's domain."""
-    return ros2_cli.ros_environment(colcon_overlay, domain, logs / 'ros_log')
-
-
 def _on_domain(env, domain_id):
     return {**env, 'ROS_DOMAIN_ID': str(domain_id)}
 

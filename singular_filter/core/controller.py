@@ -43,13 +43,13 @@ from singular_filter.core.limit_fit import (
     filtered_system,
     fit_to_box,
     inside,
-    joint_box,
     uniform_scale,
 )
 from singular_filter.core.limits import (
     blocked_checked,
     guard_position_limits,
     Headroom,
+    joint_box,
     tightened_velocity_limits,
     VelocityScaling,
 )

@@ -61,27 +61,6 @@ class LimitFit(NamedTuple):
     scale: float
 
 
-def joint_box(limits, q, lower, upper, margin: float, horizon: float, continuous):
-    """
-    Per-joint speed interval (lo, hi), lo ≤ 0 ≤ hi, for the velocity limits and margin caps.
-
-    A joint may cover at most its distance to the margin band within ``horizon`` [s] (see
-    :func:`~singular_filter.core.limits.travel_speed_caps`): towards the upper limit
-    (upper − margin − q)/horizon, towards the lower one (q − lower − margin)/horizon, 0 inside
-    the band; continuous joints and infinite limits have no cap. Inputs are checked arrays.
-    """
-    up = np.array(limits, dtype=float)
-    down = up.copy()
-    with np.errstate(invalid='ignore'):
-        room_up = np.maximum(upper - margin - q, 0.0) / horizon
-        room_down = np.maximum(q - lower - margin, 0.0) / horizon
-    capped_up = np.isfinite(upper) & ~continuous
-    capped_down = np.isfinite(lower) & ~continuous
-    up[capped_up] = np.minimum(up[capped_up], room_up[capped_up])
-    down[capped_down] = np.minimum(down[capped_down], room_down[capped_down])
-    return -down, up
-
-
 def inside(qdot: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
     """Return True when lo ≤ qdot ≤ hi element-wise."""
     return bool(np.all(qdot <= hi) and np.all(qdot >= lo))

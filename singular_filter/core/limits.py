@@ -133,13 +133,29 @@ def travel_speed_caps(
 
 def caps_checked(qv, v, lo, hi, margin: float, horizon: float, cont) -> np.ndarray:
     """Compute :func:`travel_speed_caps` on float / bool (n,) arrays already checked."""
-    caps = np.full(qv.shape, np.inf)
-    with np.errstate(invalid='ignore'):  # inf - inf for unlimited joints: masked below
-        up = (v > 0.0) & np.isfinite(hi) & ~cont
-        down = (v < 0.0) & np.isfinite(lo) & ~cont
-        caps[up] = np.maximum(hi[up] - margin - qv[up], 0.0) / horizon
-        caps[down] = np.maximum(qv[down] - lo[down] - margin, 0.0) / horizon
-    return caps
+    down, up = joint_box(np.full(qv.shape, np.inf), qv, lo, hi, margin, horizon, cont)
+    return np.where(v > 0.0, up, np.where(v < 0.0, -down, np.inf))
+
+
+def joint_box(limits, q, lower, upper, margin: float, horizon: float, continuous):
+    """
+    Per-joint speed interval (lo, hi), lo ≤ 0 ≤ hi, for the velocity limits and margin caps.
+
+    A joint may cover at most its distance to the margin band within ``horizon`` [s] (see
+    :func:`travel_speed_caps`): towards the upper limit
+    (upper − margin − q)/horizon, towards the lower one (q − lower − margin)/horizon, 0 inside
+    the band; continuous joints and infinite limits have no cap. Inputs are checked arrays.
+    """
+    up = np.array(limits, dtype=float)
+    down = up.copy()
+    with np.errstate(invalid='ignore'):
+        room_up = np.maximum(upper - margin - q, 0.0) / horizon
+        room_down = np.maximum(q - lower - margin, 0.0) / horizon
+    capped_up = np.isfinite(upper) & ~continuous
+    capped_down = np.isfinite(lower) & ~continuous
+    up[capped_up] = np.minimum(up[capped_up], room_up[capped_up])
+    down[capped_down] = np.minimum(down[capped_down], room_down[capped_down])
+    return -down, up
 
 
 class Headroom:

@@ -351,3 +351,19 @@ def test_the_node_parameters_reach_the_core():
         {'posture': 'on', 'posture_gain': 3.0, 'posture_max_speed': 0.1}, kin
     )
     assert on.posture is True and on.posture_gain == 3.0 and on.posture_max_speed == 0.1
+
+
+def test_a_joint_the_re_solve_pushed_into_its_limit_gets_no_posture_motion():
+    """
+    A joint blocked after the re-solve (not in its zeroed columns) is held at 0 by the posture.
+
+    The fuzz test's case: PUMA, task vx,vy,vz (posture on), joint 1 blocked first and joint 5
+    by the re-solve; the posture term moved joint 5 at 0.07 rad/s before the fix.
+    """
+    kin = ArmKinematics.from_builtin('puma560')
+    ctl = TeleopController(kin, ControllerConfig(task=TaskSpace(('vx', 'vy', 'vz'), 0.2)))
+    q = np.array([3.36768342, 2.5e-103, 2.2e-15, 7.5e-13, 2.56930012, 4.4e-54])
+    twist = np.array([0.224513031, 0.357395802, -1.0, 0.483264829, 0.948184427, 1e-300])
+    out = ctl.update(q, twist, 'tip')
+    assert out.blocked[0] and out.blocked[4] and out.posture_speed > 0.0
+    assert np.all(out.qdot[out.blocked] == 0.0)

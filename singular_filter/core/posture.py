@@ -277,8 +277,8 @@ class PostureObjective:
 
         ``J``, ``U_arm``, ``sigma_arm``: the arm's task Jacobian and the main solver's estimate
         (for σ_min's gradient). ``J_used``, ``solver``, ``step``: the solve whose speeds
-        ``qdot`` are, whose system projects g (the re-solve on the blocked joints' zeroed
-        columns when joints are blocked: their g is 0, so their q̇ₙ is exactly 0).
+        ``qdot`` are, whose system projects g with every ``blocked`` joint's column zeroed
+        (their g is 0 too, so their q̇ₙ is exactly 0).
         ``bound`` = θ̇_max‖ẋ‖; no command, no posture motion (the bound is 0).
         """
         if not bound > 0.0:
@@ -287,6 +287,11 @@ class PostureObjective:
         g = self.step(q, J6, J, U_arm, sigma_arm)
         if blocked is not None:
             g[blocked] = 0.0
+            # Every held joint's column must be zero in the projecting Jacobian for its q̇ₙ to
+            # be exactly 0: the re-solve zeroed those it was given, not a joint the re-solve
+            # itself then pushed into its limit (zeroed after it, in the controller).
+            J_used = J_used.copy()
+            J_used[:, blocked] = 0.0
         g_norm = math.sqrt(g.dot(g))
         if not g_norm > 0.0:
             return PostureTerm(qdot, 0.0, 0.0)

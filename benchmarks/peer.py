@@ -10,8 +10,9 @@ What runs, per path, in one process and in lock step (interval k of every method
 interval k + 1 of any, so both see the same cache state):
 
 - ``ours``: :class:`~singular_filter.core.controller.TeleopController` with the node's default
-  parameters (:func:`singular_filter.ros.filter_config.build_config` of an empty set: the bound
-  and L derived from the arm, the URDF's velocity limits, the position margin).
+  parameters (:func:`singular_filter.ros.filter_config.build_config`: the bound and L derived
+  from the arm, the URDF's velocity limits, the position margin) but the posture objective
+  off, as pink has no posture task here.
 - ``pink+<solver>``: ``pink.solve_ik`` with one ``FrameTask`` on the same tip frame, settings
   fixed in advance: position cost 1, orientation cost L (the same characteristic length, so
   both weigh a radian like L metres), ``lm_damping`` 1, pink's default damping, the
@@ -49,7 +50,6 @@ import numpy as np
 import pinocchio as pin
 from singular_filter.core.controller import TeleopController
 from singular_filter.core.kinematics import ArmKinematics
-from singular_filter.core.models import HOME_POSES
 from singular_filter.core.task_space import TaskSpace
 from singular_filter.ros.filter_config import build_config
 from singular_filter.tools.demo_scenario import get_script
@@ -58,8 +58,8 @@ from singular_filter.tools.reproduction.trajectories import puma_a, puma_b, puma
 KP = 0.5
 RATE_HZ = 250.0
 SOLVERS = ('quadprog', 'daqp')
-#: the start pose of the demo's wrist crossing (tools.demo_scenario)
-DEMO_START = HOME_POSES['puma560']
+#: the start pose of the demo's wrist crossing: the script's own, not the arm's home pose
+DEMO_START = get_script('wrist_singularity').start_pose
 #: |Δq̇|/T above which a peer's acceleration is no target (the issue's 100 rad/s²)
 ACCEL_TARGET_CEILING = 100.0
 
@@ -102,7 +102,8 @@ class Ours:
     name = 'ours'
 
     def __init__(self, kin: ArmKinematics, period: float) -> None:
-        self.config = build_config({}, kin)
+        # posture off: pink runs no posture task here (issue 18 compares them with it)
+        self.config = build_config({'posture': 'off'}, kin)
         self.controller = TeleopController(kin, self.config)
         self.period = period
         self.bound = self.config.solver.qdot_max

@@ -93,6 +93,11 @@ class ControllerConfig:
         velocity limit in force.
     posture_uses_damped: let the posture move along the filter's damped directions (they are
         removed from it by default: it would move the tip along what the filter gave up).
+    braking_deceleration [rad/s² or m/s²], braking_lag [s]: None (default) caps a joint's
+        speed towards a position limit by its travel within one period; given (per joint, in
+        joint order), by the speed that can still brake to rest before the margin band with
+        that deceleration after that lag (core.limits.braking_speed): the command stream's
+        acceleration limits (core.command_shaper.StreamLimits.braking).
     """
 
     solver: SolverConfig = field(default_factory=SolverConfig)
@@ -113,6 +118,8 @@ class ControllerConfig:
     posture_sigma_zone: float | None = None
     posture_max_speed: float | None = None
     posture_uses_damped: bool = False
+    braking_deceleration: tuple[float, ...] | None = None
+    braking_lag: float = 0.0
 
     def posture_active(self, n: int) -> bool:
         """Return whether the secondary objective runs on an n-joint arm."""
@@ -152,6 +159,13 @@ class ControllerConfig:
             bad = [x for x in limits if not x > 0.0]
             if bad:
                 raise ConfigError(f'velocity_limits must all be > 0 (inf allowed), got {limits}')
+        if self.braking_deceleration is not None:
+            decel = np.asarray(self.braking_deceleration, dtype=float)
+            if decel.shape != (n,) or not (np.isfinite(decel) & (decel > 0.0)).all():
+                raise ConfigError(f'braking_deceleration must be {n} finite values > 0, got '
+                                  f'{list(self.braking_deceleration)}')
+            if not (math.isfinite(self.braking_lag) and self.braking_lag >= 0.0):
+                raise ConfigError(f'braking_lag={self.braking_lag!r} must be finite and >= 0 s')
         self._validate_posture(n)
         return self
 
@@ -292,6 +306,11 @@ class _RecentSums:
             base = self._sums[0]
             self._sums = deque((x - base for x in self._sums), maxlen=self._size + 1)
 
+    def replace_last(self, v: np.ndarray) -> None:
+        """Replace the last vector appended (none appended: nothing to replace)."""
+        if len(self):
+            self._sums[-1] = self._sums[-2] + v
+
     def last(self, n: int) -> np.ndarray:
         """Return the sum of the last ``min(n, len)`` vectors (zeros for none)."""
         n = min(max(n, 0), len(self))
@@ -386,8 +405,13 @@ class TeleopController:
     def _set_constants(self, config: ControllerConfig, limits: np.ndarray) -> None:
         """Build what every cycle reuses: the headroom test, the task maps, a no-block mask."""
         kin = self._kin
+        self._braking = None
+        if config.braking_deceleration is not None:
+            self._braking = (np.asarray(config.braking_deceleration, dtype=float),
+                             float(config.braking_lag))
         self._headroom = Headroom(
-            self._lower, self._upper, config.position_margin, self._continuous, limits
+            self._lower, self._upper, config.position_margin, self._continuous, limits,
+            self._braking,
         )
         self._no_block = np.zeros(kin.n, dtype=bool)
         self._no_block.flags.writeable = False  # shared by every cycle's output
@@ -426,6 +450,15 @@ class TeleopController:
             'use_damped': bool(config.posture_uses_damped),
             'nominal': config.posture_nominal,
         }
+
+    def sent_instead(self, qdot: np.ndarray) -> None:
+        """
+        Record that ``qdot`` was sent instead of the last :meth:`update`'s speeds.
+
+        The command shaper publishes a ramp towards the solution: the joint travel in flight
+        (for the position limits of a late joint state) is what was published.
+        """
+        self._sent.replace_last(qdot)
 
     def reset(self) -> None:
         """Forget the solver estimates and the status history (e.g. after a long pause)."""
@@ -613,7 +646,8 @@ class TeleopController:
             solver, J_used, held = self._solver, J, None
         else:
             box = joint_box(self._limits, q_lim, self._lower, self._upper,
-                            self._config.position_margin, period, self._continuous)
+                            self._config.position_margin, period, self._continuous,
+                            self._braking)
             held = blocked if blocked.any() else None
             if step is main:
                 solver, J_used = self._solver, J
@@ -647,7 +681,8 @@ class TeleopController:
             qdot[blocked] = 0.0
         else:
             self._reduced_mask = None
-        box_lo, box_hi = joint_box(self._limits, q_lim, lo, hi, margin, period, cont)
+        box_lo, box_hi = joint_box(self._limits, q_lim, lo, hi, margin, period, cont,
+                                   self._braking)
         if inside(qdot, box_lo, box_hi):
             return blocked, step, VelocityScaling(qdot, 1.0), True, 0.0
         solver, J_used = (self._solver, J) if step is main else (self._reduced, self._reduced_J)

@@ -137,25 +137,57 @@ def caps_checked(qv, v, lo, hi, margin: float, horizon: float, cont) -> np.ndarr
     return np.where(v > 0.0, up, np.where(v < 0.0, -down, np.inf))
 
 
-def joint_box(limits, q, lower, upper, margin: float, horizon: float, continuous):
+def joint_box(limits, q, lower, upper, margin: float, horizon: float, continuous,
+              braking=None):
     """
     Per-joint speed interval (lo, hi), lo ≤ 0 ≤ hi, for the velocity limits and margin caps.
 
     A joint may cover at most its distance to the margin band within ``horizon`` [s] (see
     :func:`travel_speed_caps`): towards the upper limit
     (upper − margin − q)/horizon, towards the lower one (q − lower − margin)/horizon, 0 inside
-    the band; continuous joints and infinite limits have no cap. Inputs are checked arrays.
+    the band; continuous joints and infinite limits have no cap. With ``braking`` =
+    (deceleration (n,), lag) the cap is also the speed that can still stop before the band
+    (:func:`braking_speed`), so a joint brakes into the band edge within its acceleration
+    limit instead of being stopped there. Inputs are checked arrays.
     """
     up = np.array(limits, dtype=float)
     down = up.copy()
     with np.errstate(invalid='ignore'):
-        room_up = np.maximum(upper - margin - q, 0.0) / horizon
-        room_down = np.maximum(q - lower - margin, 0.0) / horizon
+        room_up = np.maximum(upper - margin - q, 0.0)
+        room_down = np.maximum(q - lower - margin, 0.0)
+    if braking is None:
+        room_up, room_down = room_up / horizon, room_down / horizon
+    else:
+        decel, lag = braking
+        lag = max(float(lag), horizon)
+        room_up = braking_speed(room_up, decel, lag)
+        room_down = braking_speed(room_down, decel, lag)
     capped_up = np.isfinite(upper) & ~continuous
     capped_down = np.isfinite(lower) & ~continuous
     up[capped_up] = np.minimum(up[capped_up], room_up[capped_up])
     down[capped_down] = np.minimum(down[capped_down], room_down[capped_down])
     return -down, up
+
+
+def braking_speed(distance, deceleration, lag: float):
+    """
+    Return the largest speed that stops within ``distance`` (≥ 0) [rad or m].
+
+    Stopping from speed v takes v L (the lag L [s] before full deceleration) plus
+    v² / (2 A) (deceleration A), so v ≤ A (√(L² + 2 d / A) − L); for small d this is d / L, the
+    travel cap with horizon L. inf distance gives inf.
+    """
+    d = np.asarray(distance, dtype=float)
+    A = np.asarray(deceleration, dtype=float)
+    with np.errstate(invalid='ignore', over='ignore'):
+        v = A * (np.sqrt(lag * lag + 2.0 * d / A) - lag)
+    return np.where(np.isinf(d), np.inf, v)
+
+
+def braking_reach(speed, deceleration, lag: float):
+    """Return the distance a joint at ``speed`` covers before it stops (:func:`braking_speed`)."""
+    v = np.abs(np.asarray(speed, dtype=float))
+    return v * lag + v * v / (2.0 * np.asarray(deceleration, dtype=float))
 
 
 class Headroom:
@@ -173,20 +205,24 @@ class Headroom:
     one is scaled down to it anyway), the joint is outside the margin band, so
     :func:`guard_position_limits` cannot block it, and its travel cap
     (upper − margin − q)/T (or the lower one) is at least v_i, so :func:`travel_speed_caps`
-    cannot tighten its limit: min(limit, cap) = limit exactly. Continuous joints and infinite
+    cannot tighten its limit: min(limit, cap) = limit exactly. With ``braking`` (see
+    :func:`joint_box`) the band is widened by the braking reach from the velocity limit
+    (:func:`braking_reach`), for the same reason. Continuous joints and infinite
     limits are always clear. A joint that is not clear only means the full block/cap/scale
     work runs; it says nothing about whether that work will change the command.
     """
 
-    __slots__ = ('_upper', '_lower', '_reach', '_period', '_hi', '_lo')
+    __slots__ = ('_upper', '_lower', '_reach', '_period', '_hi', '_lo', '_braking')
 
-    def __init__(self, lower, upper, margin: float, continuous, velocity_limits) -> None:
+    def __init__(self, lower, upper, margin: float, continuous, velocity_limits,
+                 braking=None) -> None:
         lo, hi = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
         free = np.asarray(continuous, dtype=bool)
         with np.errstate(invalid='ignore'):  # inf - margin: masked by `free` / stays inf
             self._upper = np.where(free | ~np.isfinite(hi), np.inf, hi - margin)
             self._lower = np.where(free | ~np.isfinite(lo), -np.inf, lo + margin)
         self._reach = np.asarray(velocity_limits, dtype=float) * (1.0 + 1e-6)
+        self._braking = braking
         self._period = None
         self._hi = self._lo = self._upper
 
@@ -194,6 +230,9 @@ class Headroom:
         """Return True when no joint at ``q`` [rad or m] can meet a limit within ``period`` [s]."""
         if period != self._period:
             travel = self._reach * period + 1e-9
+            if self._braking is not None:  # and what it takes to brake from the limit
+                decel, lag = self._braking
+                travel = travel + braking_reach(self._reach, decel, max(lag, period))
             self._hi, self._lo = self._upper - travel, self._lower + travel
             self._period = period
         return not ((q >= self._hi) | (q <= self._lo)).any()

@@ -1,0 +1,187 @@
+"""
+The teleop cycle as the driver sees it: the filter, the speed governor and the shaper.
+
+:class:`CommandStream` composes, once per control period,
+
+1. :class:`~singular_filter.core.speed_governor.SpeedGovernor`: the operator's twist times
+   the time-scaling factor s (uniform slow-down where the pose makes the solution change
+   faster than the stream may follow);
+2. :class:`~singular_filter.core.controller.TeleopController`: the filtered, limited joint
+   speeds θ̇* for that twist, with position-limit caps that brake within the stream's
+   deceleration (``StreamLimits.braking``);
+3. :class:`~singular_filter.core.command_shaper.CommandShaper`: the published command v,
+   moving towards θ̇* within the acceleration and jerk limits as the driver samples them.
+
+A stop (no command, a rejected input, a pause, shutdown) is :meth:`brake`: the shaper ramps
+to exact zeros within the limits without running the filter. :meth:`stop_now` is the
+immediate stop, the documented exception (a stale joint state, on request).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+import math
+
+import numpy as np
+from singular_filter.core.command_shaper import CommandShaper, HOLD, ShapedStep, StreamLimits
+from singular_filter.core.controller import ControllerConfig, ControlOutput, TeleopController
+from singular_filter.core.errors import ConfigError
+from singular_filter.core.speed_governor import SpeedGovernor
+
+#: default limits where none is configured, per unit of the velocity limit v_max: full speed
+#: in 0.5 s, and the acceleration reached in 0.05 s (conservative against the arms we know:
+#: a Franka allows 6.9 v_max/s and 3450 v_max/s² on joint 1)
+DEFAULT_ACCELERATION_PER_VELOCITY = 2.0  # [1/s]
+DEFAULT_JERK_PER_VELOCITY = 40.0  # [1/s²]
+
+
+def default_limits(velocity_limits) -> tuple[np.ndarray, np.ndarray]:
+    """Return the default (acceleration, jerk) limits derived from the velocity limits."""
+    v = np.asarray(velocity_limits, dtype=float)
+    if not np.isfinite(v).all():
+        raise ConfigError(
+            'a joint without a velocity limit needs explicit acceleration and jerk limits '
+            f'(no default can be derived), velocity limits {v.tolist()}'
+        )
+    return DEFAULT_ACCELERATION_PER_VELOCITY * v, DEFAULT_JERK_PER_VELOCITY * v
+
+
+@dataclass(frozen=True)
+class StreamSettings:
+    """
+    The stream's limits and sampling (core.command_shaper.StreamLimits less the velocity).
+
+    acceleration, jerk: (n,) per joint; jerk inf = jerk limiting off for that joint.
+    driver_period: the driver's sampling period [s]; None = the node's period.
+    sampling, jitter_margin: see StreamLimits.
+    governor_share: the share of the step box the speed governor leaves to the pose's
+        change of the solution (the rest is for ramps); governor_recovery: its recovery
+        factor per cycle.
+    """
+
+    acceleration: tuple[float, ...]
+    jerk: tuple[float, ...]
+    driver_period: float | None = None
+    sampling: str = HOLD
+    jitter_margin: float = 2.0
+    governor_share: float = 0.5
+    governor_recovery: float = 0.02
+
+
+@dataclass(frozen=True)
+class StreamStep:
+    """One cycle's published command and what made it."""
+
+    qdot: np.ndarray  # the command to publish (n,)
+    acceleration: np.ndarray  # its change per second (n,)
+    target: np.ndarray  # the filter's solution it moves towards (zeros when braking)
+    control: ControlOutput | None  # the filter's cycle; None when braking or stopped
+    speed_scale: float  # the governor's factor on the twist, in (0, 1]
+    on_target: bool  # the command equals the filter's solution
+    acceleration_ratio: float  # share of the step box used, [0, 1]
+
+
+class CommandStream:
+    """One arm's cycle from twist to published command (module docstring)."""
+
+    def __init__(self, kinematics, config: ControllerConfig, settings: StreamSettings,
+                 period: float) -> None:
+        self.controller = TeleopController(kinematics, config)
+        self.limits = self._limits(settings, period)
+        self.controller.reconfigure(self._with_braking(config))
+        self.shaper = CommandShaper(self.limits)
+        self.governor = self._governor(settings)
+        self.settings = settings
+        self._twist = None
+
+    def _limits(self, settings: StreamSettings, period: float) -> StreamLimits:
+        return StreamLimits.build(
+            self.controller.velocity_limits, settings.acceleration, settings.jerk, period,
+            settings.driver_period, settings.sampling, settings.jitter_margin,
+        )
+
+    def _with_braking(self, config: ControllerConfig) -> ControllerConfig:
+        decel, lag = self.limits.braking()
+        return replace(config, braking_deceleration=tuple(decel.tolist()), braking_lag=lag)
+
+    def _governor(self, settings: StreamSettings) -> SpeedGovernor:
+        return SpeedGovernor(self.limits.step_bounds()[0], settings.governor_share,
+                             settings.governor_recovery)
+
+    def reconfigure(self, config: ControllerConfig, settings: StreamSettings,
+                    period: float) -> None:
+        """Apply new settings (ConfigError leaves the old ones in force)."""
+        old_limits = self.limits
+        self.controller.reconfigure(config)  # validates; the velocity limits may change
+        try:
+            limits = self._limits(settings, period)
+        except ConfigError:
+            self.limits = old_limits
+            raise
+        self.limits = limits
+        self.controller.reconfigure(self._with_braking(config))
+        self.shaper.reconfigure(limits)
+        scale = self.governor.scale
+        self.governor = self._governor(settings)
+        self.governor.scale = scale
+        self.settings = settings
+
+    @property
+    def at_rest(self) -> bool:
+        """Return whether the last command was exact zeros."""
+        return self.shaper.at_rest
+
+    def update(self, q, twist, frame: str = 'base', age: float = 0.0,
+               twist_checked: bool = False) -> StreamStep:
+        """
+        Return the cycle's command for the operator's twist at ``q``.
+
+        ``twist`` is checked by the controller (InputError) unless ``twist_checked``.
+        """
+        twist = np.asarray(twist, dtype=float)
+        same = self._twist is not None and np.array_equal(twist, self._twist)
+        self._twist = twist
+        s = self.governor.scale
+        out = self.controller.update(
+            q, twist if s == 1.0 else s * twist, frame, self.limits.period, age,
+            twist_checked=twist_checked,
+        )
+        step = self.shaper.step(out.qdot)
+        if out.step is not None:
+            self.controller.sent_instead(step.qdot)
+        self.governor.observe(out.qdot, same)
+        return self._result(step, out.qdot, out, s)
+
+    def brake(self) -> StreamStep:
+        """Return the next command of a stop: a ramp to exact zeros within the limits."""
+        self._forget_command()
+        step = self.shaper.step(np.zeros(self.limits.n))
+        return self._result(step, np.zeros(self.limits.n), None, 1.0)
+
+    def stop_now(self) -> None:
+        """Forget the motion: the next command starts from rest (an immediate stop)."""
+        self._forget_command()
+        self.shaper.stop_now()
+
+    def _forget_command(self) -> None:
+        self._twist = None
+        self.governor.reset()
+
+    def stopping_time(self) -> float:
+        """Return an upper bound [s] on how long :meth:`brake` takes from the current command."""
+        B, _ = self.limits.step_bounds()
+        steps = float(np.max(np.abs(self.shaper.qdot) / B)) if self.limits.n else 0.0
+        _, lag = self.limits.braking()
+        return (math.ceil(steps) + 1) * self.limits.period + lag
+
+    @staticmethod
+    def _result(step: ShapedStep, target, out, scale: float) -> StreamStep:
+        return StreamStep(
+            qdot=step.qdot,
+            acceleration=step.acceleration,
+            target=target,
+            control=out,
+            speed_scale=scale,
+            on_target=step.on_target,
+            acceleration_ratio=step.acceleration_ratio,
+        )

@@ -29,10 +29,12 @@ from singular_filter.core.errors import ConfigError
 from singular_filter.core.speed_governor import SpeedGovernor
 
 #: default limits where none is configured, per unit of the velocity limit v_max: full speed
-#: in 0.5 s, and the acceleration reached in 0.05 s (conservative against the arms we know:
-#: a Franka allows 6.9 v_max/s and 3450 v_max/s² on joint 1)
+#: in 0.5 s (a Franka allows 3.4-7.7 v_max/s, MoveIt's own Panda config 0.9-1.9 v_max/s), and
+#: Franka's ratio of jerk to acceleration limit, 500/s on every joint: the acceleration reached
+#: in 2 ms. A lower jerk would make a zero-order-hold stream crawl: each message's change is
+#: bounded by j t² as well as by a t (StreamLimits.step_bounds)
 DEFAULT_ACCELERATION_PER_VELOCITY = 2.0  # [1/s]
-DEFAULT_JERK_PER_VELOCITY = 40.0  # [1/s²]
+DEFAULT_JERK_PER_VELOCITY = 1000.0  # [1/s²]
 
 
 def default_limits(velocity_limits) -> tuple[np.ndarray, np.ndarray]:

@@ -30,6 +30,9 @@ class Status(IntEnum):
     INPUT_REJECTED = 13
     NON_FINITE_OUTPUT = 14
     WAITING_FOR_JOINT_STATE = 15
+    ACCELERATION_LIMITED = 16
+    SLOWED_FOR_SINGULARITY = 17
+    PAUSED = 18
 
 
 #: the level of each status on /diagnostics (a diagnostic_msgs/DiagnosticStatus level name)
@@ -40,8 +43,9 @@ STATUS_TABLE: dict[Status, tuple[str, str]] = {
     Status.NO_WARNING: ('OK', 'the command is tracked as given'),
     Status.DECELERATE_FOR_APPROACHING_SINGULARITY: (
         'WARN',
-        'damping near a singularity costs the command more than 1 % tracking error, and the '
-        'estimated sigma_min fell since the last cycle',
+        'the tip is slowed near a singularity (MoveIt Servo\'s meaning): damping along the '
+        'singular direction takes more than 1 % of the command, and the estimated sigma_min '
+        'fell since the last cycle',
     ),
     Status.HALT_FOR_SINGULARITY: (
         'WARN',
@@ -62,11 +66,33 @@ STATUS_TABLE: dict[Status, tuple[str, str]] = {
         'joint speeds scaled down by one common factor to respect the velocity limits '
         '(direction kept)',
     ),
-    Status.COMMAND_STALE: ('OK', 'no command for command_timeout: zero output'),
-    Status.JOINT_STATE_STALE: ('ERROR', 'no usable joint state for joint_state_timeout: zeros'),
-    Status.INPUT_REJECTED: ('WARN', 'the last command was rejected, reason in the message: zeros'),
-    Status.NON_FINITE_OUTPUT: ('ERROR', 'the computation gave a non-finite value: zero output'),
+    Status.COMMAND_STALE: (
+        'OK', 'no command for command_timeout: the arm brakes to rest within the acceleration '
+        'limits, then zeros',
+    ),
+    Status.JOINT_STATE_STALE: (
+        'ERROR', 'no usable joint state for joint_state_timeout: braking to rest (or zeros at '
+        'once, stale_state_stop immediate)',
+    ),
+    Status.INPUT_REJECTED: (
+        'WARN', 'the last command was rejected, reason in the message: braking to rest, then '
+        'zeros',
+    ),
+    Status.NON_FINITE_OUTPUT: (
+        'ERROR', 'the computation gave a non-finite value: braking to rest from the last '
+        'command, then zeros',
+    ),
     Status.WAITING_FOR_JOINT_STATE: ('WARN', 'no joint state received yet: zero output'),
+    Status.ACCELERATION_LIMITED: (
+        'OK', "the command is ramping towards the filter's solution within the acceleration "
+        '(and jerk) limits: starting, stopping or changing speed, direction kept',
+    ),
+    Status.SLOWED_FOR_SINGULARITY: (
+        'WARN', 'near a singularity the filtered joint speeds turn faster than the '
+        'acceleration limits allow: the tip is slowed uniformly (speed_scale on '
+        '~/filter_state), path and direction kept',
+    ),
+    Status.PAUSED: ('OK', 'paused by ~/pause: braking to rest, then zeros until resumed'),
 }
 
 
@@ -161,6 +187,9 @@ _HEADLINES = {
     Status.INPUT_REJECTED: 'input rejected, holding still',
     Status.NON_FINITE_OUTPUT: 'non-finite result, holding still',
     Status.WAITING_FOR_JOINT_STATE: 'waiting for joint state',
+    Status.ACCELERATION_LIMITED: 'ramping within the acceleration limits',
+    Status.SLOWED_FOR_SINGULARITY: 'slowed for a singularity (acceleration limits)',
+    Status.PAUSED: 'paused',
 }
 
 
@@ -215,6 +244,8 @@ FILTER_STATE_FIELDS = (
     'qdot_norm',
     'velocity_scale',
     'limit_damping',
+    'speed_scale',
+    'acceleration_ratio',
     'status_code',
 )
 
@@ -230,7 +261,9 @@ FILTER_STATE_UNITS = {
     'qdot_norm': 'rad/s',
     'velocity_scale': '1; uniform factor applied for the limits',
     'limit_damping': '1; share of a singular component the limits took',
-    'status_code': 'singular_filter Status; MoveIt Servo codes 0-6',
+    'speed_scale': '1; time scaling of the twist for the acceleration limits',
+    'acceleration_ratio': '1; largest share of a joint acceleration limit used',
+    'status_code': 'singular_filter Status; MoveIt Servo codes 0-6 keep their meaning',
 }
 
 #: the ``layout.dim[0].label`` of ~/filter_state: ``name[units]`` per field, comma separated

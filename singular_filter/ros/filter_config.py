@@ -17,6 +17,7 @@ from typing import Any, Mapping
 from singular_filter.core.controller import ControllerConfig
 from singular_filter.core.damping import lambda_max_from_qdot_max
 from singular_filter.core.errors import ConfigError
+from singular_filter.core.joint_limits_file import FileLimits
 from singular_filter.core.kinematics import ArmKinematics
 from singular_filter.core.limits import tightened_velocity_limits
 from singular_filter.core.presets import ArmDefaults, derive_arm_defaults
@@ -25,6 +26,7 @@ from singular_filter.core.task_space import TaskSpace
 from singular_filter.ros.filter_params import DERIVE, SPECS
 from singular_filter.ros.param_schema import check_fields, defaults
 from singular_filter.ros.robot_params import robot_reasons
+from singular_filter.ros.stream_config import file_velocity_limits
 
 
 def _lambda_reasons(v: Mapping[str, Any]) -> list[str]:
@@ -229,14 +231,17 @@ def _solver_config_of(v: Mapping[str, Any]) -> SolverConfig:
     ).validate()
 
 
-def build_config(values: Mapping[str, Any], kinematics: ArmKinematics) -> ControllerConfig:
+def build_config(
+    values: Mapping[str, Any], kinematics: ArmKinematics, file: FileLimits | None = None
+) -> ControllerConfig:
     """
     Build the core's :class:`ControllerConfig` for an arm.
 
     Raises ConfigError whose message lists every reason (the same reasons as
     :func:`validate`, plus those that need the arm: more task axes than joints, a
     ``velocity_limits`` list of the wrong length or above the URDF's limits, and any rule of
-    ``ControllerConfig.validate``).
+    ``ControllerConfig.validate``). ``file``: the joint_limits file's limits, whose
+    velocities tighten the others (ros.stream_config).
     """
     v = resolve(values, kinematics)
     n = kinematics.n
@@ -245,6 +250,9 @@ def build_config(values: Mapping[str, Any], kinematics: ArmKinematics) -> Contro
         raise ConfigError('; '.join(reasons))
     task = TaskSpace.parse(v['task_axes'], float(v['characteristic_length']))
     limits = [float(x) for x in v['velocity_limits']]
+    tightened = file_velocity_limits(kinematics.velocity_limits, limits, file)
+    if tightened is not None:  # the joint_limits file's velocities tighten the others
+        limits = tightened.tolist()
     config = ControllerConfig(
         solver=_solver_config_of(v),
         task=task,

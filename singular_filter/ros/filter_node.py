@@ -83,13 +83,14 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from singular_filter.core.clock_watch import ClockState, ClockWatch
-from singular_filter.core.controller import TeleopController
+from singular_filter.core.command_stream import CommandStream
 from singular_filter.core.errors import ConfigError, InputError, SingularFilterError
-from singular_filter.core.limits import never_scaled_task_speed
+from singular_filter.core.limits import never_scaled_task_speed, tightened_velocity_limits
 from singular_filter.core.status import (
     describe,
     FILTER_STATE_FIELDS,
     FILTER_STATE_LABEL,
+    SINGULARITY_STATUSES,
     Status,
 )
 from singular_filter.core.validation import (
@@ -99,7 +100,13 @@ from singular_filter.core.validation import (
     resolve_frame,
 )
 from singular_filter.core.watchdog import Freshness, JointStateWatchdog
-from singular_filter.ros import filter_config, filter_params, graph_joins, scheduling
+from singular_filter.ros import (
+    filter_config,
+    filter_params,
+    graph_joins,
+    scheduling,
+    stream_config,
+)
 from singular_filter.ros.declare import (
     coerce_integers,
     declare_checked,
@@ -118,6 +125,7 @@ from singular_filter.ros.param_schema import coerce
 from singular_filter.ros.robot_params import load_kinematics, model_source
 from singular_filter.ros.runner import main_exit, run
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_srvs.srv import SetBool
 
 NODE_NAME = 'singular_filter'
 
@@ -149,6 +157,7 @@ class Tick(NamedTuple):
     status: Status
     text: str | Callable[[], str]
     state: tuple[float, ...]  # FILTER_STATE_FIELDS without status
+    stop: bool = False  # a stop: the command brakes to rest (or stops at once, see _shape)
 
     @property
     def message(self) -> str:
@@ -156,7 +165,16 @@ class Tick(NamedTuple):
         return self.text() if callable(self.text) else self.text
 
 
-_NAN_STATE = (math.nan,) * (len(FILTER_STATE_FIELDS) - 1)
+#: the core's figures of a cycle: FILTER_STATE_FIELDS without the stream's two and the status
+_NAN_STATE = (math.nan,) * (len(FILTER_STATE_FIELDS) - 3)
+
+
+def _stop(status: Status, text: str) -> Tick:
+    """Return a stop cycle: no figures, the command brakes to rest (FilterNode._shape)."""
+    return Tick(_NO_MOTION, status, text, _NAN_STATE, stop=True)
+
+
+_NO_MOTION = np.zeros(0)
 _ZERO_TWIST = np.zeros(6)
 _ZERO_TWIST.setflags(write=False)
 
@@ -218,8 +236,12 @@ class FilterNode(Node):
         values['velocity_limits'] = declare_derived(
             self, table['velocity_limits'], self.kinematics.velocity_limits.tolist()
         )
-        config = filter_config.build_config(values, self.kinematics)
-        self.controller = TeleopController(self.kinematics, config)
+        limits_file = stream_config.read_file(values, self.kinematics.joint_names)
+        config = filter_config.build_config(values, self.kinematics, limits_file)
+        settings, self._limits_in_force = self._stream_settings(values, config, limits_file)
+        self.stream = CommandStream(self.kinematics, config, settings, 1.0 / values['rate_hz'])
+        self.controller = self.stream.controller
+        self._paused = False
         self.values = values  # the set in force
         self._requested = values  # what rclpy stores: the set in force plus any held changes
         self._held: set[str] = set()  # names changed in the open request, not yet in force
@@ -268,6 +290,7 @@ class FilterNode(Node):
         self._cmd_pub = self.create_publisher(Float64MultiArray, 'commands', 10)
         self._state_pub = self.create_publisher(Float64MultiArray, '~/filter_state', 10)
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_service(SetBool, '~/pause', self._on_pause)
         # steady time: a timer on the ROS clock stops with it (sim time, no /clock)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._timer = self.create_timer(1.0 / values['rate_hz'], self._on_tick, clock=steady)
@@ -290,6 +313,37 @@ class FilterNode(Node):
             f'{list(self.joint_names)}, {config.solver.formulation} at {values["rate_hz"]:g} Hz'
         )
         self._log_bound(config)
+        self._log_limits(limits_file)
+
+    def _stream_settings(self, values, config, limits_file):
+        """Return the stream's settings and the limits in force (ConfigError on a bad set)."""
+        velocity = tightened_velocity_limits(
+            self.kinematics.velocity_limits, config.velocity_limits, self.kinematics.joint_names
+        )
+        limits = stream_config.limits_in_force(values, self.kinematics, velocity, limits_file)
+        return stream_config.stream_settings(values, limits), limits
+
+    def _log_limits(self, limits_file) -> None:
+        """Log the acceleration and jerk limits in force, their sources, and what is used."""
+        log = self.get_logger()
+        if limits_file is not None:
+            for line in limits_file.ignored:
+                log.warning(f'{limits_file.source}: {line}')
+        effective = self.stream.limits.effective_acceleration()
+        log.info(stream_config.describe(self.joint_names, self._limits_in_force, effective))
+
+    def _on_pause(self, request, response):
+        """~/pause (std_srvs/SetBool): true brakes to rest and holds; false waits for a command."""
+        pause = bool(request.data)
+        changed = pause != self._paused
+        self._paused = pause
+        self._cmd = None  # resuming needs a command sent after the resume
+        response.success = True
+        response.message = (('paused: braking to rest, then zeros' if pause else
+                             'resumed: moving again on the next command') if changed else
+                            ('already paused' if pause else 'not paused'))
+        self.get_logger().info(response.message)
+        return response
 
     def _log_bound(self, config) -> None:
         """Log the bound and length in force, and the speeds the velocity limits never slow."""
@@ -379,10 +433,12 @@ class FilterNode(Node):
                     + '; '.join(reasons),
                 )
         try:  # validates the whole set first; its message lists every reason
-            config = filter_config.build_config(prospective, self.kinematics)
+            limits_file = stream_config.read_file(prospective, self.kinematics.joint_names)
+            config = filter_config.build_config(prospective, self.kinematics, limits_file)
+            settings = self._stream_settings(prospective, config, limits_file)
         except ConfigError as exc:
             return self._refuse(str(exc))
-        self._pending = (prospective, config)
+        self._pending = (prospective, (config, settings))
         return SetParametersResult(successful=True)
 
     def _close_request(self, request, response):
@@ -430,7 +486,8 @@ class FilterNode(Node):
             return
         self._held = set()
         old = self.values
-        self.controller.reconfigure(config)
+        config, (settings, self._limits_in_force) = config
+        self.stream.reconfigure(config, settings, 1.0 / values['rate_hz'])
         self.values = values
         self.counters.parameter_updates += 1
         changed = ', '.join(f'{k}={values[k]!r}' for k in values if values[k] != old[k])
@@ -585,6 +642,16 @@ class FilterNode(Node):
         """
         One cycle on the stored inputs at steady time ``now`` [s] (no publishing).
 
+        None when the cycle waits for a joint state (see :meth:`_decide`); a stop's command is
+        the next step of its ramp to rest (:meth:`_shape`).
+        """
+        tick = self._decide(now)
+        return None if tick is None else self._shape(tick)
+
+    def _decide(self, now: float) -> Tick | None:
+        """
+        The cycle's decision: a stop, or the filter's command through the stream.
+
         None when the cycle waits for a joint state (see :mod:`singular_filter.core.watchdog`:
         the stored one is old because this node was not running, and a newer one is queued).
         """
@@ -596,7 +663,7 @@ class FilterNode(Node):
         if self._joint is None:
             status = Status.WAITING_FOR_JOINT_STATE
             topic = self.resolve_topic_name('joint_states')
-            return Tick(zero, status, describe(status, detail=f'none on {topic} yet'), _NAN_STATE)
+            return _stop(status, describe(status, detail=f'none on {topic} yet'))
         # Stale by listening time, not by age: a cycle that runs late (this node was not
         # scheduled) has not yet taken the states queued meanwhile. A negative age (a
         # caller's time before the arrival) is stale too.
@@ -617,7 +684,7 @@ class FilterNode(Node):
                 f'{age:.3f} s ago; joint_state_timeout {v["joint_state_timeout"]:g} s'
             )
             self._warn('joint_state_stale', f'joint state stale, sending zeros: {detail}')
-            return Tick(zero, status, describe(status, detail=detail), _NAN_STATE)
+            return _stop(status, describe(status, detail=detail))
         if self._blind:
             # the arm may have moved while this node was blind: re-initialise the estimate of
             # the minimum singular vector from an exact SVD instead of trusting the old one
@@ -625,7 +692,10 @@ class FilterNode(Node):
             self._blind = False
         cmd = self._cmd
         override, detail = None, ''
-        if cmd is None or not 0.0 <= now - cmd.time <= v['command_timeout']:
+        if self._paused:
+            twist, frame, override = _ZERO_TWIST, 'base', Status.PAUSED
+            detail = 'paused (~/pause): a command sent after the resume moves the arm again'
+        elif cmd is None or not 0.0 <= now - cmd.time <= v['command_timeout']:
             self.counters.stale_command_cycles += 1
             twist, frame, override = _ZERO_TWIST, 'base', Status.COMMAND_STALE
         elif cmd.rejected:
@@ -636,26 +706,31 @@ class FilterNode(Node):
         try:
             # the speeds act for one period, computed from a joint state `age` old
             # the twist was checked on arrival (and again if the thresholds changed since)
-            out = self.controller.update(
-                self._joint.q, twist, frame, 1.0 / v['rate_hz'], age, twist_checked=True
-            )
+            if override is None:
+                res = self.stream.update(self._joint.q, twist, frame, age, twist_checked=True)
+                out = res.control
+            else:  # a stop: the figures of the pose, while the command brakes
+                res = None
+                out = self.controller.update(
+                    self._joint.q, twist, frame, 1.0 / v['rate_hz'], age, twist_checked=True
+                )
         except InputError as exc:
             # e.g. linear_speed_reject_threshold lowered below a twist accepted earlier: the
             # input is what is refused, not the computation
             self._warn('input', f'input refused by the core, holding still: {exc}')
             status = Status.INPUT_REJECTED
-            return Tick(zero, status, describe(status, detail=str(exc)), _NAN_STATE)
+            return _stop(status, describe(status, detail=str(exc)))
         except Exception as exc:  # noqa: BLE001  last resort: never let a cycle kill the node
             self.counters.core_errors += 1
             self._warn('core', f'core failed, holding still: {type(exc).__name__}: {exc}')
             status = Status.NON_FINITE_OUTPUT
-            return Tick(zero, status, describe(status, detail=str(exc)), _NAN_STATE)
-        qdot = np.asarray(out.qdot, dtype=float)
+            return _stop(status, describe(status, detail=str(exc)))
+        qdot = np.asarray(out.qdot if res is None else res.qdot, dtype=float)
         if qdot.shape != zero.shape or not np.isfinite(qdot).all():
             # last line of defence: the velocity controller would drop it and hold the old value
             self.counters.core_errors += 1
             status = Status.NON_FINITE_OUTPUT
-            return Tick(zero, status, describe(status, detail=f'core returned {qdot}'), _NAN_STATE)
+            return _stop(status, describe(status, detail=f'core returned {qdot}'))
         s = out.step
         qdot_norm = math.sqrt(float(qdot @ qdot))  # what is sent, after limits and blocking
         if s is None:  # the core solved nothing (zeros for a numerical failure): no figures
@@ -672,8 +747,51 @@ class FilterNode(Node):
                 float(out.limit_damping),
             )
         if override is None:
-            return Tick(qdot, out.status, partial(getattr, out, 'message'), state)
-        return Tick(qdot, override, partial(describe, override, detail=detail), state)
+            status, text = self._stream_status(out, res)
+            return Tick(qdot, status, text, state + (res.speed_scale, res.acceleration_ratio))
+        return Tick(qdot, override, partial(describe, override, detail=detail), state, stop=True)
+
+    def _stream_status(self, out, res):
+        """
+        Return the status and text of a computed cycle: the core's, or what the stream did.
+
+        The tip slowed for a singularity (the speed governor) comes first, then a joint at a
+        position limit and the damping near a singularity (the core's), then a command still
+        ramping towards the filter's solution, then the core's velocity scaling.
+        """
+        status = out.status
+        if res.speed_scale < 1.0:
+            status = Status.SLOWED_FOR_SINGULARITY
+        elif not res.on_target and status not in (Status.JOINT_BOUND, *SINGULARITY_STATUSES):
+            status = Status.ACCELERATION_LIMITED
+        if status is out.status:
+            return status, partial(getattr, out, 'message')
+        extra = (f'speed scale {res.speed_scale:.3g}' if status is Status.SLOWED_FOR_SINGULARITY
+                 else f'acceleration {res.acceleration_ratio:.0%} of the limits')
+        return status, partial(describe, status, out.step, sigma_min=out.sigma_min,
+                               detail=extra)
+
+    def _shape(self, tick: Tick) -> Tick:
+        """
+        Turn a stop cycle's command into the next step of the ramp to rest.
+
+        Every stop brakes within the acceleration (and jerk) limits and ends in exact zeros;
+        a stale joint state stops at once when stale_state_stop is immediate.
+        """
+        if not tick.stop:
+            return tick
+        immediate = self.values['stale_state_stop'] == 'immediate'
+        if tick.status is Status.JOINT_STATE_STALE and immediate:
+            self.stream.stop_now()
+            qdot, ratio = self._zero, 0.0
+        else:
+            step = self.stream.brake()
+            qdot, ratio = step.qdot, step.acceleration_ratio
+        state = tick.state[:len(_NAN_STATE)]
+        text = tick.text
+        if qdot.any():
+            text = partial(_braking_text, tick.text)
+        return tick._replace(qdot=qdot, text=text, state=state + (1.0, ratio))
 
     def _judge_clock(self, now: float) -> Tick | None:
         """Return a zero cycle while the ROS clock is unusable, else None (clock_watch)."""
@@ -690,7 +808,7 @@ class FilterNode(Node):
         self._clock_bad = True
         self._warn('clock', f'sending zeros: {verdict.reason}')
         status = Status.INPUT_REJECTED
-        return Tick(self._zero, status, describe(status, detail=verdict.reason), _NAN_STATE)
+        return _stop(status, describe(status, detail=verdict.reason))
 
     def _on_tick(self) -> None:
         started = time.monotonic()
@@ -758,10 +876,20 @@ class FilterNode(Node):
 
     # ------------------------------------------------------------------ shutdown
     def publish_zeros(self) -> None:
-        """Send a zero command (the velocity controller would hold the last one forever)."""
+        """
+        Brake to rest within the limits, then send zeros (a controller holds the last one).
+
+        The ramp is published at the node's rate, for at most the time the limits allow.
+        """
         if self.starting:
             return  # no model yet: nothing was ever sent, and the joint count is unknown
         if self.context.ok():
+            period = 1.0 / self.values['rate_hz']
+            deadline = time.monotonic() + self.stream.stopping_time()
+            while not self.stream.at_rest and time.monotonic() < deadline:
+                self._publish_command(self.stream.brake().qdot)
+                time.sleep(period)
+            self.stream.stop_now()
             self._publish_command(np.zeros(len(self.joint_names)))
             # give the zeros a chance to reach reliable subscribers before the writer goes
             self._cmd_pub.wait_for_all_acked(Duration(seconds=0.2))
@@ -773,6 +901,10 @@ class FilterNode(Node):
         except Exception as exc:  # noqa: BLE001 - shutting down: never mask the destroy
             self.get_logger().error(f'could not publish zeros on shutdown: {exc}')
         super().destroy_node()
+
+
+def _braking_text(text) -> str:
+    return (text() if callable(text) else text) + ', braking to rest'
 
 
 def _round_down(x: float) -> float:

@@ -384,6 +384,75 @@ SPECS: tuple[ParamSpec, ...] = ROBOT_SPECS + (
         '(0.012 rad).',
         ParamRange(0.0, 1.0),
     ),
+    # --- command stream: what the driver accepts ---
+    ParamSpec(
+        'acceleration_limits',
+        DOUBLE_ARRAY,
+        [],
+        'Per-joint acceleration limits [rad/s^2 or m/s^2], in joint_names order. The '
+        'published command holds them as the driver samples it (see driver_rate_hz), '
+        'starting, stopping and through singularities. The tighter of this and '
+        'joint_limits_file holds; where neither gives one, 2 x the velocity limit per second '
+        '(full speed in 0.5 s). Acceleration limiting cannot be switched off. The values in '
+        'force and their sources are logged at start-up.',
+    ),
+    ParamSpec(
+        'jerk_limits',
+        DOUBLE_ARRAY,
+        [],
+        'Per-joint jerk limits [rad/s^3 or m/s^3], in joint_names order; the tighter of '
+        'this and joint_limits_file; default 1000 x the velocity limit per s^2 (500 x the '
+        "default acceleration: Franka's ratio on every joint).",
+    ),
+    ParamSpec(
+        'jerk_limiting',
+        BOOL,
+        True,
+        'Hold the jerk limits too (false: acceleration limits only).',
+    ),
+    ParamSpec(
+        'joint_limits_file',
+        STRING,
+        '',
+        'A joint_limits YAML as MoveIt configs and ros2_control use it (joint_limits: '
+        '<joint>: has_acceleration_limits, max_acceleration, has_jerk_limits, max_jerk, '
+        'has_velocity_limits, max_velocity); its limits tighten the others. A file that is '
+        'missing, malformed or names a joint the arm does not have is refused (FATAL at '
+        'start-up). Published arms: share/singular_filter/config/limits/.',
+    ),
+    ParamSpec(
+        'driver_rate_hz',
+        DOUBLE,
+        0.0,
+        "The driver's control rate [Hz], at which it samples the command; 0 = rate_hz. A "
+        'velocity (or position) controller holds each message, so at a driver rate above '
+        "rate_hz every message's change is seen within one driver sample: the stream then "
+        'changes by at most what one driver sample allows, a slower start. Feed such a '
+        'controller at its own rate, or use command_interface trajectory. Must be >= '
+        'rate_hz.',
+        ParamRange(0.0, 10000.0),
+    ),
+    ParamSpec(
+        'driver_jitter_margin',
+        DOUBLE,
+        2.0,
+        "Velocity and position interfaces: each message's change is at most 1/this of what "
+        'one driver sample allows, so that this many messages arriving within one driver '
+        'sample (transport jitter) still hold the limits [1]. Default 2: one late message.',
+        ParamRange(1.0, 10.0),
+    ),
+    ParamSpec(
+        'stale_state_stop',
+        STRING,
+        'ramp',
+        'How the arm stops when the joint state goes stale: ramp = brake within the '
+        'acceleration limits like every other stop (default: a stale state is usually a '
+        'transport hiccup, and a stop over the limits would make a Franka abort with a '
+        'reflex; the last command already respected the braking distance to every position '
+        'limit, so the blind ramp stays inside them); immediate = zeros at once (the one '
+        'exception to the limits, for a driver that brakes by itself).',
+        choices=('ramp', 'immediate'),
+    ),
     # --- output ---
     ParamSpec(
         'diagnostics_period',

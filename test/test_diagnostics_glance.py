@@ -124,6 +124,8 @@ def test_a_cycle_that_solved_nothing_reports_nan(ros):
     assert isinstance(tick, Tick) and tick.status == Status.NON_FINITE_OUTPUT
     state = dict(zip(FILTER_STATE_FIELDS, tick.state))
     assert state.pop('qdot_norm') == 0.0  # zeros were sent: that is known
+    # the stream ran (it ramped to the zeros): its own figures are known too
+    assert state.pop('speed_scale') == 1.0 and 0.0 <= state.pop('acceleration_ratio') <= 1.0
     assert all(math.isnan(x) for x in state.values()), state
 
 

@@ -6,6 +6,7 @@ fault is counted and reported, and the node keeps publishing. Run with ``-s`` to
 measured latency from an input going stale to the first zero command.
 """
 
+from dataclasses import replace
 import math
 import random
 import time
@@ -186,9 +187,9 @@ def test_parameter_storm_while_moving(ros):
         (result,) = future.result().results
         assert result.successful == accepted, (name, value, result.reason)
     assert rig.node.values == expected
-    assert rig.node.controller.config == filter_config.build_config(
-        expected, rig.node.kinematics
-    )
+    # the controller's config is the parameters' plus the stream's braking (command_stream)
+    in_force = replace(rig.node.controller.config, braking_deceleration=None, braking_lag=0.0)
+    assert in_force == filter_config.build_config(expected, rig.node.kinematics)
     ros.spin_for(0.1)
     assert_safe(rig)
 

@@ -57,7 +57,8 @@ class Rig:
     The peer publishes ``joint_states`` (all of ``positions``, shuffled, with extra joints)
     at 100 Hz while ``js_on`` and ``twist`` (linear, angular) at 50 Hz while it is not None.
     Every call of the node's controller is recorded in ``calls`` as
-    (q, twist, frame, out, (period, age)).
+    (q, twist, frame, out, (period, age)), and every cycle of its command stream in
+    ``steps`` as (the controller's output, the StreamStep sent).
     """
 
     def __init__(self, ros, overrides=None, q=Q_FREE, cli_args=None):
@@ -87,6 +88,16 @@ class Rig:
             self.events.append('reset')
 
         controller.update, controller.reset = recording_update, recording_reset
+        self.steps = []  # (ControlOutput, StreamStep) of every stream.update: what was sent
+        stream = self.node.stream
+        real_step = stream.update
+
+        def recording_step(*args, **options):
+            res = real_step(*args, **options)
+            self.steps.append((res.control, res))
+            return res
+
+        stream.update = recording_step
         self.peer = ros.add(Node('peer', context=ros.context))
         self.positions = {**q, **EXTRA}
         self.js_on = True
@@ -188,6 +199,34 @@ def replay_matches(events, controller):
     return True
 
 
+#: what the stream reports instead of the core's status (filter_node._stream_status)
+STREAM_STATUSES = {float(Status.ACCELERATION_LIMITED), float(Status.SLOWED_FOR_SINGULARITY)}
+
+
+def state_row(o, res):
+    """Return the ~/filter_state row (status excluded) of a cycle: core figures, stream's."""
+    return (
+        o.step.sigma_min,
+        o.step.lam,
+        o.step.alpha,
+        o.step.sigma_eff,
+        o.tracking_error,
+        float(np.linalg.norm(res.qdot)),  # what was sent
+        o.velocity_scale,
+        o.limit_damping,
+        res.speed_scale,
+        res.acceleration_ratio,
+    )
+
+
+#: the statuses that say the arm is near a singularity: damped (the core), or slowed (stream)
+NEAR_SINGULARITY = {
+    Status.SLOWED_FOR_SINGULARITY,
+    Status.DECELERATE_FOR_APPROACHING_SINGULARITY,
+    Status.DECELERATE_FOR_LEAVING_SINGULARITY,
+}
+
+
 def is_subsequence(received, produced):
     """Return True when the arrays ``received`` appear, exactly and in order, in ``produced``."""
     it = iter(produced)
@@ -211,9 +250,11 @@ def test_command_is_the_core_output_for_the_inputs_sent(ros):
         assert np.array_equal(q, rig.q_expected())
         assert np.array_equal(twist, [0.05, -0.02, 0.03, 0.0, 0.1, 0.0]) and frame == 'base'
     assert replay_matches(rig.events, rig.reference())
-    produced = [c[3].qdot for c in rig.calls]
+    # what is sent is the stream's ramp towards each cycle's solution (core.command_stream)
+    produced = [res.qdot for _, res in rig.steps]
     received = [c for c in rig.commands if np.any(c)]
     assert received and is_subsequence(received, produced)
+    assert all(np.array_equal(res.target, o.qdot) for o, res in rig.steps)
 
 
 def test_commands_are_ordered_as_joint_names(ros):
@@ -260,30 +301,14 @@ def test_filter_state_and_diagnostics_carry_the_core_values(ros):
     assert rig.moving()
     start = len(rig.diagnostics)
     assert ros.spin_until(lambda: len(rig.diagnostics) > start, 3.0)
-    rows = [
-        (
-            o.step.sigma_min,
-            o.step.lam,
-            o.step.alpha,
-            o.step.sigma_eff,
-            o.tracking_error,
-            float(np.linalg.norm(o.qdot)),
-            o.velocity_scale,
-            o.limit_damping,
-            float(o.status),
-        )
-        for *_, o, _h in rig.calls
-    ]
+    rows = [state_row(o, res) for o, res in rig.steps]
     assert field_names(rig.states[-1].layout.dim[0].label) == list(FILTER_STATE_FIELDS)
     status, loop = rig.diagnostics[-1].status
     values = {kv.key: kv.value for kv in status.values}
     reported = tuple(float(values[name]) for name in FILTER_STATE_FIELDS[:-1])
-    reported += (float(Status[values['status']]),)
-    assert reported in rows  # exactly (repr round-trips a double) one core cycle's numbers
-    assert Status[values['status']] in (
-        Status.DECELERATE_FOR_APPROACHING_SINGULARITY,
-        Status.DECELERATE_FOR_LEAVING_SINGULARITY,
-    )
+    # exactly (repr round-trips a double) one core cycle's numbers
+    assert reported in rows
+    assert Status[values['status']] in NEAR_SINGULARITY
     assert status.level == DiagnosticStatus.WARN
     assert 'near singularity' in status.message and 'damping' in status.message
     loop_values = {kv.key: kv.value for kv in loop.values}
@@ -295,30 +320,18 @@ def test_filter_state_rows_match_core_cycles(ros):
     rig = Rig(ros)
     rig.twist = ((0.03, 0.03, 0.0), (0.0, 0.0, 0.2))
     assert rig.moving()
-    produced = [
-        np.array(
-            [
-                o.step.sigma_min,
-                o.step.lam,
-                o.step.alpha,
-                o.step.sigma_eff,
-                o.tracking_error,
-                np.linalg.norm(o.qdot),
-                o.velocity_scale,
-                o.limit_damping,
-                float(o.status),
-            ]
-        )
-        for *_, o, _h in rig.calls
-        if o.step is not None
-    ]
+    produced = [np.array(state_row(o, res)) for o, res in rig.steps if o.step is not None]
     rows = [
-        np.array(s.data)
+        np.array(s.data[:-1])
         for s in rig.states
         if s.data[-1] != float(Status.COMMAND_STALE)
         and s.data[-1] != float(Status.WAITING_FOR_JOINT_STATE)
     ]
     assert rows and is_subsequence(rows, produced)
+    allowed = {float(o.status) for o, _ in rig.steps} | STREAM_STATUSES
+    assert all(s.data[-1] in allowed for s in rig.states
+               if s.data[-1] != float(Status.COMMAND_STALE)
+               and s.data[-1] != float(Status.WAITING_FOR_JOINT_STATE))
 
 
 def _set(ros, client, **values):
@@ -429,7 +442,7 @@ def test_zero_on_joint_state_timeout(ros):
     rig.js_on = False
     assert rig.stopped()
     assert rig.states[-1].data[-1] == float(Status.JOINT_STATE_STALE)
-    assert all(np.isnan(rig.states[-1].data[:-2]))  # the solver did not run
+    assert all(np.isnan(rig.states[-1].data[:-3]))  # the solver did not run
     start = len(rig.diagnostics)
     assert ros.spin_until(lambda: len(rig.diagnostics) > start, 2.0)
     assert rig.diagnostics[-1].status[0].level == DiagnosticStatus.ERROR

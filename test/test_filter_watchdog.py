@@ -77,7 +77,7 @@ def test_a_silent_source_is_stale_after_the_timeout_of_cycles_on_time(node):
         node._run_cycle(t0 + k * period)
     # not before the timeout (the state arrived a moment before t0, hence one period slack)
     assert k * period >= timeout - period
-    assert not np.any(node.last_tick.qdot)
+    assert node.last_tick.stop  # the stop has begun: the ramp to rest (stale_state_stop ramp)
     assert node.counters.deferred_cycles == 0
 
 
@@ -90,7 +90,7 @@ def test_a_pause_with_no_state_queued_stops_on_the_next_cycle(node):
     assert node.counters.deferred_cycles == 1
     node._run_cycle(t + 1.0 / node.values['rate_hz'])
     assert node.last_tick.status is Status.JOINT_STATE_STALE
-    assert not np.any(node.last_tick.qdot)
+    assert node.last_tick.stop
 
 
 def test_changing_the_timeout_reaches_the_watchdog(node):

@@ -237,8 +237,14 @@ class CommandShaper:
         self._v = np.zeros(self.limits.n)
         self._dv = np.zeros(self.limits.n)
 
-    def step(self, target) -> ShapedStep:
-        """Return the next command towards ``target`` (n,) [rad/s], within the limits."""
+    def step(self, target, box=None) -> ShapedStep:
+        """
+        Return the next command towards ``target`` (n,) [rad/s], within the limits.
+
+        ``box`` = (lo, hi) (n,): per-joint speed caps that are hard limits (the braking
+        speeds towards the position limits): a joint above its cap brakes towards it at the
+        full step box, whatever the shared ramp of the others (hard limits before direction).
+        """
         goal = np.clip(np.asarray(target, dtype=float), -self._cap, self._cap)
         v, prev, B, C = self._v, self._dv, self._B, self._C
         gap = goal - v
@@ -267,6 +273,12 @@ class CommandShaper:
         else:
             dv = prev + mu * change
             new = v + dv
+        if box is not None:
+            lo, hi = box
+            held = np.clip(new, lo, hi)
+            if not np.array_equal(held, new):
+                new = np.clip(held, v - B, v + B)  # towards the cap as fast as allowed
+                dv = new - v
         lim = self.limits.velocity
         if (np.abs(new) > lim).any():  # last line of defence, never expected
             self.clips += 1

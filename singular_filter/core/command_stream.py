@@ -148,7 +148,8 @@ class CommandStream:
             q, twist if s == 1.0 else s * twist, frame, self.limits.period, age,
             twist_checked=twist_checked,
         )
-        step = self.shaper.step(out.qdot)
+        box = self.controller.speed_box(np.asarray(q, dtype=float), self.limits.period)
+        step = self.shaper.step(out.qdot, box)
         if out.step is not None:
             self.controller.sent_instead(step.qdot)
         self.governor.observe(out.qdot, same)

@@ -451,6 +451,19 @@ class TeleopController:
             'nominal': config.posture_nominal,
         }
 
+    def speed_box(self, q: np.ndarray, period: float):
+        """
+        Return the per-joint speed interval (lo, hi) at ``q`` (velocity and braking caps).
+
+        None when no joint can reach its margin band within the period (limits.Headroom):
+        the velocity limits are then the whole box. The command shaper holds it per joint,
+        since a ramp shared by all joints must not delay one joint's braking.
+        """
+        if self._headroom.clear(q, period):
+            return None
+        return joint_box(self._limits, q, self._lower, self._upper,
+                         self._config.position_margin, period, self._continuous, self._braking)
+
     def sent_instead(self, qdot: np.ndarray) -> None:
         """
         Record that ``qdot`` was sent instead of the last :meth:`update`'s speeds.

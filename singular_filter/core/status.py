@@ -43,7 +43,7 @@ STATUS_TABLE: dict[Status, tuple[str, str]] = {
     Status.NO_WARNING: ('OK', 'the command is tracked as given'),
     Status.DECELERATE_FOR_APPROACHING_SINGULARITY: (
         'WARN',
-        'the tip is slowed near a singularity (MoveIt Servo\'s meaning): damping along the '
+        "the tip is slowed near a singularity (MoveIt Servo's meaning): damping along the "
         'singular direction takes more than 1 % of the command, and the estimated sigma_min '
         'fell since the last cycle',
     ),

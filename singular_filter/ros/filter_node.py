@@ -650,7 +650,7 @@ class FilterNode(Node):
 
     def _decide(self, now: float) -> Tick | None:
         """
-        The cycle's decision: a stop, or the filter's command through the stream.
+        Decide the cycle: a stop, or the filter's command through the stream.
 
         None when the cycle waits for a joint state (see :mod:`singular_filter.core.watchdog`:
         the stored one is old because this node was not running, and a newer one is queued).

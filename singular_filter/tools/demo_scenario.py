@@ -94,11 +94,13 @@ SCRIPTS: dict[str, TeleopScript] = {
             robot_model='puma560',
             description='PUMA tool translated at fixed orientation through theta_5 = 0, '
             'pause, and back through it again',
+            # 6 s each way: at the acceleration limits the tip slows near theta_5 = 0 (the
+            # speed governor), so 4 s of 7 cm/s no longer carry it through (docs/command_stream)
             segments=(
                 TwistSegment(0.5),
-                TwistSegment(4.0, _DOWN_IN),
+                TwistSegment(6.0, _DOWN_IN),
                 TwistSegment(1.0),
-                TwistSegment(4.0, _UP_OUT),
+                TwistSegment(6.0, _UP_OUT),
                 TwistSegment(0.5),
             ),
             singular_joint='joint5',

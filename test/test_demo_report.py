@@ -20,7 +20,7 @@ LABEL = FILTER_STATE_LABEL
 
 
 def _state(sigma=0.1, err=0.0, status=Status.NO_WARNING):
-    return [sigma, 0.01, 0.02, 0.2, err, 0.5, 1.0, 0.0, float(int(status))]
+    return [sigma, 0.01, 0.02, 0.2, err, 0.5, 1.0, 0.0, 1.0, 0.0, float(int(status))]
 
 
 def _recording():
@@ -115,3 +115,18 @@ def test_plot_is_written_as_png(tmp_path):
     """plot_recording writes a PNG file (magic bytes) at the requested path."""
     path = plot_recording(_recording(), tmp_path / 'sub' / 'demo.png', 't', 'b')
     assert path.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+
+
+def test_commanded_acceleration_is_judged_against_the_limits():
+    """A ramp at 0.9 of the limit passes, one step at 1.1 of it fails the check."""
+    rec = Recorder(NAMES, LIMITS, acceleration_limits=(10.0, 20.0), period=0.004)
+    speeds = [0.9 * 10.0 * 0.004 * k for k in range(20)]
+    for k, v in enumerate(speeds):
+        rec.add_command(0.004 * k, [v, 0.0])
+    s = summarize(rec, script='x', formulation='filtered', duration_s=0.1)
+    assert s.max_acceleration_ratio == pytest.approx(0.9)
+    assert s.checks['accelerations_within_limits']
+    rec.add_command(0.08, [speeds[-1], 1.1 * 20.0 * 0.004])
+    s = summarize(rec, script='x', formulation='filtered', duration_s=0.1)
+    assert s.max_acceleration_ratio == pytest.approx(1.1)
+    assert not s.checks['accelerations_within_limits']

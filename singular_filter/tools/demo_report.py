@@ -27,12 +27,19 @@ class Recorder:
     Accumulates time-stamped samples of the three topics (and the teleop twist).
 
     ``joint_names``: the controlled joints, in the order of the filter's commands;
-    ``velocity_limits`` [rad/s]: their limits, for the speed check.
+    ``velocity_limits`` [rad/s]: their limits, for the speed check; ``acceleration_limits``
+    [rad/s²] (None: no check) and ``period`` [s], the filter's: the commanded acceleration
+    of consecutive commands, as a driver at the filter's rate reads it.
     """
 
-    def __init__(self, joint_names: Sequence[str], velocity_limits) -> None:
+    def __init__(self, joint_names: Sequence[str], velocity_limits, acceleration_limits=None,
+                 period: float = 0.004) -> None:
         self.joint_names = tuple(joint_names)
         self.velocity_limits = np.asarray(velocity_limits, dtype=float)
+        self.acceleration_limits = (None if acceleration_limits is None
+                                    else np.asarray(acceleration_limits, dtype=float))
+        self.period = float(period)
+        self.driver_faults = 0  # the strict simulator's count, from its /diagnostics
         self.state_t: list[float] = []
         self.state: list[tuple[float, ...]] = []
         self.joint_t: list[float] = []
@@ -96,6 +103,13 @@ class Recorder:
     def command_array(self) -> np.ndarray:
         return np.array(self.commands, dtype=float).reshape(-1, len(self.joint_names))
 
+    def acceleration_ratios(self) -> np.ndarray:
+        """(k-1, n) |Δ command| / period / acceleration limit of consecutive commands."""
+        cmds = self.command_array()
+        if self.acceleration_limits is None or len(cmds) < 2:
+            return np.zeros((0, len(self.joint_names)))
+        return np.abs(np.diff(cmds, axis=0)) / self.period / self.acceleration_limits
+
     def moving_mask(self) -> np.ndarray:
         """Return, per filter_state sample, whether the latest twist before it was non-zero."""
         if not self.twist_t:
@@ -126,6 +140,8 @@ class DemoSummary:
     mean_tracking_error: float  # [1], over cycles with a non-zero twist
     non_finite_commands: int
     statuses: dict[str, int]
+    max_acceleration_ratio: float = math.nan  # max_i,t |a_i| / limit_i of the commands
+    driver_faults: int = 0  # the strict simulator's faults
     plot: str | None = None
     checks: dict[str, bool] = field(default_factory=dict)
 
@@ -196,6 +212,13 @@ def summarize(
         'joint_speeds_within_limits': bool(good.size) and max_ratio <= 1.0 + 1e-9,
         'all_commands_finite': bool(np.all(finite_rows)),
     }
+    accel = rec.acceleration_ratios()
+    accel = accel[np.all(np.isfinite(accel), axis=1)]
+    max_accel = float(np.max(accel)) if accel.size else math.nan
+    if rec.acceleration_limits is not None:
+        # a message the monitor missed doubles one step: the jitter margin's case, not a fault
+        checks['accelerations_within_limits'] = bool(accel.size) and max_accel <= 1.0 + 1e-9
+        checks['no_driver_faults'] = rec.driver_faults == 0
     if singular_joint:
         checks['singularity_crossed'] = crossings > 0
     return DemoSummary(
@@ -221,6 +244,8 @@ def summarize(
         mean_tracking_error=float(np.mean(err[moving])) if np.any(moving) else math.nan,
         non_finite_commands=int(np.count_nonzero(~finite_rows)),
         statuses=dict(statuses),
+        max_acceleration_ratio=max_accel,
+        driver_faults=int(rec.driver_faults),
         plot=plot,
         checks=checks,
     )
@@ -269,6 +294,8 @@ def format_summary(s: DemoSummary) -> str:
         f'  tracking error: peak {100.0 * s.peak_tracking_error:.1f} %, mean while moving '
         f'{100.0 * s.mean_tracking_error:.2f} %',
         f'  non-finite commands: {s.non_finite_commands}',
+        f'  max commanded acceleration: {100.0 * s.max_acceleration_ratio:.1f} % of its limit; '
+        f'strict simulator faults: {s.driver_faults}',
         '  statuses: ' + (', '.join(f'{k} {v}' for k, v in sorted(s.statuses.items())) or '-'),
         '  checks: ' + ', '.join(f'[{mark[v]}] {k}' for k, v in s.checks.items()),
     ]
@@ -285,7 +312,7 @@ def plot_recording(
     t_start: float | None = None,
 ) -> Path:
     """
-    Save σ̂_min, λ/α, tracking error, joint speeds and the singular joint vs time as a PNG.
+    Save σ̂_min, λ/α, tracking error, joint speeds, accelerations, the singular joint as a PNG.
 
     ``t_start`` [s, recording time]: the moment the script started (its first twist); the time
     axis then counts from it, and the idle start-up before it (beyond half a second) is left
@@ -306,6 +333,8 @@ def plot_recording(
 
     ts = shifted(rec.state_t)
     rows = 5 if singular_joint in rec.joint_names else 4
+    accel = rec.acceleration_ratios()
+    rows += int(accel.size > 0)
     fig, axes = plt.subplots(rows, 1, sharex=True, figsize=(9, 2.1 * rows), layout='constrained')
     ax = axes[0]
     ax.plot(ts, rec.field('sigma_min'), color='C0')
@@ -327,8 +356,14 @@ def plot_recording(
     ax.axhline(1.0, color='k', linestyle=':', linewidth=1.0)
     ax.set_ylabel(r'$|\dot q_i|$ / limit$_i$')
     ax.legend(loc='upper right', ncol=min(6, len(rec.joint_names)), fontsize='small')
-    if rows == 5:
+    if accel.size:
         ax = axes[4]
+        for i, name in enumerate(rec.joint_names):
+            ax.plot(tc[1:], accel[:, i], label=name, linewidth=1.0)
+        ax.axhline(1.0, color='k', linestyle=':', linewidth=1.0)
+        ax.set_ylabel(r'$|\ddot q_i|$ / limit$_i$')
+    if singular_joint in rec.joint_names:
+        ax = axes[-1]
         i = rec.joint_names.index(singular_joint)
         ax.plot(shifted(rec.joint_t), np.degrees(rec.position_array()[:, i]), color='C4')
         ax.axhline(0.0, color='k', linestyle=':', linewidth=1.0)

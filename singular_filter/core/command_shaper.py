@@ -223,6 +223,11 @@ class CommandShaper:
             self._dv = self._dv / ratio
 
     @property
+    def boxes(self) -> tuple[np.ndarray, np.ndarray]:
+        """Return the step box B and step-change box C in force (n,), as the shaper holds them."""
+        return self._B, self._C
+
+    @property
     def qdot(self) -> np.ndarray:
         """Return the last command (a copy)."""
         return self._v.copy()

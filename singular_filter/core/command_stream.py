@@ -12,9 +12,17 @@ The teleop cycle as the driver sees it: the filter, the speed governor and the s
 3. :class:`~singular_filter.core.command_shaper.CommandShaper`: the published command v,
    moving towards θ̇* within the acceleration and jerk limits as the driver samples them.
 
-A stop (no command, a rejected input, a pause, shutdown) is :meth:`brake`: the shaper ramps
-to exact zeros within the limits without running the filter. :meth:`stop_now` is the
-immediate stop, the documented exception (a stale joint state, on request).
+Ramps along one command are time scaling: the twist the filter solves is the held command
+times r, and the target is r θ̇*(command), so from rest to speed and back to rest the tip moves
+along the filter's own direction at every instant while r follows a jerk-limited approach
+(:func:`approach`) at the most the stream's boxes allow. A zero twist (key ``k``) and the
+stops that still have a joint state (no command, a rejected input, a pause) ramp r down the
+same way (:meth:`update` with a zero twist). A new command while moving is blended by the
+shaper in joint space (the span of the old and the new motion). The stops without a usable
+joint state or solution (a stale state, an unusable clock, a core failure, shutdown) are
+:meth:`brake`: the shaper ramps the last command to exact zeros without running the filter.
+:meth:`stop_now` is the immediate stop, the documented exception (a stale joint state, on
+request).
 """
 
 from __future__ import annotations
@@ -46,6 +54,30 @@ def default_limits(velocity_limits) -> tuple[np.ndarray, np.ndarray]:
             f'(no default can be derived), velocity limits {v.tolist()}'
         )
     return DEFAULT_ACCELERATION_PER_VELOCITY * v, DEFAULT_JERK_PER_VELOCITY * v
+
+
+def approach(x: float, rate: float, goal: float, rate_max: float,
+             change_max: float) -> tuple[float, float]:
+    """
+    Return the next (x, rate) of a scalar moving to ``goal`` and landing on it exactly.
+
+    Per step x changes by ``rate``, |rate| ≤ rate_max, and rate by at most change_max (inf:
+    unbounded). Braking the rate at change_max per step covers rate (rate + c) / (2c), so the
+    largest rate that still stops within the distance d left is (√(c² + 8 c d) − c) / 2; the
+    last step lands on the goal when it is within reach and its rate can be taken back to 0.
+    """
+    d = goal - x
+    if d == 0.0 and rate == 0.0:
+        return goal, 0.0
+    c = change_max
+    reach = min(rate_max, abs(d))
+    if math.isfinite(c):
+        reach = min(reach, 0.5 * (math.sqrt(c * c + 8.0 * c * abs(d)) - c))
+    wanted = math.copysign(reach, d)
+    new = min(max(wanted, rate - c), rate + c)
+    if abs(d) <= rate_max and abs(d - rate) <= c and abs(d) <= c:
+        return goal, d  # lands: the next step's rate 0 is within reach
+    return x + new, new
 
 
 @dataclass(frozen=True)
@@ -94,7 +126,7 @@ class CommandStream:
         self.shaper = CommandShaper(self.limits)
         self.governor = self._governor(settings)
         self.settings = settings
-        self._twist = None
+        self._forget_command()
 
     def _limits(self, settings: StreamSettings, period: float) -> StreamLimits:
         return StreamLimits.build(
@@ -138,22 +170,50 @@ class CommandStream:
         """
         Return the cycle's command for the operator's twist at ``q``.
 
-        ``twist`` is checked by the controller (InputError) unless ``twist_checked``.
+        A zero twist ramps the held command down (module docstring). ``twist`` is checked
+        by the controller (InputError) unless ``twist_checked``.
         """
         twist = np.asarray(twist, dtype=float)
-        same = self._twist is not None and np.array_equal(twist, self._twist)
-        self._twist = twist
+        moving = bool(twist.any())
+        if moving and (self._held is None or self.shaper.at_rest):
+            self._held, self._frame, self._ramp, self._rate = twist, frame, 0.0, 0.0
+            same = False
+        elif moving:
+            same = np.array_equal(twist, self._held) and frame == self._frame
+            self._held, self._frame = twist, frame
+        else:
+            same = True  # the held command, ramping down
+        held = self._held if self._held is not None else twist
         s = self.governor.scale
         out = self.controller.update(
-            q, twist if s == 1.0 else s * twist, frame, self.limits.period, age,
+            q, held if s == 1.0 else s * held, self._frame, self.limits.period, age,
             twist_checked=twist_checked,
         )
+        full = out.qdot
+        target = self._advance_ramp(full, 1.0 if moving else 0.0)
         box = self.controller.speed_box(np.asarray(q, dtype=float), self.limits.period)
-        step = self.shaper.step(out.qdot, box)
+        step = self.shaper.step(target, box)
         if out.step is not None:
             self.controller.sent_instead(step.qdot)
-        self.governor.observe(out.qdot, same)
-        return self._result(step, out.qdot, out, s)
+        if held.any():
+            self.governor.observe(full, same)
+        if not moving and self._ramp == 0.0 and step.on_target:
+            self._forget_command()  # at rest: the next command starts a new ramp
+        return self._result(step, target, out, s)
+
+    def _advance_ramp(self, full: np.ndarray, goal: float) -> np.ndarray:
+        """Advance the ramp r towards ``goal`` within the boxes; return r θ̇*."""
+        B, C = self.shaper.boxes
+        mag = np.abs(full)
+        big = mag > 0.0
+        if not big.any():
+            self._ramp, self._rate = goal, 0.0
+            return full * goal
+        with np.errstate(over='ignore'):
+            rate_max = float(np.min(B[big] / mag[big]))
+            change_max = float(np.min(C[big] / mag[big]))
+        self._ramp, self._rate = approach(self._ramp, self._rate, goal, rate_max, change_max)
+        return full if self._ramp == 1.0 else self._ramp * full
 
     def brake(self) -> StreamStep:
         """Return the next command of a stop: a ramp to exact zeros within the limits."""
@@ -167,7 +227,7 @@ class CommandStream:
         self.shaper.stop_now()
 
     def _forget_command(self) -> None:
-        self._twist = None
+        self._held, self._frame, self._ramp, self._rate = None, 'base', 0.0, 0.0
         self.governor.reset()
 
     def stopping_time(self) -> float:

@@ -386,6 +386,19 @@ SPECS: tuple[ParamSpec, ...] = ROBOT_SPECS + (
     ),
     # --- command stream: what the driver accepts ---
     ParamSpec(
+        'command_interface',
+        STRING,
+        'velocity',
+        'What the node publishes, for which controller: velocity = Float64MultiArray joint '
+        'velocities on commands (a JointGroupVelocityController), position = '
+        'Float64MultiArray joint positions on commands (a JointGroupPositionController; '
+        'rate_hz must equal the driver rate), trajectory = trajectory_msgs/JointTrajectory '
+        'on joint_trajectory (a joint_trajectory_controller, as MoveIt Servo publishes it). '
+        'docs/command_stream.md says how each is shaped for the driver.',
+        read_only=True,
+        choices=('velocity', 'position', 'trajectory'),
+    ),
+    ParamSpec(
         'acceleration_limits',
         DOUBLE_ARRAY,
         [],

@@ -16,13 +16,14 @@ setup(
         ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE}']),
         (f'share/{PACKAGE}', ['package.xml']),
         (f'share/{PACKAGE}/config', sorted(glob('config/*.yaml') + glob('config/*.xml'))),
+        (f'share/{PACKAGE}/config/limits', sorted(glob('config/limits/*.yaml'))),
         (f'share/{PACKAGE}/launch', sorted(glob('launch/*.launch.py'))),
         (f'share/{PACKAGE}/models', sorted(glob(f'{PACKAGE}/core/models/*.urdf'))),
     ],
     # rclpy and the message packages are deliberately absent: on a ROS machine they come
     # from the ROS installation (package.xml / rosdep), in a plain venv from the
     # ros-jazzy-* wheels that scripts/setup_env.sh installs.
-    install_requires=['setuptools', 'numpy', 'scipy', 'pin', 'matplotlib'],
+    install_requires=['setuptools', 'numpy', 'scipy', 'pin', 'matplotlib', 'PyYAML'],
     zip_safe=False,
     maintainer='singular_filter maintainers',
     maintainer_email='maintainer@example.com',

@@ -28,6 +28,7 @@ DEPENDENCIES = {
     'scipy': ('python3-scipy', 'scipy'),
     'pinocchio': ('pinocchio', 'pin'),
     'matplotlib': ('python3-matplotlib', 'matplotlib'),
+    'yaml': ('python3-yaml', 'PyYAML'),
 }
 TEST_DEPENDENCIES = {'pytest': 'python3-pytest', 'hypothesis': 'python3-hypothesis'}
 
@@ -151,6 +152,10 @@ def test_data_files_exist_and_cover_the_ament_conventions(monkeypatch):
     for yaml in (REPO / 'config').glob('*.yaml'):
         assert (f'share/{PACKAGE}/config', f'config/{yaml.name}') in installed
     assert (f'share/{PACKAGE}/config', 'config/fastdds_udp_loopback.xml') in installed
+    limits_files = sorted((REPO / 'config' / 'limits').glob('*.yaml'))
+    assert limits_files
+    for yaml in limits_files:
+        assert (f'share/{PACKAGE}/config/limits', f'config/limits/{yaml.name}') in installed
     urdfs = sorted((REPO / PACKAGE / 'core' / 'models').glob('*.urdf'))
     assert urdfs
     for urdf in urdfs:

@@ -19,6 +19,8 @@ FORBIDDEN = (
     'diagnostic_msgs',
     'rcl_interfaces',
     'builtin_interfaces',
+    'std_srvs',
+    'trajectory_msgs',
 )
 
 _PROBE = r"""

@@ -22,6 +22,8 @@ DEPENDENCIES = {
     'geometry_msgs': ('geometry_msgs', None),
     'sensor_msgs': ('sensor_msgs', None),
     'diagnostic_msgs': ('diagnostic_msgs', None),
+    'std_srvs': ('std_srvs', None),
+    'trajectory_msgs': ('trajectory_msgs', None),
     'rcl_interfaces': ('rcl_interfaces', None),
     'builtin_interfaces': ('builtin_interfaces', None),
     'numpy': ('python3-numpy', 'numpy'),

@@ -1,4 +1,10 @@
-"""In-process tests of the joint_simulator node: topics, integration, timeout, limits, rejects."""
+"""
+In-process tests of the joint_simulator node: topics, integration, timeout, limits, rejects.
+
+The tests of exact integration feed step commands, so they run the node in ``mode: ideal``
+(the integrator they test); the driver's modes get ramped streams, and a step where a fault
+is the point.
+"""
 
 import math
 
@@ -69,7 +75,7 @@ def test_displacement_is_along_the_commanded_speed_vector_and_reported_speed_mat
     """Q - q0 = v T for one common T > 0 (exact integration), and JointState.velocity = v."""
     v = np.array([0.2, -0.1, 0.05, 0.3, -0.2, 0.1])
     with ros_harness() as ros:
-        _, probe = _sim(ros)
+        _, probe = _sim(ros, mode='ideal')
         q0 = np.array(probe.last.position)
         _stream(ros, probe, v, 0.4)
         moving = probe.last
@@ -88,7 +94,7 @@ def test_joints_stop_when_commands_stop():
     passes.
     """
     with ros_harness() as ros:
-        _, probe = _sim(ros, command_timeout=0.05)
+        _, probe = _sim(ros, command_timeout=0.05, mode='ideal')
         _stream(ros, probe, [0.5] * 6, 0.2)
         ros.spin_for(0.2)
         frozen = np.array(probe.last.position)
@@ -122,7 +128,7 @@ def test_position_limits_clamp_and_report_zero_speed():
     q0 = list(HOME_POSES['puma560'])
     q0[0] = PUMA.upper[0] - 0.01
     with ros_harness() as ros:
-        node, probe = _sim(ros, initial_positions=q0)
+        node, probe = _sim(ros, initial_positions=q0, mode='ideal')
         _stream(ros, probe, [1.0, 0.1, 0, 0, 0, 0], 0.3)
         msg = probe.last
         assert msg.position[0] == PUMA.upper[0]
@@ -139,7 +145,7 @@ def test_joint_names_parameter_sets_the_order_of_commands_and_states():
     """
     names = list(reversed(PUMA.joint_names))
     with ros_harness() as ros:
-        _, probe = _sim(ros, joint_names=names)
+        _, probe = _sim(ros, joint_names=names, mode='ideal')
         assert list(probe.last.name) == names
         q0 = np.array(probe.last.position)
         _stream(ros, probe, [0.3, 0, 0, 0, 0, 0], 0.2)

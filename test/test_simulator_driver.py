@@ -22,7 +22,7 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from singular_filter.core.errors import ConfigError  # noqa: E402
 from singular_filter.core.kinematics import ArmKinematics  # noqa: E402
 from singular_filter.core.models import HOME_POSES  # noqa: E402
-from singular_filter.ros.diagnostics import DiagnosticArray, ERROR, OK  # noqa: E402
+from singular_filter.ros.diagnostics import DiagnosticArray, ERROR, OK, WARN  # noqa: E402
 from singular_filter.ros.simulator_node import DIAGNOSTIC_NAME, JointSimulator  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
@@ -116,6 +116,27 @@ def test_strict_a_step_faults_reports_error_keeps_publishing_and_reset_recovers(
         assert not ros.spin_future(probe.reset.call_async(Trigger.Request()), 5.0).success
         _ramp(ros, probe, np.eye(6)[1], 0.3)
         assert not node.driver.faulted and probe.q[1] > frozen[1]
+
+
+def test_driver_mode_follows_a_step_within_its_acceleration_limit_and_counts_it():
+    """
+    Driver mode: a held step is ramped to (not jumped), counted, WARN, no fault.
+
+    The ramp itself is checked sample by sample in test_driver_model; here, that joint_states
+    show speeds between 0 and the step (at 2 v per s the ramp lasts 31 samples).
+    """
+    with ros_harness() as ros:
+        node, probe = _sim(ros, mode='driver', diagnostics_period=0.1)
+        speeds = []
+        probe.create_subscription(JointState, 'joint_states',
+                                  lambda m: speeds.append(m.velocity[0]), 50)  # fmt: skip
+        for _ in range(25):  # 0.5 s at 50 Hz, within the command timeout
+            probe.send([0.5, 0, 0, 0, 0, 0])
+            ros.spin_for(0.02)
+        assert speeds[-1] == 0.5 and not node.driver.faulted
+        assert len({v for v in speeds if 0.0 < v < 0.5}) >= 3
+        assert node.driver.violations >= 1
+        assert ros.spin_until(lambda: probe.reports and probe.reports[-1].level == WARN, 5.0)
 
 
 def test_strict_velocity_ramp_moves_the_arm_without_fault_and_the_timeout_stop_is_smooth():

@@ -41,9 +41,9 @@ import math
 import numpy as np
 from singular_filter.core.driver_limits import DriverLimits
 from singular_filter.core.errors import ConfigError, InputError
-from singular_filter.core.joint_integrator import _vector
 from singular_filter.core.joint_trajectory import SplineReference, TrajectoryPoints
 from singular_filter.core.limit_judge import LimitJudge, Violation
+from singular_filter.core.validation import float_vector
 
 INTERFACES = ('velocity', 'position', 'trajectory')
 MODES = ('strict', 'driver')
@@ -118,9 +118,9 @@ class DriverModel:
         command_timeout: float = 0.1,
     ) -> None:
         n = limits.n
-        self._lower = _vector('lower limits', lower, n)
-        self._upper = _vector('upper limits', upper, n)
-        q = _vector('initial positions', q0, n)
+        self._lower = float_vector('lower limits', lower, n).copy()
+        self._upper = float_vector('upper limits', upper, n).copy()
+        q = float_vector('initial positions', q0, n).copy()
         if np.any(~np.isfinite(q) | (q < self._lower) | (q > self._upper)):
             raise ConfigError(
                 f'initial positions {q.tolist()} are outside the limits (or non-finite): '
@@ -241,7 +241,7 @@ class DriverModel:
         self._pending.append((float(t), (points, float(t if origin is None else origin))))
 
     def _finite(self, name: str, value) -> np.ndarray:
-        arr = _vector(name, value, self.n)
+        arr = float_vector(name, value, self.n).copy()  # kept: the caller's array may change
         if not np.all(np.isfinite(arr)):
             raise InputError(f'{name} must be finite, got {arr.tolist()}; it was ignored')
         return arr

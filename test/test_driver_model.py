@@ -279,3 +279,39 @@ def test_bad_commands_are_refused_and_never_followed():
         model.set_position([0.0, 0.0], 0.0)
     q, _ = _run(model, 0.05)
     assert not q.any() and model.violations == 0
+
+
+@settings(max_examples=50, deadline=None)
+@given(
+    sent=st.lists(st.lists(st.floats(-0.02, 0.02), min_size=2, max_size=2),
+                  min_size=1, max_size=30),
+    offset=st.floats(0.05, 0.95),
+)
+def test_strict_judges_the_zero_order_hold_of_a_250_hz_stream_at_its_own_1_khz(sent, offset):
+    """
+    The fault is at the first over-limit sample of the held stream, read every 1 ms.
+
+    Reference: command i arrives at (4 i + offset) ms; sample k holds the last one arrived by
+    k ms; from rest, np.diff of those samples gives acceleration and jerk.
+    """
+    sent = np.array(sent)
+    arrivals = (4 * np.arange(len(sent)) + offset) * DT
+    samples = 4 * len(sent) + 10
+    held = np.zeros((samples, 2))
+    for k in range(samples):
+        arrived = np.flatnonzero(arrivals <= k * DT)
+        held[k] = sent[arrived[-1]] if arrived.size else 0.0
+    acc = np.diff(np.vstack([np.zeros((1, 2)), held]), axis=0) / DT
+    jerk = np.diff(np.vstack([np.zeros((1, 2)), acc]), axis=0) / DT
+    over = (np.abs(acc) > A * (1 + 1e-9)) | (np.abs(jerk) > J * (1 + 1e-9))
+    bad = np.flatnonzero(over.any(axis=1))
+
+    model = DriverModel(*FREE, [0.0, 0.0], LIMITS, RATE, command_timeout=1.0)
+    for k in range(samples):
+        for i in np.flatnonzero((arrivals > (k - 1) * DT) & (arrivals <= k * DT)):
+            model.set_velocity(sent[i], arrivals[i])
+        model.advance(k * DT)
+    if bad.size == 0:
+        assert not model.faulted
+    else:
+        assert model.faulted and model.fault.sample == bad[0]

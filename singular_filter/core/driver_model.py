@@ -75,7 +75,9 @@ def brake_step(v, a, limits: DriverLimits, dt: float) -> tuple[np.ndarray, np.nd
     jerk-limited ramp of the acceleration back to 0 ends at v = 0 on the sampled grid (the
     discrete form of a^2 / (2 J) = |v|). When one sample can end the stop (v to 0 with a
     reachable acceleration that the next sample can take back to 0), it does, so the stop
-    ends on exact zeros.
+    ends on exact zeros. An acceleration that still points away from rest is first taken back
+    at J, so the speed may grow by up to a^2 / (2 J) before it falls (0.01 rad/s for a Franka's
+    10 rad/s^2 and 5000 rad/s^3).
     """
     A, J = limits.acceleration, limits.jerk
     v, a = np.asarray(v, dtype=float), np.asarray(a, dtype=float)

@@ -107,18 +107,19 @@ def run_keys(arm: str, case: str, limits_file: str, driver_rate: float, interfac
         optimal = None
         for k in range(500):  # press
             out = stream.update(q, key, 'base', 0.0)
-            if optimal is None:
-                optimal = (math.ceil(float(np.max(np.abs(out.target) / B))) + 1) * PERIOD
+            if optimal is None:  # the slowest joint at the stream's box, plus one cycle
+                full = out.control.qdot
+                optimal = (math.ceil(float(np.max(np.abs(full) / B))) + 1) * PERIOD
             off = max(off, angle(kin.jacobian(q)[:3] @ out.qdot, key[:3]))
             q = q + out.qdot * PERIOD
             commands.append(out.qdot)
-            if reached is None and out.on_target:
+            if reached is None and out.on_target and out.ramp == 1.0:
                 reached = (k + 1) * PERIOD
         press = judge(commands, driver_rate, interface, acc, jerk)
         stop_cmds, travel, steps = [commands[-1]], 0.0, 0
         p0 = kin.forward(q)[1]
-        while not stream.at_rest and steps < 5000:  # k (the timeout brakes the same way)
-            v = stream.brake().qdot
+        while not stream.at_rest and steps < 5000:  # k: a zero twist ramps the command down
+            v = stream.update(q, np.zeros(6), 'base', 0.0).qdot
             q = q + v * PERIOD
             stop_cmds.append(v)
             steps += 1

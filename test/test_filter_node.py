@@ -254,7 +254,9 @@ def test_command_is_the_core_output_for_the_inputs_sent(ros):
     produced = [res.qdot for _, res in rig.steps]
     received = [c for c in rig.commands if np.any(c)]
     assert received and is_subsequence(received, produced)
-    assert all(np.array_equal(res.target, o.qdot) for o, res in rig.steps)
+    # towards the core's solution, times the ramp along the command (1 once at speed)
+    assert all(np.array_equal(res.target, o.qdot if res.ramp == 1.0 else res.ramp * o.qdot)
+               for o, res in rig.steps)
 
 
 def test_commands_are_ordered_as_joint_names(ros):

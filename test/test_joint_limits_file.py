@@ -156,8 +156,8 @@ def test_the_panda_file_is_the_franka_datasheet_on_the_urdf_joints():
 
 
 def test_the_ur5_file_names_every_joint_with_the_urdf_velocities():
-    """config/limits/ur5.yaml: every UR5 joint limited; velocity = the URDF's."""
+    """config/limits/ur5.yaml: velocity = the URDF's, an acceleration, no jerk (UR gives none)."""
     kin = _urdf_arm('ur5')
     limits = read_joint_limits(str(LIMITS_DIR / 'ur5.yaml'), kin.joint_names)
     np.testing.assert_array_equal(limits.velocity, kin.velocity_limits)
-    assert np.all(np.isfinite(limits.acceleration)) and np.all(np.isfinite(limits.jerk))
+    assert np.all(np.isfinite(limits.acceleration)) and np.all(np.isnan(limits.jerk))

@@ -4,7 +4,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 import numpy as np
 import pytest
-from singular_filter.core.driver_limits import DriverLimits, resolve_driver_limits
+from singular_filter.core.driver_limits import (
+    ACCELERATION_PER_VELOCITY,
+    DriverLimits,
+    JERK_PER_VELOCITY,
+    resolve_driver_limits,
+)
 from singular_filter.core.errors import ConfigError
 from singular_filter.core.joint_limits_file import parse_joint_limits
 from singular_filter.core.limit_judge import LimitJudge
@@ -115,19 +120,21 @@ def test_the_first_violation_is_the_first_over_limit_finite_difference(stream, s
 
 
 def test_defaults_derive_from_velocity_and_the_tighter_source_holds():
-    """No source: 2 v and 40 v; a file and parameters: the smaller per joint, named."""
+    """No source: the convention (2 v, 1000 v); a file and parameters: the smaller, named."""
     text = (
         'joint_limits:\n  a: {has_acceleration_limits: true, max_acceleration: 3.0,'
         ' has_velocity_limits: true, max_velocity: 1.0}\n'
     )
     file = parse_joint_limits(text, ('a', 'b'), source='f.yaml')
     plain = resolve_driver_limits([2.0, 4.0])
-    np.testing.assert_array_equal(plain.limits.acceleration, [4.0, 8.0])
-    np.testing.assert_array_equal(plain.limits.jerk, [80.0, 160.0])
+    v = np.array([2.0, 4.0])
+    np.testing.assert_array_equal(plain.limits.acceleration, ACCELERATION_PER_VELOCITY * v)
+    np.testing.assert_array_equal(plain.limits.jerk, JERK_PER_VELOCITY * v)
     mixed = resolve_driver_limits([2.0, 4.0], file, acceleration=[5.0, 5.0])
     np.testing.assert_array_equal(mixed.limits.velocity, [1.0, 4.0])
     np.testing.assert_array_equal(mixed.limits.acceleration, [3.0, 5.0])
-    np.testing.assert_array_equal(mixed.limits.jerk, [40.0, 160.0])  # from the tighter velocity
+    # from the tighter velocity
+    np.testing.assert_array_equal(mixed.limits.jerk, JERK_PER_VELOCITY * np.array([1.0, 4.0]))
     assert mixed.sources['acceleration'] == ('f.yaml', 'acceleration_limits')
     assert mixed.sources['velocity'] == ('f.yaml', 'URDF')
     assert 'a: 1 rad/s (f.yaml)' in mixed.describe(('a', 'b'))

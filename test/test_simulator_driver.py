@@ -19,6 +19,7 @@ from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from ros_helpers import ros_harness  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
+from singular_filter.core.driver_limits import JERK_PER_VELOCITY  # noqa: E402
 from singular_filter.core.errors import ConfigError  # noqa: E402
 from singular_filter.core.kinematics import ArmKinematics  # noqa: E402
 from singular_filter.core.models import HOME_POSES  # noqa: E402
@@ -199,7 +200,7 @@ def test_trajectory_interface_reaches_the_last_point_in_any_joint_order():
 
 
 def test_the_limits_file_and_defaults_are_in_the_parameters():
-    """A limits file's values are what the parameters show; without one, 2 v and 40 v."""
+    """A limits file's values are what the parameters show; without one, 2 v and 1000 v."""
     with ros_harness() as ros:
         node, _ = _sim(ros, joint_limits_file=str(LIMITS_DIR / 'puma560.yaml'))
         assert node.get_parameter('acceleration_limits').value == [10.0] * 6
@@ -208,7 +209,8 @@ def test_the_limits_file_and_defaults_are_in_the_parameters():
         node, _ = _sim(ros)
         expected = 2.0 * PUMA.velocity_limits
         assert node.get_parameter('acceleration_limits').value == expected.tolist()
-        assert node.get_parameter('jerk_limits').value == (20 * expected).tolist()
+        jerk = JERK_PER_VELOCITY * PUMA.velocity_limits
+        assert node.get_parameter('jerk_limits').value == jerk.tolist()
 
 
 @pytest.mark.parametrize(

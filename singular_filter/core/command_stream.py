@@ -33,27 +33,19 @@ import math
 import numpy as np
 from singular_filter.core.command_shaper import CommandShaper, HOLD, ShapedStep, StreamLimits
 from singular_filter.core.controller import ControllerConfig, ControlOutput, TeleopController
+from singular_filter.core.driver_limits import ACCELERATION_PER_VELOCITY, JERK_PER_VELOCITY
 from singular_filter.core.errors import ConfigError
 from singular_filter.core.speed_governor import SpeedGovernor
 
-#: default limits where none is configured, per unit of the velocity limit v_max: full speed
-#: in 0.5 s (a Franka allows 3.4-7.7 v_max/s, MoveIt's own Panda config 0.9-1.9 v_max/s), and
-#: Franka's ratio of jerk to acceleration limit, 500/s on every joint: the acceleration reached
-#: in 2 ms. A lower jerk would make a zero-order-hold stream crawl: each message's change is
-#: bounded by j t² as well as by a t (StreamLimits.step_bounds)
-DEFAULT_ACCELERATION_PER_VELOCITY = 2.0  # [1/s]
-DEFAULT_JERK_PER_VELOCITY = 1000.0  # [1/s²]
-
-
 def default_limits(velocity_limits) -> tuple[np.ndarray, np.ndarray]:
     """Return the default (acceleration, jerk) limits derived from the velocity limits."""
-    v = np.asarray(velocity_limits, dtype=float)
+    v = np.asarray(velocity_limits, dtype=float)  # the convention of core.driver_limits
     if not np.isfinite(v).all():
         raise ConfigError(
             'a joint without a velocity limit needs explicit acceleration and jerk limits '
             f'(no default can be derived), velocity limits {v.tolist()}'
         )
-    return DEFAULT_ACCELERATION_PER_VELOCITY * v, DEFAULT_JERK_PER_VELOCITY * v
+    return ACCELERATION_PER_VELOCITY * v, JERK_PER_VELOCITY * v
 
 
 def approach(x: float, rate: float, goal: float, rate_max: float,
@@ -111,6 +103,7 @@ class StreamStep:
     target: np.ndarray  # the filter's solution it moves towards (zeros when braking)
     control: ControlOutput | None  # the filter's cycle; None when braking or stopped
     speed_scale: float  # the governor's factor on the twist, in (0, 1]
+    ramp: float  # the ramp r along the command, in [0, 1] (1: at the commanded speed)
     on_target: bool  # the command equals the filter's solution
     acceleration_ratio: float  # share of the step box used, [0, 1]
 
@@ -126,6 +119,7 @@ class CommandStream:
         self.shaper = CommandShaper(self.limits)
         self.governor = self._governor(settings)
         self.settings = settings
+        self._q = None  # the joints where the last command takes them (for brake)
         self._forget_command()
 
     def _limits(self, settings: StreamSettings, period: float) -> StreamLimits:
@@ -191,15 +185,17 @@ class CommandStream:
         )
         full = out.qdot
         target = self._advance_ramp(full, 1.0 if moving else 0.0)
-        box = self.controller.speed_box(np.asarray(q, dtype=float), self.limits.period)
+        q = np.asarray(q, dtype=float)
+        box = self.controller.speed_box(q, self.limits.period)
         step = self.shaper.step(target, box)
+        self._q = q + step.qdot * self.limits.period  # where this command takes the joints
         if out.step is not None:
             self.controller.sent_instead(step.qdot)
         if held.any():
             self.governor.observe(full, same)
         if not moving and self._ramp == 0.0 and step.on_target:
             self._forget_command()  # at rest: the next command starts a new ramp
-        return self._result(step, target, out, s)
+        return self._result(step, target, out, s, self._ramp)
 
     def _advance_ramp(self, full: np.ndarray, goal: float) -> np.ndarray:
         """Advance the ramp r towards ``goal`` within the boxes; return r θ̇*."""
@@ -216,10 +212,21 @@ class CommandStream:
         return full if self._ramp == 1.0 else self._ramp * full
 
     def brake(self) -> StreamStep:
-        """Return the next command of a stop: a ramp to exact zeros within the limits."""
+        """
+        Return the next command of a stop: a ramp to exact zeros within the limits.
+
+        No joint state is used: the positions are the last measured one carried forward by
+        the commands since, and the braking caps towards the position limits hold there per
+        joint (a ramp shared by all joints must not delay one joint's braking).
+        """
         self._forget_command()
-        step = self.shaper.step(np.zeros(self.limits.n))
-        return self._result(step, np.zeros(self.limits.n), None, 1.0)
+        box = None
+        if self._q is not None:
+            box = self.controller.speed_box(self._q, self.limits.period)
+        step = self.shaper.step(np.zeros(self.limits.n), box)
+        if self._q is not None:
+            self._q = self._q + step.qdot * self.limits.period
+        return self._result(step, np.zeros(self.limits.n), None, 1.0, 0.0)
 
     def stop_now(self) -> None:
         """Forget the motion: the next command starts from rest (an immediate stop)."""
@@ -238,8 +245,9 @@ class CommandStream:
         return (math.ceil(steps) + 1) * self.limits.period + lag
 
     @staticmethod
-    def _result(step: ShapedStep, target, out, scale: float) -> StreamStep:
+    def _result(step: ShapedStep, target, out, scale: float, ramp: float) -> StreamStep:
         return StreamStep(
+            ramp=ramp,
             qdot=step.qdot,
             acceleration=step.acceleration,
             target=target,

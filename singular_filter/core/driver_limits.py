@@ -6,12 +6,17 @@ Sources, per joint and quantity: the URDF (velocity), a ``joint_limits`` file
 (acceleration, jerk). Where two give a limit, the tighter holds. Where none gives an
 acceleration or jerk limit, a conservative default derived from the velocity limit v:
 
-    acceleration  ACCELERATION_PER_VELOCITY * v = 2 v per s   (0 to full speed in 0.5 s)
-    jerk          JERK_PER_VELOCITY * v = 40 v per s^2        (0 to that acceleration in 0.05 s)
+    acceleration  ACCELERATION_PER_VELOCITY * v = 2 v per s     (0 to full speed in 0.5 s)
+    jerk          JERK_PER_VELOCITY * v = 1000 v per s^2        (500 x the acceleration:
+                  Franka's ratio of jerk to acceleration limit on every joint)
 
 Conservative: below every arm this package knows (a Franka allows 3.4-7.7 v per s and
 1700-3800 v per s^2; UR's own MoveIt config sets 1.6 v per s), so a stream that passes the
-defaults passes those arms' limits too, and a teleop ramp of 0.5 s still feels immediate.
+defaults passes those arms' limits too, and a teleop ramp of 0.5 s still feels immediate. A
+lower jerk would make a zero-order-hold stream crawl: each message's change is bounded by
+j t^2 as well as by a t (core.command_shaper.StreamLimits.step_bounds). The filter node derives
+its defaults by the same convention (core.command_stream.default_limits), so two nodes given
+no limits agree; given the arm's limits file, each reads its own copy.
 """
 
 from __future__ import annotations
@@ -26,7 +31,7 @@ from singular_filter.core.joint_limits_file import FileLimits
 QUANTITIES = ('velocity', 'acceleration', 'jerk')
 
 ACCELERATION_PER_VELOCITY = 2.0  # 1/s
-JERK_PER_VELOCITY = 40.0  # 1/s^2
+JERK_PER_VELOCITY = 1000.0  # 1/s^2
 
 
 @dataclass(frozen=True)

@@ -180,7 +180,7 @@ def braking_speed(distance, deceleration, lag: float):
     d = np.asarray(distance, dtype=float)
     A = np.asarray(deceleration, dtype=float)
     with np.errstate(invalid='ignore', over='ignore'):
-        v = A * (np.sqrt(lag * lag + 2.0 * d / A) - lag)
+        v = np.maximum(A * (np.sqrt(lag * lag + 2.0 * d / A) - lag), 0.0)  # round-off at d = 0
     return np.where(np.isinf(d), np.inf, v)
 
 

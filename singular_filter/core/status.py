@@ -188,7 +188,7 @@ _HEADLINES = {
     Status.NON_FINITE_OUTPUT: 'non-finite result, holding still',
     Status.WAITING_FOR_JOINT_STATE: 'waiting for joint state',
     Status.ACCELERATION_LIMITED: 'ramping within the acceleration limits',
-    Status.SLOWED_FOR_SINGULARITY: 'slowed for a singularity (acceleration limits)',
+    Status.SLOWED_FOR_SINGULARITY: 'near singularity, tip slowed (acceleration limits)',
     Status.PAUSED: 'paused',
 }
 

@@ -762,7 +762,9 @@ class FilterNode(Node):
         status = out.status
         if res.speed_scale < 1.0:
             status = Status.SLOWED_FOR_SINGULARITY
-        elif not res.on_target and status not in (Status.JOINT_BOUND, *SINGULARITY_STATUSES):
+        elif (res.ramp < 1.0 or not res.on_target) and status not in (
+            Status.JOINT_BOUND, *SINGULARITY_STATUSES
+        ):
             status = Status.ACCELERATION_LIMITED
         if status is out.status:
             return status, partial(getattr, out, 'message')

@@ -110,6 +110,7 @@ def run_keys(arm: str, case: str, limits_file: str, driver_rate: float, interfac
             if optimal is None:  # the slowest joint at the stream's box, plus one cycle
                 full = out.control.qdot
                 optimal = (math.ceil(float(np.max(np.abs(full) / B))) + 1) * PERIOD
+                arm_optimal = float(np.max(np.abs(full) / acc))  # at the arm's own limit
             off = max(off, angle(kin.jacobian(q)[:3] @ out.qdot, key[:3]))
             q = q + out.qdot * PERIOD
             commands.append(out.qdot)
@@ -125,10 +126,18 @@ def run_keys(arm: str, case: str, limits_file: str, driver_rate: float, interfac
             steps += 1
         travel = float(np.linalg.norm(kin.forward(q)[1] - p0))
         stop = judge(stop_cmds, driver_rate, interface, acc, jerk)
-        rev_cmds, rev_off = [stop_cmds[-1]], 0.0  # reversal: +axis to -axis at speed
-        for sign in (1.0, -1.0):
-            for _ in range(400):
-                out = stream.update(q, sign * key, 'base', 0.0)
+        # a reversal (+axis to -axis) and a turn (to the next axis), each from full speed: the
+        # tip's motion judged against the span of the old and the new commanded motion
+        rev_cmds, span_off = [stop_cmds[-1]], 0.0
+        turn = np.zeros(6)
+        turn[(axis + 1) % 3] = SPEED
+        for old, new in ((key, -key), (key, turn)):
+            basis = np.linalg.qr(np.c_[old[:3], new[:3]])[0]
+            for i in range(800):
+                out = stream.update(q, old if i < 400 else new, 'base', 0.0)
+                x = kin.jacobian(q)[:3] @ out.qdot
+                if i >= 400 and np.linalg.norm(x) >= 0.1 * SPEED:  # a direction to judge
+                    span_off = max(span_off, angle(x, basis @ (basis.T @ x)))
                 q = q + out.qdot * PERIOD
                 rev_cmds.append(out.qdot)
         rev = judge(rev_cmds, driver_rate, interface, acc, jerk)
@@ -137,13 +146,14 @@ def run_keys(arm: str, case: str, limits_file: str, driver_rate: float, interfac
             'acc': max(press[0], stop[0], rev[0]), 'jerk': max(press[1], stop[1], rev[1]),
             'faults': press[2] + stop[2] + rev[2],
             'to_speed': reached if reached is not None else math.nan, 'optimal': optimal,
-            'off_deg': off, 'stop_s': steps * PERIOD, 'stop_mm': 1e3 * travel,
+            'arm_optimal': arm_optimal, 'off_deg': off, 'span_deg': span_off,
+            'stop_s': steps * PERIOD, 'stop_mm': 1e3 * travel,
         })
     return rows
 
 
 def run_crossing():
-    """The demo's PUMA wrist crossing with Franka-like limits, through the stream."""
+    """Run the demo's PUMA wrist crossing with Franka-like limits through the stream."""
     kin, stream, acc, jerk = build('puma560', 'puma560.yaml', 250.0, 'velocity')
     script = SCRIPTS['wrist_singularity']
     q = np.array(script.start_pose)
@@ -170,22 +180,24 @@ def run_crossing():
 def markdown(rows, crossing) -> str:
     lines = [
         '| arm (driver) | key | max accel / limit | max jerk / limit | faults | to speed [s] '
-        '(optimal) | tip off line [deg] | stop [s] | stop travel [mm] |',
-        '|---|---|---|---|---|---|---|---|---|',
+        '(stream optimal; at the arm limit) | tip off line [deg] | off span at a turn [deg]* '
+        '| stop [s] | stop travel [mm] |',
+        '|---|---|---|---|---|---|---|---|---|---|',
     ]
     for r in rows:
         lines.append(
-            f"| {r['case']} | {r['key']} | {r['acc']:.3f} | {r['jerk']:.3f} | {r['faults']} | "
-            f"{r['to_speed']:.3f} ({r['optimal']:.3f}) | {r['off_deg']:.2e} | "
-            f"{r['stop_s']:.3f} | {r['stop_mm']:.2f} |"
+            f'| {r["case"]} | {r["key"]} | {r["acc"]:.3f} | {r["jerk"]:.3f} | {r["faults"]} | '
+            f'{r["to_speed"]:.3f} ({r["optimal"]:.3f}; {r["arm_optimal"]:.3f}) | '
+            f'{r["off_deg"]:.1e} | {r["span_deg"]:.2f} | {r["stop_s"]:.3f} | '
+            f'{r["stop_mm"]:.2f} |'
         )
     c = crossing
     lines += [
         '',
-        f"PUMA wrist crossing (demo script, 10 rad/s², 5000 rad/s³): max accel / limit "
-        f"{c['acc']:.3f}, max jerk / limit {c['jerk']:.3f}, faults {c['faults']}, θ5 crossed "
-        f"0 {c['crossings']} times; smallest speed_scale {c['min_scale']:.3f}; largest angle "
-        f"between the command's tip motion and the filter's solution {c['off_deg']:.1f}°.",
+        f'PUMA wrist crossing (demo script, 10 rad/s², 5000 rad/s³): max accel / limit '
+        f'{c["acc"]:.3f}, max jerk / limit {c["jerk"]:.3f}, faults {c["faults"]}, θ5 crossed '
+        f'0 {c["crossings"]} times; smallest speed_scale {c["min_scale"]:.3f}; largest angle '
+        f'between the command\'s tip motion and the filter\'s solution {c["off_deg"]:.1f}°.',
     ]
     return '\n'.join(lines)
 

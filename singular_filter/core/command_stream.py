@@ -37,6 +37,7 @@ from singular_filter.core.driver_limits import ACCELERATION_PER_VELOCITY, JERK_P
 from singular_filter.core.errors import ConfigError
 from singular_filter.core.speed_governor import SpeedGovernor
 
+
 def default_limits(velocity_limits) -> tuple[np.ndarray, np.ndarray]:
     """Return the default (acceleration, jerk) limits derived from the velocity limits."""
     v = np.asarray(velocity_limits, dtype=float)  # the convention of core.driver_limits

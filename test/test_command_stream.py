@@ -144,3 +144,26 @@ def test_stopping_time_bounds_the_ramp():
         stream.brake()
         cycles += 1
     assert cycles * T <= bound
+
+
+@pytest.mark.parametrize('sampling', [HOLD, INTERPOLATE])
+@pytest.mark.parametrize('old,new', [(1, 3), (3, 2), (5, 6), (1, 7)])
+def test_a_change_of_command_keeps_the_tip_in_the_span_of_the_two(sampling, old, new):
+    """From speed along one key to another: the tip moves within 1° of their span."""
+    stream = make(sampling)
+    q = POSES['home'].copy()
+    for _ in range(200):
+        q = q + stream.update(q, KEYS[old], 'base', 0.0).qdot * T
+    # the span of the two commanded twists, in task units (angular rows times L)
+    L = stream.controller.config.task.characteristic_length
+    weight = np.r_[np.ones(3), np.full(3, L)]
+    basis = np.linalg.qr(np.c_[weight * KEYS[old], weight * KEYS[new]])[0]
+    for _ in range(300):
+        out = stream.update(q, KEYS[new], 'base', 0.0)
+        x = weight * (PUMA.jacobian(q) @ out.qdot)
+        if np.linalg.norm(x) > 0.1 * 0.05:  # a direction to judge (a reversal passes 0)
+            inside = basis @ (basis.T @ x)
+            cos = inside @ x / (np.linalg.norm(inside) * np.linalg.norm(x))
+            assert cos >= math.cos(math.radians(1.0))
+        q = q + out.qdot * T
+    assert out.on_target and out.ramp == 1.0, 'and it reaches the new command'

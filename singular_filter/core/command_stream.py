@@ -73,6 +73,50 @@ def approach(x: float, rate: float, goal: float, rate_max: float,
     return x + new, new
 
 
+class _Blend:
+    """
+    A change of command while moving, made in task space: c = c₀ + p (w − c₀), p: 0 → 1.
+
+    The filter solves c each cycle, so the tip moves in the span of the old and new command.
+    p follows :func:`approach` with its rate bounded by the step boxes over the joints'
+    sensitivity |∂θ̇*/∂p|: estimated at the start from the command's own gain (|v| per unit
+    of twist, times the change of twist), then by the finite difference of the solutions of
+    consecutive cycles. The shaper's boxes hold whatever the estimate.
+    """
+
+    __slots__ = ('start', 'p', 'rate', 'gain', '_last')
+
+    def __init__(self, start: np.ndarray, qdot: np.ndarray, goal: np.ndarray) -> None:
+        self.start = start
+        self.p = 0.0
+        self.rate = 0.0
+        norm = float(np.linalg.norm(start))
+        change = float(np.linalg.norm(goal - start))
+        self.gain = np.abs(qdot) * (change / norm if norm > 0.0 else 1.0)
+        self._last = None
+
+    def twist(self, goal: np.ndarray) -> np.ndarray:
+        """Return the twist the blend has reached towards ``goal``."""
+        return self.start + self.p * (goal - self.start)
+
+    def advance(self, full: np.ndarray, B: np.ndarray, C: np.ndarray) -> bool:
+        """Take this cycle's solution; advance p for the next cycle; True once p = 1."""
+        if self._last is not None:
+            last_full, last_p = self._last
+            if self.p > last_p:
+                self.gain = np.abs(full - last_full) / (self.p - last_p)
+        self._last = (full, self.p)
+        big = self.gain > 0.0
+        if not big.any():
+            self.p = 1.0
+            return True
+        with np.errstate(over='ignore'):
+            rate_max = float(np.min(B[big] / self.gain[big]))
+            change_max = float(np.min(C[big] / self.gain[big]))
+        self.p, self.rate = approach(self.p, self.rate, 1.0, rate_max, change_max)
+        return self.p >= 1.0
+
+
 @dataclass(frozen=True)
 class StreamSettings:
     """
@@ -165,38 +209,53 @@ class CommandStream:
         """
         Return the cycle's command for the operator's twist at ``q``.
 
-        A zero twist ramps the held command down (module docstring). ``twist`` is checked
-        by the controller (InputError) unless ``twist_checked``.
+        A zero twist ramps the held command down; a new command while moving is blended in
+        task space (module docstring). ``twist`` is checked by the controller (InputError)
+        unless ``twist_checked``.
         """
         twist = np.asarray(twist, dtype=float)
         moving = bool(twist.any())
-        if moving and (self._held is None or self.shaper.at_rest):
-            self._held, self._frame, self._ramp, self._rate = twist, frame, 0.0, 0.0
+        same = True
+        if moving and (self._goal is None or self.shaper.at_rest):
+            self._forget_command()
+            self._goal, self._frame = twist, frame  # from rest: r from 0
             same = False
-        elif moving:
-            same = np.array_equal(twist, self._held) and frame == self._frame
-            self._held, self._frame = twist, frame
-        else:
-            same = True  # the held command, ramping down
-        held = self._held if self._held is not None else twist
+        elif moving and not (np.array_equal(twist, self._goal) and frame == self._frame):
+            if frame == self._frame:  # from the command in force to the new one
+                self._blend = _Blend(self._effective(), self.shaper.qdot, twist)
+            else:  # twists in different frames do not blend: the shaper blends the joints
+                self._blend = None
+            self._goal, self._frame = twist, frame
+            same = False
+        elif not moving and self._blend is not None:  # a stop during a blend: from where it is
+            self._goal, self._blend = self._effective(), None
+        same = same and self._blend is None
+        command = self._effective() if self._goal is not None else twist
         s = self.governor.scale
         out = self.controller.update(
-            q, held if s == 1.0 else s * held, self._frame, self.limits.period, age,
+            q, command if s == 1.0 else s * command, self._frame, self.limits.period, age,
             twist_checked=twist_checked,
         )
         full = out.qdot
         target = self._advance_ramp(full, 1.0 if moving else 0.0)
+        if self._blend is not None:
+            if self._blend.advance(full, *self.shaper.boxes):
+                self._blend = None
         q = np.asarray(q, dtype=float)
         box = self.controller.speed_box(q, self.limits.period)
         step = self.shaper.step(target, box)
         self._q = q + step.qdot * self.limits.period  # where this command takes the joints
         if out.step is not None:
             self.controller.sent_instead(step.qdot)
-        if held.any():
+        if command.any():
             self.governor.observe(full, same)
         if not moving and self._ramp == 0.0 and step.on_target:
             self._forget_command()  # at rest: the next command starts a new ramp
         return self._result(step, target, out, s, self._ramp)
+
+    def _effective(self) -> np.ndarray:
+        """Return the twist in force: the goal, or the point a blend has reached."""
+        return self._goal if self._blend is None else self._blend.twist(self._goal)
 
     def _advance_ramp(self, full: np.ndarray, goal: float) -> np.ndarray:
         """Advance the ramp r towards ``goal`` within the boxes; return r θ̇*."""
@@ -235,7 +294,8 @@ class CommandStream:
         self.shaper.stop_now()
 
     def _forget_command(self) -> None:
-        self._held, self._frame, self._ramp, self._rate = None, 'base', 0.0, 0.0
+        self._goal, self._frame, self._ramp, self._rate = None, 'base', 0.0, 0.0
+        self._blend = None
         self.governor.reset()
 
     def stopping_time(self) -> float:

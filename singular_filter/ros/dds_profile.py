@@ -36,6 +36,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from singular_filter.config_files import config_file
+
 PROFILE = 'fastdds_udp_loopback.xml'
 #: the file Fast DDS 2.x loads from the working directory when no profile file is named
 CWD_PROFILE = 'DEFAULT_FASTRTPS_PROFILES.xml'
@@ -55,20 +57,11 @@ DESCRIPTION = (
     'DEFAULT_FASTRTPS_PROFILES.xml always win.'
 )
 _RMW = 'rmw_fastrtps_cpp'
-_PACKAGE = 'singular_filter'
 
 
 def profile_path() -> Path | None:
-    """
-    Return the installed or checked-out profile file, or None if neither is there.
-
-    A colcon install puts it in ``<prefix>/share/singular_filter/config``; a source checkout
-    (editable install) has it in ``config/`` beside the package.
-    """
-    here = Path(__file__).resolve()
-    candidates = [here.parents[2] / 'config' / PROFILE]
-    candidates += [p / 'share' / _PACKAGE / 'config' / PROFILE for p in here.parents]
-    return next((c for c in candidates if c.is_file()), None)
+    """Return the installed or checked-out profile file, or None if neither is there."""
+    return config_file(PROFILE)
 
 
 def localhost_only(env: dict[str, str]) -> bool:

@@ -37,17 +37,23 @@ import subprocess
 import sys
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist
+import numpy as np
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
+from singular_filter.config_files import config_file
+from singular_filter.core.command_stream import default_limits
 from singular_filter.core.errors import SingularFilterError
+from singular_filter.core.joint_limits_file import read_joint_limits
 from singular_filter.core.kinematics import ArmKinematics
 from singular_filter.core.solver import FORMULATIONS
-from singular_filter.ros import dds_profile
+from singular_filter.ros import dds_profile, filter_params as filter_spec
+from singular_filter.ros.simulator_node import DIAGNOSTIC_NAME as SIMULATOR_DIAGNOSTICS
 from singular_filter.tools.demo_report import (
     format_summary,
     plot_recording,
@@ -60,6 +66,7 @@ from std_msgs.msg import Float64MultiArray
 
 _PACKAGE_PARENT = str(Path(__file__).resolve().parents[1])
 _STARTUP_TIMEOUT = 60.0  # s for the filter to report its first solved cycle
+_FILTER_RATE = filter_spec.SPEC_BY_NAME['rate_hz'].default
 _GRACE = 5.0  # s a child gets to exit after SIGINT before it is killed
 
 
@@ -163,6 +170,7 @@ class Monitor(Node):
         self.create_subscription(JointState, 'joint_states', self._on_joints, 100)
         self.create_subscription(Float64MultiArray, 'commands', self._on_command, 100)
         self.create_subscription(Twist, 'cmd_vel', self._on_twist, 100)
+        self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 100)
 
     def _t(self) -> float:
         return time.monotonic() - self.t0
@@ -176,6 +184,12 @@ class Monitor(Node):
 
     def _on_command(self, msg: Float64MultiArray) -> None:
         self.rec.add_command(self._t(), list(msg.data))
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:  # the strict simulator's fault count
+            if status.name == SIMULATOR_DIAGNOSTICS:
+                values = {kv.key: kv.value for kv in status.values}
+                self.rec.driver_faults = max(self.rec.driver_faults, int(values.get('faults', 0)))
 
     def _on_twist(self, msg: Twist) -> None:
         lin, ang = msg.linear, msg.angular
@@ -315,6 +329,11 @@ def run(args: argparse.Namespace) -> int:
     log_dir = output.parent / 'demo_logs'
     log_dir.mkdir(parents=True, exist_ok=True)
     filter_params = {'robot_model': script.robot_model, 'formulation': args.formulation}
+    # the arm's published limits, read by each node from its own copy of the file: the
+    # simulator judges the filter's stream strictly, as a Franka would
+    limits_file = config_file('limits', f'{script.robot_model}.yaml')
+    node_limits = {} if limits_file is None else {'joint_limits_file': str(limits_file)}
+    filter_params.update(node_limits)
     if kin.n < 6:
         filter_params['task_axes'] = 'vx,vy'
     for item in args.filter_param:
@@ -331,7 +350,12 @@ def run(args: argparse.Namespace) -> int:
     rclpy.init(
         context=context, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO
     )
-    rec = Recorder(kin.joint_names, kin.velocity_limits)
+    acceleration = default_limits(kin.velocity_limits)[0]
+    if limits_file is not None:
+        given = read_joint_limits(str(limits_file), kin.joint_names).acceleration
+        acceleration = np.where(np.isnan(given), acceleration, given)
+    rec = Recorder(kin.joint_names, kin.velocity_limits, acceleration,
+                   1.0 / float(filter_params.get('rate_hz', _FILTER_RATE)))
     children: list[Child] = []
     display = _Display()
     stop = _StopRequest().__enter__()
@@ -355,6 +379,8 @@ def run(args: argparse.Namespace) -> int:
                     'robot_model': script.robot_model,
                     # the script's own start, not the central home pose
                     **start_positions(script),
+                    'mode': 'strict',
+                    **node_limits,
                 },
                 env,
                 log_dir,

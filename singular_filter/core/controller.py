@@ -54,6 +54,7 @@ from singular_filter.core.limits import (
     VelocityScaling,
 )
 from singular_filter.core.posture import PostureObjective
+from singular_filter.core.priority import fit_split, PRIORITIES, PrioritySolve
 from singular_filter.core.solver import Solver, SolverConfig, StepResult
 from singular_filter.core.status import classify, describe, Status
 from singular_filter.core.task_space import TaskSpace
@@ -93,6 +94,9 @@ class ControllerConfig:
         velocity limit in force.
     posture_uses_damped: let the posture move along the filter's damped directions (they are
         removed from it by default: it would move the tip along what the filter gave up).
+    task_priority: "none" (default: one solve of the whole task), "position" or
+        "orientation": those task rows first, the rest in their null space, a strict priority
+        (core.priority). A task without rows of both kinds has nothing to order: "none".
     """
 
     solver: SolverConfig = field(default_factory=SolverConfig)
@@ -113,6 +117,7 @@ class ControllerConfig:
     posture_sigma_zone: float | None = None
     posture_max_speed: float | None = None
     posture_uses_damped: bool = False
+    task_priority: str = 'none'
 
     def posture_active(self, n: int) -> bool:
         """Return whether the secondary objective runs on an n-joint arm."""
@@ -158,6 +163,10 @@ class ControllerConfig:
     def _validate_posture(self, n: int) -> None:
         if self.posture not in (None, True, False):
             raise ConfigError(f'posture={self.posture!r} must be None (auto), True or False')
+        if self.task_priority not in PRIORITIES:
+            raise ConfigError(
+                f'task_priority={self.task_priority!r} must be one of {", ".join(PRIORITIES)}'
+            )
         if self.posture_uses_damped not in (True, False):
             raise ConfigError(f'posture_uses_damped={self.posture_uses_damped!r} must be a bool')
         for name in ('posture_gain', 'posture_limit_gain', 'posture_singularity_gain'):
@@ -322,6 +331,7 @@ class TeleopController:
         self._upper = np.array(kinematics.upper, dtype=float)
         self._continuous = np.array(kinematics.continuous, dtype=bool)
         self._posture: PostureObjective | None = None
+        self._priority: PrioritySolve | None = None
         self._set_constants(config, self._limits)
         # speeds sent recently, for the joint travel still in flight when q arrives late:
         # running sums of the commands sent, so that the last n of them sum in O(1)
@@ -405,6 +415,14 @@ class TeleopController:
             self._posture = PostureObjective(kin, settings, self._rows, self._row_scale)
             if old is not None and config.posture_nominal is None:
                 self._posture.nominal = old.nominal  # a live retune keeps the captured posture
+        self._priority = self._reduced_priority = None
+        if config.task_priority != 'none':
+            split = PrioritySolve(config.solver, self._rows, config.task_priority)
+            if split.splits:
+                self._priority = split
+                self._reduced_priority = PrioritySolve(
+                    config.solver, self._rows, config.task_priority
+                )
 
     @staticmethod
     def _posture_settings(config: ControllerConfig, limits: np.ndarray) -> dict:
@@ -437,6 +455,8 @@ class TeleopController:
         self._prev_status = None
         if self._posture is not None:
             self._posture.forget()
+        if self._priority is not None:
+            self._priority.reset()
 
     # ------------------------------------------------------------------ the cycle
     def zero_output(
@@ -524,6 +544,8 @@ class TeleopController:
         self._reduced_mask = None
         if self._posture is not None:
             self._posture.forget()  # zeros were sent: motion starts again from here
+        if self._priority is not None:
+            self._priority.reset()
         return self.zero_output(Status.NON_FINITE_OUTPUT, detail)
 
     def _in_flight(self, period: float, age: float) -> np.ndarray | None:
@@ -544,6 +566,12 @@ class TeleopController:
         # ‖θ̇‖ is finite exactly when every entry is, barring an overflow of the square sum
         if not math.isfinite(main.qdot_norm) and not np.isfinite(qdot).all():
             return self._failed('solver returned non-finite speeds')
+        split = None
+        if self._priority is not None:
+            split = self._priority.solve(J, x)
+            qdot = split.qdot
+            if not np.isfinite(qdot).all():
+                return self._failed('priority solve returned non-finite speeds')
         q_lim = q if in_flight is None else q + in_flight  # where the joints are when it acts
         if self._headroom.clear(q_lim, period):
             # no joint can block or be capped (limits.Headroom): velocity scaling only
@@ -552,11 +580,15 @@ class TeleopController:
             untouched, removed = bool((np.abs(qdot) <= self._limits).all()), 0.0
             if untouched:
                 scaling = VelocityScaling(qdot.copy(), 1.0)  # s = 1 exactly: nothing to scale
+            elif split is not None:
+                scaling = fit_split(split, -self._limits, self._limits)
             else:
                 lim = self._limits
                 scaling, removed = self._fit(self._solver, main, qdot, J, x, -lim, lim)
         else:
-            blocked, step, scaling, untouched, removed = self._limit(q_lim, J, x, main, period)
+            blocked, step, scaling, untouched, removed = self._limit(
+                q_lim, J, x, main, period, split
+            )
             if scaling is None:
                 return self._failed('re-solve returned non-finite speeds')
         qdot = scaling.qdot
@@ -564,7 +596,7 @@ class TeleopController:
         if self._posture is not None:
             qdot, posture_speed = self._add_posture(q, q_lim, J6, J, x, qdot, main, step,
                                                     blocked, period)
-        if step is main and untouched and posture_speed == 0.0:
+        if step is main and untouched and posture_speed == 0.0 and split is None:
             error = main.tracking_error  # the solver's own answer
         elif posture_speed > 0.0:
             error = _direction_error_dots(x, J, qdot, scaling.scale)
@@ -626,30 +658,41 @@ class TeleopController:
         )
         return term.qdot, term.speed
 
-    def _limit(self, q_lim, J, x, main: StepResult, period):
+    def _limit(self, q_lim, J, x, main: StepResult, period, split=None):
         """
         Block, re-solve, then fit the speeds into the box near the position limits.
+
+        ``split``: the priority solve of the cycle (core.priority), or None; with it the
+        re-solve is a priority solve too and its second task gives way first in the box.
 
         Returns (blocked mask, the step whose speeds are used, VelocityScaling or None when the
         re-solve gave non-finite speeds, whether the speeds are that step's own).
         """
         lo, hi, cont = self._lower, self._upper, self._continuous
         margin = self._config.position_margin
-        step, qdot = main, main.qdot
+        step, qdot = main, (main.qdot if split is None else split.qdot)
         blocked = blocked_checked(q_lim, qdot, lo, hi, margin, cont)
         if blocked.any():
             step, qdot = self._resolve_without(J, x, blocked)
+            if split is not None:
+                split = self._reduced_priority.solve(self._reduced_J, x)
+                qdot = split.qdot.copy()
             if not np.isfinite(qdot).all():
                 return blocked, step, None, False, 0.0
             # The re-solve may push another joint into its limit: stop that one outright.
             again = blocked_checked(q_lim, qdot, lo, hi, margin, cont)
             blocked = blocked | again
             qdot[blocked] = 0.0
+            if split is not None:
+                split.primary[blocked] = 0.0
+                split.secondary[blocked] = 0.0
         else:
             self._reduced_mask = None
         box_lo, box_hi = joint_box(self._limits, q_lim, lo, hi, margin, period, cont)
         if inside(qdot, box_lo, box_hi):
             return blocked, step, VelocityScaling(qdot, 1.0), True, 0.0
+        if split is not None:
+            return blocked, step, fit_split(split, box_lo, box_hi), False, 0.0
         solver, J_used = (self._solver, J) if step is main else (self._reduced, self._reduced_J)
         # a joint the re-solve pushed into its limit was zeroed above: its box holds it at 0
         scaling, removed = self._fit(solver, step, qdot, J_used, x, box_lo, box_hi)
@@ -688,6 +731,8 @@ class TeleopController:
         """Solve again with the blocked joints' columns of J zeroed (they get exactly 0)."""
         if self._reduced_mask is None or not np.array_equal(self._reduced_mask, blocked):
             self._reduced.reset()  # another reduced Jacobian: the old estimate is meaningless
+            if self._reduced_priority is not None:
+                self._reduced_priority.reset()
             self._reduced_mask = blocked.copy()
         J_red = J.copy()
         J_red[:, blocked] = 0.0

@@ -258,6 +258,7 @@ def build_config(values: Mapping[str, Any], kinematics: ArmKinematics) -> Contro
         posture={'auto': None, 'on': True, 'off': False}[v['posture']],
         posture_gain=float(v['posture_gain']),
         posture_max_speed=float(v['posture_max_speed']) or None,
+        task_priority=v['task_priority'],
     )
     config.validate(n)
     return config

@@ -374,6 +374,17 @@ SPECS: tuple[ParamSpec, ...] = ROBOT_SPECS + (
         ParamRange(0.0, 10.0),
     ),
     ParamSpec(
+        'task_priority',
+        STRING,
+        _CONTROLLER.task_priority,
+        'Strict task priority near a singularity (core.priority): none = one solve of the '
+        'whole task (default, the output unchanged); position = the linear rows first, the '
+        'angular ones in their null space; orientation = the reverse. Within the same '
+        'joint-speed bound and limits. PUMA wrist crossing: position error peak 65 % -> 0 '
+        '(benchmarks.priority).',
+        choices=('none', 'position', 'orientation'),
+    ),
+    ParamSpec(
         'position_margin',
         DOUBLE,
         _CONTROLLER.position_margin,

@@ -603,3 +603,34 @@ def test_filter_state_reports_the_limit_damping_the_core_applied(ros):
     from_core = {float(c[3].limit_damping) for c in rig.calls}
     shares = {v for v in published() if v > 0.0}
     assert shares and shares <= from_core and all(0.0 < v <= 1.0 for v in shares)
+
+
+@pytest.mark.parametrize('stop', ['stale', 'rejected'])
+def test_a_stop_makes_the_next_motion_capture_a_new_posture(ros, stop):
+    """
+    A stale or refused command is a stop: the posture captured before it is forgotten.
+
+    PUMA with three task axes (posture auto: on). The fake robot stands still, so its joint
+    state is moved by hand during the stop; the next motion must capture the new one. (Both
+    stops run a cycle with a zero twist; the stops that send zeros without one call
+    controller.hold(), test_posture.)
+    """
+    rig = Rig(ros, {'task_axes': 'vx,vy,vz', 'command_timeout': 0.2, 'stamp_max_age': 0.2})
+    posture = lambda: rig.node.controller._posture  # noqa: E731  rebuilt by a retune
+    rig.twist = ((0.05, 0.0, 0.0), (0.0, 0.0, 0.0))
+    assert rig.moving()
+    first = rig.q_expected()
+    assert np.allclose(posture().nominal, first)
+    if stop == 'stale':
+        rig.twist = None
+    else:  # above linear_speed_reject_threshold (5 m/s): refused on arrival
+        rig.twist = ((50.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    assert rig.stopped()
+    assert ros.spin_until(lambda: posture().nominal is None, 2.0)
+    rig.positions = {k: v + 0.05 if k in rig.node.joint_names else v
+                     for k, v in rig.positions.items()}
+    assert ros.spin_until(lambda: np.allclose(rig.calls[-1][0], rig.q_expected()), 2.0)
+    rig.twist = ((0.05, 0.0, 0.0), (0.0, 0.0, 0.0))
+    assert rig.moving()
+    assert np.allclose(posture().nominal, rig.q_expected())
+    assert not np.allclose(posture().nominal, first)

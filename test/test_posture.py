@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import reference_controller
 from singular_filter.core.controller import ControllerConfig, TeleopController
-from singular_filter.core.errors import ConfigError, ModelError
+from singular_filter.core.errors import ConfigError, InputError, ModelError
 from singular_filter.core.kinematics import ArmKinematics
 from singular_filter.core.limits import joint_box
 from singular_filter.core.posture import (
@@ -367,3 +367,33 @@ def test_a_joint_the_re_solve_pushed_into_its_limit_gets_no_posture_motion():
     out = ctl.update(q, twist, 'tip')
     assert out.blocked[0] and out.blocked[4] and out.posture_speed > 0.0
     assert np.all(out.qdot[out.blocked] == 0.0)
+
+
+def test_a_refused_input_or_a_hold_is_a_stop_for_the_posture():
+    """
+    A cycle that raises (the caller then sends zeros) and hold() forget the captured posture.
+
+    The node sends zeros without a cycle when the ROS clock is unusable or the core failed,
+    and calls hold(); a refused q or twist raises from update() itself.
+    """
+    ctrl = TeleopController(PUMA, _on())
+    move = [0.05, 0, 0, 0, 0, 0]
+    q1 = PUMA_HOME.copy()
+    ctrl.update(q1, move, period=0.01)
+    assert np.array_equal(ctrl._posture.nominal, q1)
+    bad_q = q1.copy()
+    bad_q[2] = math.nan
+    for refused in (lambda: ctrl.update(bad_q, move, period=0.01),
+                    lambda: ctrl.update(q1, [50.0, 0, 0, 0, 0, 0], period=0.01)):
+        with pytest.raises(InputError):
+            refused()
+        assert ctrl._posture.nominal is None
+        q2 = q1 + 0.03
+        ctrl.update(q2, move, period=0.01)
+        assert np.array_equal(ctrl._posture.nominal, q2)
+    ctrl.hold()
+    ctrl.update(q1, move, period=0.01)
+    assert np.array_equal(ctrl._posture.nominal, q1)
+    solver_estimate = ctrl._solver.subspace
+    ctrl.hold()
+    assert np.array_equal(ctrl._solver.subspace, solver_estimate)  # the estimate is kept

@@ -500,8 +500,29 @@ class TeleopController:
         NON_FINITE_OUTPUT. ``twist_checked=True`` skips the twist's magnitude check: the
         caller has checked it with :func:`~singular_filter.core.validation.check_twist`
         against this configuration's thresholds (the node does so on arrival, and again for
-        the stored twist when the thresholds change).
+        the stored twist when the thresholds change). A refused input is a stop: the caller
+        holds still, so the posture objective captures a new nominal posture when motion
+        resumes (:meth:`hold`).
         """
+        try:
+            return self._update(q, twist6, frame, period, age, twist_checked)
+        except (InputError, ShapeError, ConfigError):
+            self.hold()
+            raise
+
+    def hold(self) -> None:
+        """
+        Take note that zeros are sent without a cycle (stale or refused input): a stop.
+
+        The next commanded cycle captures the nominal posture again, as after a zero command
+        (which the cycle itself notices); the solver estimates are kept (the arm has not
+        moved; :meth:`reset` is for when it may have).
+        """
+        if self._posture is not None:
+            self._posture.forget()
+
+    def _update(self, q, twist6, frame, period, age, twist_checked) -> ControlOutput:
+        """Run :meth:`update`'s cycle; its exceptions are the caller's (see there)."""
         cfg = self._config
         try:
             twist = np.asarray(twist6, dtype=float)

@@ -648,6 +648,7 @@ class FilterNode(Node):
         except Exception as exc:  # noqa: BLE001  last resort: never let a cycle kill the node
             self.counters.core_errors += 1
             self._warn('core', f'core failed, holding still: {type(exc).__name__}: {exc}')
+            self.controller.hold()
             status = Status.NON_FINITE_OUTPUT
             return Tick(zero, status, describe(status, detail=str(exc)), _NAN_STATE)
         qdot = np.asarray(out.qdot, dtype=float)
@@ -688,6 +689,7 @@ class FilterNode(Node):
         if verdict.state is ClockState.JUMPED_BACK:
             self._cmd = None  # its age is unknown on the new time line: wait for a new one
         self._clock_bad = True
+        self.controller.hold()  # a stop: the next motion captures a new posture
         self._warn('clock', f'sending zeros: {verdict.reason}')
         status = Status.INPUT_REJECTED
         return Tick(self._zero, status, describe(status, detail=verdict.reason), _NAN_STATE)

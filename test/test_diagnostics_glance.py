@@ -210,6 +210,7 @@ class _Cycle:
     def __init__(self, status, message):
         self.status, self.message = status, message
         self.state = (0.01, 0.02, 0.0, 0.01, 0.05, 1.0, 1.0)
+        self.posture_share = 0.25
 
 
 def _statuses(worst, achieved):
@@ -261,3 +262,18 @@ def test_readme_status_table_is_generated_from_the_code():
 
     for status in Status:
         assert f'| {int(status)} | `{status.name}` | {STATUS_TABLE[status][0]} |' in current
+
+
+def test_diagnostics_report_the_posture_share_of_the_latest_cycle(ros):
+    """The arm's entry carries posture_share: the latest cycle's, 0 for a posture-free task."""
+    arm, _ = _statuses(_Cycle(Status.NO_WARNING, 'ok'), 250.0)
+    assert {kv.key: kv.value for kv in arm.values}['posture_share'] == repr(0.25)
+    rig = Rig(ros, {'diagnostics_period': 0.1})  # 6 axes on 6 joints: no posture objective
+    rig.twist = ((0.05, 0.0, 0.0), (0.0, 0.0, 0.0))
+    assert rig.moving()
+    start = len(rig.diagnostics)
+    assert ros.spin_until(lambda: len(rig.diagnostics) > start + 1)
+    values = {kv.key: kv.value for kv in rig.diagnostics[-1].status[0].values}
+    assert float(values['posture_share']) == 0.0
+    assert 'posture_share' not in FILTER_STATE_FIELDS  # not a ~/filter_state field
+    assert math.isnan(Tick(np.zeros(6), Status.NO_WARNING, '', ()).posture_share)  # no core

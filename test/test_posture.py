@@ -397,3 +397,19 @@ def test_a_refused_input_or_a_hold_is_a_stop_for_the_posture():
     solver_estimate = ctrl._solver.subspace
     ctrl.hold()
     assert np.array_equal(ctrl._solver.subspace, solver_estimate)  # the estimate is kept
+
+
+def test_posture_share_is_the_terms_part_of_the_speed_sent():
+    """posture_share = ‖q̇ − q̇_without‖/‖q̇‖ against a twin without the objective, 0 off."""
+    config = _on(posture_gain=4.0)
+    ctrl = TeleopController(PUMA, config)
+    twin = TeleopController(PUMA, replace(config, posture=False))
+    twists = [np.r_[0.05, 0.02, 0.0, 0, 0, 0]] * 100
+    seen = 0
+    for q, out, plain in _loop(ctrl, PUMA_HOME.copy(), twists, 0.01, twin):
+        assert plain.posture_share == 0.0
+        expected = np.linalg.norm(out.qdot - plain.qdot) / np.linalg.norm(out.qdot)
+        assert out.posture_share == pytest.approx(expected, rel=1e-9, abs=1e-15)
+        seen += out.posture_share > 1e-3
+    assert seen > 50
+    assert ctrl.update(PUMA_HOME, np.zeros(6), period=0.01).posture_share == 0.0  # at rest

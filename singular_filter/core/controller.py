@@ -222,7 +222,8 @@ class ControlOutput:
         that the joint limits took out (core.limit_fit: the singular part gives way before
         uniform scaling); 0 when the limits did not reach into the singular part.
     blocked_names, detail: the blocked joints' names and any extra text, for the message.
-    posture_speed: ‖q̇ₙ‖ [rad/s] of the posture term in ``qdot`` (core.posture), 0 when off.
+    posture_speed: ‖q̇ₙ‖ [rad/s] of the posture term in ``qdot`` (core.posture), 0 when off;
+        :attr:`posture_share` is its share of the joint speed sent.
     """
 
     qdot: np.ndarray
@@ -237,6 +238,18 @@ class ControlOutput:
     sigma_min: float = math.nan
     limit_damping: float = 0.0
     posture_speed: float = 0.0
+
+    @property
+    def posture_share(self) -> float:
+        """
+        Return ‖q̇ₙ‖/‖q̇‖ [1], the posture term's share of the joint speed sent (0 at rest).
+
+        Computed when read (the node reads it once per /diagnostics period). The term lies
+        in the task's null space, nearly orthogonal to the task's speeds, so the share is
+        at most 1 up to the damped projector's leak.
+        """
+        norm = math.sqrt(float(self.qdot.dot(self.qdot)))
+        return self.posture_speed / norm if norm > 0.0 else 0.0
 
     @property
     def message(self) -> str:

@@ -71,12 +71,13 @@ def diagnostic_statuses(
 
     The first, ``<name>: arm``, says what matters to the operator: the worst status of the
     period (singularity, limits, stale or rejected input) and its message, the latest
-    cycle's numbers, the input counters and ``settings``. The second, ``<name>: loop``,
+    cycle's numbers (and ``posture_share``, the posture term's share ‖q̇ₙ‖/‖q̇‖ of the joint
+    speed sent), the input counters and ``settings``. The second, ``<name>: loop``,
     carries the loop rate the node achieved, WARN below SLOW_LOOP_FRACTION of ``rate_hz``,
     and the loop counters: an overloaded CPU is worth knowing, but it is not the arm's state.
     ``latest`` and ``worst`` are the last cycle and the worst of the period (objects with
-    ``status``, ``message`` and ``state``; None before the first cycle); ``state_fields``
-    name the numbers of ``state``.
+    ``status``, ``message``, ``state`` and ``posture_share``; None before the first cycle);
+    ``state_fields`` name the numbers of ``state``.
     """
     arm = DiagnosticStatus(name=f'{name}: arm', hardware_id=hardware_id)
     if latest is None:
@@ -90,6 +91,9 @@ def diagnostic_statuses(
     }
     if latest is not None:
         values.update({k: repr(float(x)) for k, x in zip(state_fields, latest.state)})
+        # the secondary objective's share of the joint speed (core.posture): here only, not a
+        # ~/filter_state field; 0 with the objective off or at rest, NaN if the core did not run
+        values['posture_share'] = repr(float(latest.posture_share))
     counts = counters.as_dict()
     values.update({k: str(c) for k, c in counts.items() if k not in LOOP_COUNTERS})
     values.update(settings)

@@ -83,7 +83,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from singular_filter.core.clock_watch import ClockState, ClockWatch
-from singular_filter.core.controller import TeleopController
+from singular_filter.core.controller import ControlOutput, TeleopController
 from singular_filter.core.errors import ConfigError, InputError, SingularFilterError
 from singular_filter.core.limits import never_scaled_task_speed
 from singular_filter.core.status import (
@@ -149,6 +149,12 @@ class Tick(NamedTuple):
     status: Status
     text: str | Callable[[], str]
     state: tuple[float, ...]  # FILTER_STATE_FIELDS without status
+    core: ControlOutput | None = None  # the core's output, None where it did not run
+
+    @property
+    def posture_share(self) -> float:
+        """Return the posture term's share of the joint speed sent (NaN: no core cycle)."""
+        return math.nan if self.core is None else self.core.posture_share
 
     @property
     def message(self) -> str:
@@ -673,8 +679,8 @@ class FilterNode(Node):
                 float(out.limit_damping),
             )
         if override is None:
-            return Tick(qdot, out.status, partial(getattr, out, 'message'), state)
-        return Tick(qdot, override, partial(describe, override, detail=detail), state)
+            return Tick(qdot, out.status, partial(getattr, out, 'message'), state, out)
+        return Tick(qdot, override, partial(describe, override, detail=detail), state, out)
 
     def _judge_clock(self, now: float) -> Tick | None:
         """Return a zero cycle while the ROS clock is unusable, else None (clock_watch)."""

@@ -313,6 +313,21 @@ def singular_table(rows: list[dict]) -> str:
     return '\n'.join(lines)
 
 
+def report_section(loops: int = 10, rate: float = RATE_HZ) -> str:
+    """Return the default run's figures (drift, cost, the singular paths) as markdown."""
+    rows = []
+    for name, axes in CASES:
+        rows += drift(name, axes, loops, rate)
+    singular = singular_paths(rate) + singular_paths(rate, bound=6.25)
+    return '\n'.join([
+        f'Drift, {loops} loops of the 10 cm square at 5 cm/s, {rate:g} Hz, default gain:', '',
+        drift_table(rows, loops), '',
+        'Cost per cycle (median, interleaved):', '', cost_ratios(rows), '',
+        "The damped directions: the Panda's singular paths, 6 axes:", '',
+        singular_table(singular), '',
+    ])
+
+
 def main(argv=None) -> int:
     """Print the drift tables (one per gain), the costs and, with --walk, the walk table."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[1])

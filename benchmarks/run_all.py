@@ -4,7 +4,7 @@ Run every benchmark and write REPORT.md plus PNG figures.
     python -m benchmarks.run_all --output results/bench [--quick] [--no-node-loop]
 
 The default run is the reported one (about 2.5 min on the 2-core machine: solver cost ~25 s,
-tracking ~6 s, node loop ~2 min). ``--quick`` shrinks the sample counts and the
+tracking ~6 s, posture ~11 s, node loop ~2 min). ``--quick`` shrinks the sample counts and the
 node-loop window for a smoke test; its figures are not the reported ones.
 """
 
@@ -17,7 +17,7 @@ import shlex
 import sys
 import time
 
-from benchmarks import node_loop, report, solver_cost, tracking
+from benchmarks import node_loop, posture, report, solver_cost, tracking
 
 
 def main(argv=None) -> int:
@@ -51,6 +51,11 @@ def main(argv=None) -> int:
         figures.append(name)
     timings['tracking'] = time.monotonic() - t
     print(tracking.table(track_rows), flush=True)
+
+    t = time.monotonic()
+    posture_text = posture.report_section(loops=2 if args.quick else 10)
+    timings['posture'] = time.monotonic() - t
+    print(posture_text, flush=True)
 
     loop_rows, loop_error = [], None
     if args.no_node_loop:
@@ -86,6 +91,10 @@ def main(argv=None) -> int:
         figures=figures,
         loop_error=loop_error,
     )
+    # the posture objective's section (issue 18), after the report's own four
+    with path.open('a') as report_file:
+        report_file.write('\n## 5. The posture objective\n\n' + posture.__doc__.split('\n\n', 1)[1]
+                          + '\n' + posture_text)
     print(f'wrote {path} in {timings["total"]:.0f} s')
     return 0
 

@@ -630,8 +630,12 @@ class TeleopController:
         if self._posture is not None:
             qdot, posture_speed = self._add_posture(q, q_lim, J6, J, x, qdot, main, step,
                                                     blocked, period)
-        if step is main and untouched and posture_speed == 0.0 and split is None:
-            error = main.tracking_error  # the solver's own answer
+        if step is main and untouched and split is None and (
+            posture_speed == 0.0 or (main.lam == 0.0 and not np.count_nonzero(main.alphas))
+        ):
+            # the solver's own answer; a posture term adds J q̇ₙ = D M⁻¹ J g, D = λ²I + Σ αᵢ²ûᵢûᵢᵀ
+            # (core.posture), exactly 0 where nothing is damped: the error is the task's
+            error = main.tracking_error
         elif posture_speed > 0.0:
             error = _direction_error_dots(x, J, qdot, scaling.scale)
         else:
@@ -688,7 +692,7 @@ class TeleopController:
         bound = self._config.solver.qdot_max * math.sqrt(x.dot(x))
         term = self._posture.apply(
             q, J6, J, self._solver.subspace, main.sigma_hat, qdot, J_used, solver, step,
-            box, held, bound,
+            box, held, bound, self._solver,
         )
         return term.qdot, term.speed
 

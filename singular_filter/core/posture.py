@@ -61,8 +61,8 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from scipy.linalg.lapack import dpotrf, dpotrs
-from singular_filter.core.limit_fit import filtered_system, uniform_scale
+from scipy.linalg.lapack import dposv
+from singular_filter.core.limit_fit import filtered_system
 
 #: below this ‖∇σ‖ [m/rad²] σ_min cannot be raised by joint motion: no singularity term
 _FLAT_GRADIENT = 1e-9
@@ -161,12 +161,10 @@ def sigma_gradient(J6: np.ndarray, u6: np.ndarray, v: np.ndarray, chain: np.ndar
 
 def project(J: np.ndarray, M: np.ndarray, g: np.ndarray) -> np.ndarray:
     """Return (I − Jᵀ M⁻¹ J) g with one Cholesky of the m×m system M (positive definite)."""
-    factor, info = dpotrf(M, lower=0, clean=0)
+    # one LAPACK call factors and solves (dposv): a wrapper call less than dpotrf + dpotrs
+    _factor, z, info = dposv(M, J.dot(g), lower=0)
     if info != 0:
         raise np.linalg.LinAlgError(f'the filtered system is not positive definite (info {info})')
-    z, info = dpotrs(factor, J.dot(g), lower=0)
-    if info != 0:
-        raise np.linalg.LinAlgError(f'back-substitution failed (info {info})')
     return g - J.T.dot(z)
 
 
@@ -183,6 +181,22 @@ def without_directions(qn: np.ndarray, J: np.ndarray, U: np.ndarray) -> np.ndarr
         if vv > 0.0:
             qn = qn - v * (v.dot(qn) / vv)
     return qn
+
+
+def _box_share(t: float, qdot, qn, lo, hi) -> float:
+    """
+    Largest s ≤ t with lo ≤ qdot + s qn ≤ hi (lo ≤ qdot ≤ hi), 0 at the least.
+
+    ``limit_fit.uniform_scale(qn, lo - qdot, hi - qdot)`` times t, in one pass over Python
+    floats: the two vector differences cost more than the loop for an arm's 6-7 joints.
+    """
+    for v, a, lj, hj in zip(qn.tolist(), qdot.tolist(), lo.tolist(), hi.tolist()):
+        if v > 0.0:
+            if hj - a < t * v:
+                t = (hj - a) / v
+        elif v < 0.0 and lj - a > t * v:
+            t = (lj - a) / v
+    return max(t, 0.0)
 
 
 def fit_posture(qdot, qn, g_norm: float, max_speed: float, bound: float, lo, hi) -> PostureTerm:
@@ -204,7 +218,7 @@ def fit_posture(qdot, qn, g_norm: float, max_speed: float, bound: float, lo, hi)
         return PostureTerm(qdot, 0.0, 0.0)
     t = min(t, (-b + math.sqrt(b * b - a * c)) / a)
     # a limit binds: the posture gives way (t shrinks), the task's qdot stays as it is
-    t *= uniform_scale(qn, lo - qdot, hi - qdot)
+    t = _box_share(t, qdot, qn, lo, hi)
     out = qdot + t * qn
     np.minimum(np.maximum(out, lo, out=out), hi, out=out)  # the ratios' round-off
     if out.dot(out) > bound * bound:  # the root's round-off: keep the task alone
@@ -270,7 +284,8 @@ class PostureObjective:
         return g
 
     def apply(
-        self, q, J6, J, U_arm, sigma_arm, qdot, J_used, solver, step, box, blocked, bound
+        self, q, J6, J, U_arm, sigma_arm, qdot, J_used, solver, step, box, blocked, bound,
+        main_solver=None,
     ) -> PostureTerm:
         """
         Add the posture term to the task's output ``qdot`` (inside ``box`` and the bound).
@@ -280,6 +295,8 @@ class PostureObjective:
         ``qdot`` are, whose system projects g with every ``blocked`` joint's column zeroed
         (their g is 0 too, so their q̇ₙ is exactly 0).
         ``bound`` = θ̇_max‖ẋ‖; no command, no posture motion (the bound is 0).
+        ``main_solver``: the solver whose estimate ``U_arm`` is (its subspace is not copied
+        again when ``solver`` is that one).
         """
         if not bound > 0.0:
             self.forget()
@@ -295,7 +312,7 @@ class PostureObjective:
         g_norm = math.sqrt(g.dot(g))
         if not g_norm > 0.0:
             return PostureTerm(qdot, 0.0, 0.0)
-        U = solver.subspace
+        U = U_arm if solver is main_solver else solver.subspace  # a copy less
         try:
             qn = project(J_used, filtered_system(J_used, step.lam, step.alphas, U), g)
         except np.linalg.LinAlgError:

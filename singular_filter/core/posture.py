@@ -94,12 +94,14 @@ class LimitZones(NamedTuple):
     Where each joint's limit push starts: the zone's inner edges and its width [rad or m].
 
     A joint without a limit on a side (continuous, or an infinite limit) has its edge at
-    ±inf there, so the push on that side is exactly 0.
+    ±inf there, so the push on that side is exactly 0. ``ordered``: no joint's zones overlap
+    (the margins leave a range, the share is at most 1/2 of it).
     """
 
     low_edge: np.ndarray
     high_edge: np.ndarray
     width: np.ndarray
+    ordered: bool = True  # low_edge ≤ high_edge for every joint
 
 
 def limit_zones(lower, upper, margin: float, share: float, continuous) -> LimitZones:
@@ -111,7 +113,7 @@ def limit_zones(lower, upper, margin: float, share: float, continuous) -> LimitZ
     width = np.where(np.isfinite(span), np.maximum(share * span, 1e-9), 1.0)
     low = np.where(np.isfinite(lower), lower + margin + width, -np.inf)
     high = np.where(np.isfinite(upper), upper - margin - width, np.inf)
-    return LimitZones(low, high, width)
+    return LimitZones(low, high, width, bool(np.all(low <= high)))
 
 
 def limit_push(q: np.ndarray, zones: LimitZones, scale=None) -> np.ndarray:
@@ -122,8 +124,15 @@ def limit_push(q: np.ndarray, zones: LimitZones, scale=None) -> np.ndarray:
     1), d_z the zone's width; continuous joints and infinite limits get 0. ``scale``: the
     gain over the width, (n,), when the caller has it (one division less per cycle).
     """
-    down = np.maximum(zones.low_edge - q, 0.0)
-    down -= np.maximum(q - zones.high_edge, 0.0)
+    if zones.ordered:
+        # (low − q)₊ − (q − high)₊ = clamp(q, low, high) − q, the same float operations on
+        # the side that is active, in three calls instead of five
+        down = np.maximum(q, zones.low_edge)
+        np.minimum(down, zones.high_edge, out=down)
+        down -= q
+    else:  # zones wider than half the range between the bands: both sides may push
+        down = np.maximum(zones.low_edge - q, 0.0)
+        down -= np.maximum(q - zones.high_edge, 0.0)
     if scale is None:
         return down / zones.width
     return down * scale

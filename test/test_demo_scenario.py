@@ -10,7 +10,9 @@ from singular_filter.core.errors import ConfigError
 from singular_filter.core.kinematics import ArmKinematics
 from singular_filter.core.models import HOME_POSES
 from singular_filter.ros import filter_config
-from singular_filter.tools.demo_scenario import get_script, SCRIPTS, TwistSegment
+from singular_filter.tools.demo_scenario import (
+    get_script, joint_drift, model_params, script_kinematics, SCRIPTS, TwistSegment,
+)
 
 DT = 1.0 / 250.0
 
@@ -175,11 +177,60 @@ def test_every_script_names_a_known_model_and_joint():
     """
     Each script names a known model and joint.
 
-    Its robot_model is a built-in model (or empty) and its singular_joint one of its joints.
+    Its robot_model is a built-in model (or empty, or an example-robot-data URDF) and its
+    singular_joint one of its joints.
     """
     for script in SCRIPTS.values():
-        if not script.robot_model:
-            continue
+        if not script.robot_model or script.urdf:
+            continue  # the example-robot-data arms: test_panda_loops_*
         kin = ArmKinematics.from_builtin(script.robot_model)
         assert script.robot_model in HOME_POSES
         assert script.singular_joint in kin.joint_names
+
+
+def _panda_script(name):
+    script = get_script(name)
+    try:
+        return script, script_kinematics(script)
+    except ConfigError:
+        pytest.skip('example-robot-data (the Panda URDF) is not installed')
+
+
+def test_panda_loops_close_and_differ_only_in_the_posture_parameter():
+    """The loop script's twists add up to no displacement; the two variants are the same path."""
+    on, kin = _panda_script('panda_loops')
+    off = get_script('panda_loops_no_posture')
+    moved = sum(np.array(seg.linear) * seg.duration for seg in on.segments)
+    assert np.allclose(moved, 0.0, atol=1e-12)
+    assert on.loops == 4 and kin.n == 7 and len(on.start_pose) == 7
+    assert on.segments == off.segments and on.start_pose == off.start_pose
+    assert dict(on.filter_params) == {'posture': 'auto'}
+    assert dict(off.filter_params) == {'posture': 'off'}
+    assert model_params(on)['tip_frame'] == 'panda_link8'
+
+
+def test_panda_loops_show_the_drift_the_posture_objective_removes():
+    """
+    The node's cycle along both scripts (open loop, Euler): the posture holds, the other drifts.
+
+    The demo's drift line, fed the integrated joint positions, reports the same figure.
+    """
+    drifts = {}
+    for name in ('panda_loops', 'panda_loops_no_posture'):
+        script, kin = _panda_script(name)
+        values = {**model_params(script), **dict(script.filter_params)}
+        controller = TeleopController(kin, filter_config.build_config(values, kin))
+        q = np.array(script.start_pose)
+        times, qs = [0.0], [q.copy()]
+        t = 0.0
+        while (seg := script.twist_at(t)) is not None:
+            q = q + controller.update(q, np.r_[seg.linear, seg.angular], 'base', DT).qdot * DT
+            t += DT
+            times.append(t)
+            qs.append(q.copy())
+        drifts[name] = np.linalg.norm(qs[-1] - qs[0])
+        line = joint_drift(script, times, qs, 0.0)
+        assert f'{drifts[name]:.4f} rad' in line
+    assert drifts['panda_loops_no_posture'] > 0.05  # four loops of about 0.05 rad each
+    assert drifts['panda_loops'] < 0.1 * drifts['panda_loops_no_posture']
+    assert joint_drift(get_script('wrist_singularity'), [0.0], [np.zeros(6)], 0.0) is None

@@ -45,7 +45,6 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from singular_filter.core.errors import SingularFilterError
-from singular_filter.core.kinematics import ArmKinematics
 from singular_filter.core.solver import FORMULATIONS
 from singular_filter.ros import dds_profile
 from singular_filter.tools.demo_report import (
@@ -55,7 +54,9 @@ from singular_filter.tools.demo_report import (
     status_line,
     summarize,
 )
-from singular_filter.tools.demo_scenario import DEFAULT_SCRIPT, get_script, SCRIPTS
+from singular_filter.tools.demo_scenario import (
+    DEFAULT_SCRIPT, get_script, joint_drift, model_params, script_kinematics, SCRIPTS,
+)
 from std_msgs.msg import Float64MultiArray
 
 _PACKAGE_PARENT = str(Path(__file__).resolve().parents[1])
@@ -305,7 +306,7 @@ class _StopRequest:
 def run(args: argparse.Namespace) -> int:
     """Run the demo described by ``args`` (see :func:`parse_args`); return the exit status."""
     script = get_script(args.script)
-    kin = ArmKinematics.from_builtin(script.robot_model)
+    kin = script_kinematics(script)
     domain_id = args.domain_id if args.domain_id is not None else random.randint(1, 101)
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     # for this process's participant and, through the environment, the children's
@@ -314,7 +315,8 @@ def run(args: argparse.Namespace) -> int:
     output = Path(args.output)
     log_dir = output.parent / 'demo_logs'
     log_dir.mkdir(parents=True, exist_ok=True)
-    filter_params = {'robot_model': script.robot_model, 'formulation': args.formulation}
+    filter_params = {**model_params(script), **dict(script.filter_params),
+                     'formulation': args.formulation}
     if kin.n < 6:
         filter_params['task_axes'] = 'vx,vy'
     for item in args.filter_param:
@@ -352,7 +354,7 @@ def run(args: argparse.Namespace) -> int:
                 'joint_simulator',
                 'singular_filter.ros.simulator_node',
                 {
-                    'robot_model': script.robot_model,
+                    **model_params(script),
                     # the script's own start, not the central home pose
                     **start_positions(script),
                 },
@@ -451,6 +453,9 @@ def run(args: argparse.Namespace) -> int:
     if interrupted:
         print('interrupted: summary of what was recorded')
     print(format_summary(summary), flush=True)
+    drift = joint_drift(script, rec.joint_t, rec.positions, start)
+    if drift:
+        print(drift, flush=True)
     if args.summary_json is not None:
         args.summary_json.parent.mkdir(parents=True, exist_ok=True)
         args.summary_json.write_text(json.dumps(summary.as_dict(), indent=2, default=float))

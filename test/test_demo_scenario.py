@@ -11,7 +11,7 @@ from singular_filter.core.kinematics import ArmKinematics
 from singular_filter.core.models import HOME_POSES
 from singular_filter.ros import filter_config
 from singular_filter.tools.demo_scenario import (
-    get_script, joint_drift, model_params, script_kinematics, SCRIPTS, TwistSegment,
+    filter_values, get_script, joint_drift, model_params, script_kinematics, SCRIPTS, TwistSegment,
 )
 
 DT = 1.0 / 250.0
@@ -204,8 +204,8 @@ def test_panda_loops_close_and_differ_only_in_the_posture_parameter():
     assert np.allclose(moved, 0.0, atol=1e-12)
     assert on.loops == 4 and kin.n == 7 and len(on.start_pose) == 7
     assert on.segments == off.segments and on.start_pose == off.start_pose
-    assert dict(on.filter_params) == {'posture': 'auto'}
-    assert dict(off.filter_params) == {'posture': 'off'}
+    assert filter_values(on) == {'posture': 'auto'}
+    assert filter_values(off) == {'posture': 'off'}  # a string, as the node's -p reads it
     assert model_params(on)['tip_frame'] == 'panda_link8'
 
 
@@ -218,7 +218,7 @@ def test_panda_loops_show_the_drift_the_posture_objective_removes():
     drifts = {}
     for name in ('panda_loops', 'panda_loops_no_posture'):
         script, kin = _panda_script(name)
-        values = {**model_params(script), **dict(script.filter_params)}
+        values = {**model_params(script), **filter_values(script)}
         controller = TeleopController(kin, filter_config.build_config(values, kin))
         q = np.array(script.start_pose)
         times, qs = [0.0], [q.copy()]
@@ -231,6 +231,8 @@ def test_panda_loops_show_the_drift_the_posture_objective_removes():
         drifts[name] = np.linalg.norm(qs[-1] - qs[0])
         line = joint_drift(script, times, qs, 0.0)
         assert f'{drifts[name]:.4f} rad' in line
+        # the same recording played four times faster (the demo's --speedup)
+        assert joint_drift(script, np.array(times) / 4 + 2.0, qs, 2.0, 4.0) == line
     assert drifts['panda_loops_no_posture'] > 0.05  # four loops of about 0.05 rad each
     assert drifts['panda_loops'] < 0.1 * drifts['panda_loops_no_posture']
     assert joint_drift(get_script('wrist_singularity'), [0.0], [np.zeros(6)], 0.0) is None

@@ -453,7 +453,7 @@ def run(args: argparse.Namespace) -> int:
     if interrupted:
         print('interrupted: summary of what was recorded')
     print(format_summary(summary), flush=True)
-    drift = joint_drift(script, rec.joint_t, rec.positions, start)
+    drift = joint_drift(script, rec.joint_t, rec.positions, start, args.speedup)
     if drift:
         print(drift, flush=True)
     if args.summary_json is not None:

@@ -45,6 +45,7 @@ from typing import NamedTuple
 import numpy as np
 from singular_filter.core.errors import ConfigError
 from singular_filter.core.kinematics import ArmKinematics
+import yaml
 
 _DEG = math.pi / 180.0
 
@@ -70,7 +71,9 @@ class TeleopScript(NamedTuple):
     [rad]: the simulator's initial positions (empty: the model's home pose). ``urdf``: for an
     arm that is not built in, its URDF below example-robot-data's robots folder (then
     ``robot_model`` is only its name), with ``base_frame`` and ``tip_frame``.
-    ``filter_params``: (name, value) pairs the demo gives the filter node. ``loops``: how
+    ``filter_params``: (name, value) pairs the demo gives the filter node, each value as
+    ``-p name:=value`` reads it (YAML: ``'off'`` quoted, or it is the boolean false;
+    :func:`filter_values` parses them). ``loops``: how
     many times a loop script goes round (the demo then reports the joint drift; 0: none).
     """
 
@@ -125,7 +128,7 @@ def _panda_loops(name: str, posture: str) -> TeleopScript:
         urdf='panda_description/urdf/panda.urdf',
         base_frame='panda_link0',
         tip_frame='panda_link8',  # MoveIt Servo's ee_frame_name for the Panda
-        filter_params=(('posture', posture),),
+        filter_params=(('posture', f"'{posture}'"),),
         loops=_LOOPS,
     )
 
@@ -221,21 +224,29 @@ def script_kinematics(script: TeleopScript) -> ArmKinematics:
                               tip_frame=params['tip_frame'])
 
 
-def joint_drift(script: TeleopScript, times, positions, start: float | None) -> str | None:
+def filter_values(script: TeleopScript) -> dict:
+    """Return the script's filter parameters as the node reads them (YAML values parsed)."""
+    return {k: yaml.safe_load(v) for k, v in script.filter_params}
+
+
+def joint_drift(
+    script: TeleopScript, times, positions, start: float | None, time_scale: float = 1.0
+) -> str | None:
     """
     Return the demo's line on a loop script's joint drift, or None for other scripts.
 
     ``times`` [s] and ``positions`` (samples, n) [rad]: the recorded joint states; ``start``
-    [s]: when the script's first twist was recorded (None: at 0). ‖q_end − q_start‖ between
-    the last sample before the first loop starts and the last one recorded.
+    [s]: when the script's first twist was recorded (None: at 0); ``time_scale``: the demo's
+    speed-up (the script played that many times faster). ‖q_end − q_start‖ between the last
+    sample before the first loop starts and the last one recorded.
     """
     if not script.loops or not len(positions):
         return None
     q = np.asarray(positions, dtype=float)
     t = np.asarray(times, dtype=float) - (start or 0.0)
-    before = np.flatnonzero(t <= script.segments[0].duration)
+    before = np.flatnonzero(t <= script.segments[0].duration / time_scale)
     start = q[before[-1]] if len(before) else q[0]
     drift = float(np.linalg.norm(q[-1] - start))
     largest = float(np.max(np.abs(q[-1] - start)))
     return (f'joint drift over the loops: {drift:.4f} rad (largest joint {largest:.4f} rad), '
-            f'posture objective {dict(script.filter_params).get("posture", "auto")}')
+            f'posture objective {filter_values(script).get("posture", "auto")}')

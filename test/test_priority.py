@@ -9,7 +9,7 @@ from singular_filter.core.errors import ConfigError
 from singular_filter.core.kinematics import ArmKinematics
 from singular_filter.core.limits import joint_box
 from singular_filter.core.priority import largest_share, priority_rows, PrioritySolve
-from singular_filter.core.solver import Solver, SolverConfig
+from singular_filter.core.solver import FORMULATIONS, Solver, SolverConfig
 from singular_filter.core.task_space import TaskSpace
 
 PUMA = ArmKinematics.from_builtin('puma560')
@@ -86,15 +86,21 @@ def test_orientation_first_tracks_the_orientation_rows_the_same_way():
 
 
 @pytest.mark.parametrize('priority', ['position', 'orientation'])
-def test_every_cycle_keeps_the_bound_and_the_box(priority):
-    """Random commands into the limits and singularities: bound, box and blocking hold."""
-    config = _config(priority, velocity_limits=(1.0,) * 6, position_margin=0.05)
+@pytest.mark.parametrize('task,posture', [(SIX, False), (TaskSpace.parse('vx,vy,vz,wz'), True)])
+def test_every_cycle_keeps_the_bound_and_the_box(priority, task, posture):
+    """
+    Random commands into the limits and singularities: bound, box and blocking hold.
+
+    Also with the posture objective on a 4-axis task (2 spare joints), on top of the priority.
+    """
+    config = replace(_config(priority, velocity_limits=(1.0,) * 6, position_margin=0.05),
+                     task=task, posture=posture)
     ctrl = TeleopController(PUMA, config)
     rng = np.random.default_rng(5)
     q = NEAR_LIMIT.copy()
     period = 0.01
     B = config.solver.qdot_max
-    blocked = 0
+    blocked = moved_posture = 0
     for k in range(900):
         if k % 20 == 0:
             twist = rng.normal(size=6) * rng.choice([0.05, 0.3, 1.0]) * np.r_[1, 1, 1, 3, 3, 3]
@@ -109,8 +115,10 @@ def test_every_cycle_keeps_the_bound_and_the_box(priority):
         assert np.all(out.qdot <= hi) and np.all(out.qdot >= lo)
         assert np.all(out.qdot[out.blocked] == 0.0)
         blocked += bool(out.blocked.any())
+        moved_posture += out.posture_speed > 0.0
         q = q + period * out.qdot
     assert blocked > 0  # the run reaches the position limits
+    assert moved_posture > 0 or not posture
 
 
 def test_the_second_task_gives_way_to_the_bound_first():
@@ -157,3 +165,17 @@ def test_the_node_parameter_reaches_the_core():
     assert config.task_priority == 'position'
     with pytest.raises(ConfigError, match='task_priority'):
         build_config({'robot_model': 'puma560', 'task_priority': 'sideways'}, PUMA)
+
+
+@pytest.mark.parametrize('formulation', FORMULATIONS)
+def test_every_formulation_gives_finite_speeds_in_the_box_with_a_priority(formulation):
+    """Position first through the wrist crossing with each formulation: finite, in the box."""
+    config = replace(_config('position', velocity_limits=(1.0,) * 6),
+                     solver=SolverConfig(formulation=formulation, qdot_max=75.0))
+    ctrl = TeleopController(PUMA, config)
+    for q, J, x, out in _crossing(ctrl, cycles=600):
+        assert np.isfinite(out.qdot).all()
+        assert np.all(np.abs(out.qdot) <= ctrl.velocity_limits)
+        if formulation != 'pseudoinverse':  # the baseline has no bound
+            bound = config.solver.joint_speed_bound * np.linalg.norm(x)
+            assert np.linalg.norm(out.qdot) <= bound * (1 + 1e-9)

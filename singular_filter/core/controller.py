@@ -9,6 +9,9 @@ The ROS-free teleoperation cycle: twist in, safe joint speeds out.
    origin's motion, so only their axes change);
 3. task selection ``x = S W [v; w]``, ``J_task = S W J6`` (:mod:`singular_filter.core.task_space`);
 4. one solver step (Maciejewski & Klein filtering, :mod:`singular_filter.core.solver`);
+4b. with a task priority (``task_priority``), the strict-priority solve of
+   :mod:`singular_filter.core.priority` gives the speeds instead; the step of 4 still gives
+   the status, σ_min and the reported damping (it is the arm's configuration);
 5. position guard: joints in the margin band that would move further into a limit are
    blocked and the task is solved once more without their Jacobian columns, so the other
    joints make up for them as well as they can (:func:`~singular_filter.core.limits.
@@ -203,7 +206,8 @@ class ControlOutput:
 
     qdot: joint speeds to send (n,) [rad/s or m/s], always finite and within the limits.
     step: the solver result whose speeds were used (the re-solve when joints were blocked);
-        None for :meth:`TeleopController.zero_output`.
+        None for :meth:`TeleopController.zero_output`. With a task priority the speeds are
+        the priority solve's, and ``step`` is the whole task's solve (its damping reported).
     velocity_scale: uniform factor in [0, 1] applied for the velocity limits (see VelocityScaling).
     blocked: (n,) bool, joints held at a position limit.
     status, message: the :class:`~singular_filter.core.status.Status` and a readable line

@@ -317,6 +317,11 @@ for form in FORMULATIONS:
     CONTROLLERS[('planar', form)] = TeleopController(
         PLANAR, ControllerConfig(solver=solver, task=TaskSpace(('vx', 'vy')))
     )
+    for first in ('position', 'orientation'):  # core.priority's two solvers and its fit
+        CONTROLLERS[(f'puma-{first}-first', form)] = TeleopController(
+            PUMA, ControllerConfig(solver=solver, velocity_limits=(1.0,) * 6,
+                                   task_priority=first)
+        )
 
 
 @st.composite

@@ -725,9 +725,9 @@ class TeleopController:
             again = blocked_checked(q_lim, qdot, lo, hi, margin, cont)
             blocked = blocked | again
             qdot[blocked] = 0.0
-            if split is not None:
-                split.primary[blocked] = 0.0
-                split.secondary[blocked] = 0.0
+            if split is not None:  # the box fit below starts from these: held joints 0 too
+                for part in split:
+                    part[blocked] = 0.0
         else:
             self._reduced_mask = None
         box_lo, box_hi = joint_box(self._limits, q_lim, lo, hi, margin, period, cont)

@@ -86,9 +86,12 @@ def fit_split(split: Split, lo, hi) -> VelocityScaling:
     """
     Fit θ̇ = primary + secondary into [lo, hi], the secondary giving way first.
 
-    The secondary is scaled by the largest factor that keeps the sum inside; should the
-    primary alone be outside, the secondary is dropped and the primary scaled uniformly
-    (direction kept; ``scale`` is that factor, 1 when only the secondary gave way).
+    The secondary is scaled by the largest factor that keeps the sum inside. Should the
+    primary alone be outside, one of the two is scaled uniformly (direction kept), whichever
+    keeps more of itself: the primary without the secondary, or the sum. The sum can be the
+    better one: the position guard judged the sum, so a joint that the primary alone would
+    drive further into its limit may be one the secondary holds back. ``scale`` is the
+    uniform factor, 1 when only the secondary gave way.
     """
     p = split.primary
     if inside(p, lo, hi):
@@ -96,7 +99,11 @@ def fit_split(split: Split, lo, hi) -> VelocityScaling:
         out = p + t * split.secondary
         return VelocityScaling(np.minimum(np.maximum(out, lo), hi), 1.0)
     s = uniform_scale(p, lo, hi)
-    return VelocityScaling(np.minimum(np.maximum(p * s, lo), hi), s)
+    s_sum = uniform_scale(split.qdot, lo, hi)
+    v = p
+    if s_sum > s:
+        s, v = s_sum, split.qdot
+    return VelocityScaling(np.minimum(np.maximum(v * s, lo), hi), s)
 
 
 class PrioritySolve:

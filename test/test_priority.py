@@ -179,3 +179,20 @@ def test_every_formulation_gives_finite_speeds_in_the_box_with_a_priority(formul
         if formulation != 'pseudoinverse':  # the baseline has no bound
             bound = config.solver.joint_speed_bound * np.linalg.norm(x)
             assert np.linalg.norm(out.qdot) <= bound * (1 + 1e-9)
+
+
+def test_a_live_change_of_priority_takes_effect_at_the_next_cycle():
+    """reconfigure to position first: the next cycle is a fresh position-first controller's."""
+    ctrl = TeleopController(PUMA, _config('none'))
+    q = DEMO_START.copy()
+    for _ in range(20):
+        q = q + 0.004 * ctrl.update(q, DEMO_TWIST, period=0.004).qdot
+    ctrl.reconfigure(_config('position'))
+    fresh = TeleopController(PUMA, _config('position'))
+    assert np.array_equal(ctrl.update(q, DEMO_TWIST, period=0.004).qdot,
+                          fresh.update(q, DEMO_TWIST, period=0.004).qdot)
+    ctrl.reconfigure(_config('none'))
+    plain = Solver(ctrl.config.solver)
+    J = SIX.select(PUMA.jacobian(q))
+    out = ctrl.update(q, DEMO_TWIST, period=0.004)
+    assert np.allclose(out.qdot, plain.step(J, out.task_command).qdot, rtol=1e-6, atol=1e-9)

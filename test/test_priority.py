@@ -182,7 +182,7 @@ def test_every_formulation_gives_finite_speeds_in_the_box_with_a_priority(formul
 
 
 def test_a_live_change_of_priority_takes_effect_at_the_next_cycle():
-    """reconfigure to position first: the next cycle is a fresh position-first controller's."""
+    """Reconfigured to position first, the next cycle is a fresh position-first controller's."""
     ctrl = TeleopController(PUMA, _config('none'))
     q = DEMO_START.copy()
     for _ in range(20):

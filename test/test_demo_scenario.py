@@ -11,7 +11,8 @@ from singular_filter.core.kinematics import ArmKinematics
 from singular_filter.core.models import HOME_POSES
 from singular_filter.ros import filter_config
 from singular_filter.tools.demo_scenario import (
-    filter_values, get_script, joint_drift, model_params, script_kinematics, SCRIPTS, TwistSegment,
+    filter_arguments, filter_values, get_script, joint_drift, model_params, script_kinematics,
+    SCRIPTS, TwistSegment,
 )
 
 DT = 1.0 / 250.0
@@ -205,7 +206,8 @@ def test_panda_loops_close_and_differ_only_in_the_posture_parameter():
     assert on.loops == 4 and kin.n == 7 and len(on.start_pose) == 7
     assert on.segments == off.segments and on.start_pose == off.start_pose
     assert filter_values(on) == {'posture': 'auto'}
-    assert filter_values(off) == {'posture': 'off'}  # a string, as the node's -p reads it
+    assert filter_values(off) == {'posture': 'off'}
+    assert filter_arguments(off) == {'posture': "'off'"}  # -p posture:=off is a bool
     assert model_params(on)['tip_frame'] == 'panda_link8'
 
 

@@ -55,7 +55,8 @@ from singular_filter.tools.demo_report import (
     summarize,
 )
 from singular_filter.tools.demo_scenario import (
-    DEFAULT_SCRIPT, get_script, joint_drift, model_params, script_kinematics, SCRIPTS,
+    DEFAULT_SCRIPT, filter_arguments, get_script, joint_drift, model_params,
+    script_kinematics, SCRIPTS,
 )
 from std_msgs.msg import Float64MultiArray
 
@@ -315,7 +316,7 @@ def run(args: argparse.Namespace) -> int:
     output = Path(args.output)
     log_dir = output.parent / 'demo_logs'
     log_dir.mkdir(parents=True, exist_ok=True)
-    filter_params = {**model_params(script), **dict(script.filter_params),
+    filter_params = {**model_params(script), **filter_arguments(script),
                      'formulation': args.formulation}
     if kin.n < 6:
         filter_params['task_axes'] = 'vx,vy'

@@ -45,7 +45,6 @@ from typing import NamedTuple
 import numpy as np
 from singular_filter.core.errors import ConfigError
 from singular_filter.core.kinematics import ArmKinematics
-import yaml
 
 _DEG = math.pi / 180.0
 
@@ -71,9 +70,8 @@ class TeleopScript(NamedTuple):
     [rad]: the simulator's initial positions (empty: the model's home pose). ``urdf``: for an
     arm that is not built in, its URDF below example-robot-data's robots folder (then
     ``robot_model`` is only its name), with ``base_frame`` and ``tip_frame``.
-    ``filter_params``: (name, value) pairs the demo gives the filter node, each value as
-    ``-p name:=value`` reads it (YAML: ``'off'`` quoted, or it is the boolean false;
-    :func:`filter_values` parses them). ``loops``: how
+    ``filter_params``: (name, string value) pairs the demo gives the filter node
+    (:func:`filter_arguments` quotes them for ``-p``). ``loops``: how
     many times a loop script goes round (the demo then reports the joint drift; 0: none).
     """
 
@@ -128,7 +126,7 @@ def _panda_loops(name: str, posture: str) -> TeleopScript:
         urdf='panda_description/urdf/panda.urdf',
         base_frame='panda_link0',
         tip_frame='panda_link8',  # MoveIt Servo's ee_frame_name for the Panda
-        filter_params=(('posture', f"'{posture}'"),),
+        filter_params=(('posture', posture),),
         loops=_LOOPS,
     )
 
@@ -225,8 +223,18 @@ def script_kinematics(script: TeleopScript) -> ArmKinematics:
 
 
 def filter_values(script: TeleopScript) -> dict:
-    """Return the script's filter parameters as the node reads them (YAML values parsed)."""
-    return {k: yaml.safe_load(v) for k, v in script.filter_params}
+    """Return the script's filter parameters, name -> value."""
+    return dict(script.filter_params)
+
+
+def filter_arguments(script: TeleopScript) -> dict:
+    """
+    Return the script's filter parameters as ``-p name:=value`` needs them.
+
+    The value is read as YAML: quoted, so that a string stays one (``off`` unquoted is the
+    boolean false, which the string parameter ``posture`` refuses).
+    """
+    return {k: "'" + v.replace("'", "''") + "'" for k, v in script.filter_params}
 
 
 def joint_drift(

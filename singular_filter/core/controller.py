@@ -160,16 +160,16 @@ class ControllerConfig:
             bad = [x for x in limits if not x > 0.0]
             if bad:
                 raise ConfigError(f'velocity_limits must all be > 0 (inf allowed), got {limits}')
+        if self.task_priority not in PRIORITIES:
+            raise ConfigError(
+                f'task_priority={self.task_priority!r} must be one of {", ".join(PRIORITIES)}'
+            )
         self._validate_posture(n)
         return self
 
     def _validate_posture(self, n: int) -> None:
         if self.posture not in (None, True, False):
             raise ConfigError(f'posture={self.posture!r} must be None (auto), True or False')
-        if self.task_priority not in PRIORITIES:
-            raise ConfigError(
-                f'task_priority={self.task_priority!r} must be one of {", ".join(PRIORITIES)}'
-            )
         if self.posture_uses_damped not in (True, False):
             raise ConfigError(f'posture_uses_damped={self.posture_uses_damped!r} must be a bool')
         for name in ('posture_gain', 'posture_limit_gain', 'posture_singularity_gain'):

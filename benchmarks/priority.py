@@ -14,7 +14,9 @@ derived bound the UR5 and Panda paths are hardly damped).
 
 Per cycle, in the scaled task norm of eq. 37: the position error ‖v − J_v q̇‖/‖x‖ and the
 orientation error L‖ω − J_ω q̇‖/‖x‖ (their squares add up to eq. 37's), mean and peak; the
-tip's distance from the path's end [mm]; the peak ‖q̇‖/(θ̇_max ‖x‖) (≤ 1: the bound).
+tip's distance from the path's end [mm]; the peak ‖q̇‖/(θ̇_max ‖x‖) (≤ 1: the bound); the
+median cost of ``TeleopController.update`` [µs] (the three priorities run one after the
+other, not interleaved: compare them within one run).
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from __future__ import annotations
 import argparse
 from dataclasses import replace
 import math
+import time
 
 from benchmarks import peer, robots
 import numpy as np
@@ -44,11 +47,14 @@ def run_path(name: str, rate: float = peer.RATE_HZ, bound: float = 0.0) -> list[
         ctrl = TeleopController(kin, config)
         length = config.task.characteristic_length
         q = peer._into_limits(kin, traj.q0)
-        pos, ori, ratio = [], [], 0.0
+        pos, ori, ratio, cost = [], [], 0.0, []
         for k in range(traj.intervals):
             R, p, J6 = kin.forward_and_jacobian(q)
             v, w = peer._twist(traj, k, R, p, kp, rate)
-            out = ctrl.update(q, np.concatenate([v, w]), 'base', 1.0 / rate, twist_checked=True)
+            twist = np.concatenate([v, w])
+            t0 = time.perf_counter_ns()
+            out = ctrl.update(q, twist, 'base', 1.0 / rate, twist_checked=True)
+            cost.append(time.perf_counter_ns() - t0)
             x_norm = float(np.linalg.norm(config.task.twist_to_task(v, w)))
             moved = J6 @ out.qdot
             pos.append(np.linalg.norm(v - moved[:3]) / x_norm)
@@ -61,7 +67,7 @@ def run_path(name: str, rate: float = peer.RATE_HZ, bound: float = 0.0) -> list[
             'pos_mean': float(np.mean(pos)), 'pos_peak': float(np.max(pos)),
             'ori_mean': float(np.mean(ori)), 'ori_peak': float(np.max(ori)),
             'final_mm': 1e3 * float(np.linalg.norm(tip - traj.positions[-1])),
-            'bound_ratio': ratio,
+            'bound_ratio': ratio, 'cost_us': float(np.median(cost)) / 1e3,
         })
     return rows
 
@@ -70,14 +76,16 @@ def table(rows: list[dict]) -> str:
     """Markdown table of the rows (errors in % of ‖x‖)."""
     out = [
         '| path | θ̇_max [rad/m] | task_priority | position error mean / peak '
-        '| orientation error mean / peak | tip from the end | peak ‖q̇‖/(θ̇_max‖x‖) |',
-        '|---|---|---|---|---|---|---|',
+        '| orientation error mean / peak | tip from the end | peak ‖q̇‖/(θ̇_max‖x‖) '
+        '| cycle [µs] |',
+        '|---|---|---|---|---|---|---|---|',
     ]
     for r in rows:
         out.append(
             f"| {r['path']} | {r['bound']:.3g} | {r['priority']} | {100 * r['pos_mean']:.2f} % / "
             f"{100 * r['pos_peak']:.2f} % | {100 * r['ori_mean']:.2f} % / "
-            f"{100 * r['ori_peak']:.1f} % | {r['final_mm']:.2f} mm | {r['bound_ratio']:.4f} |"
+            f"{100 * r['ori_peak']:.1f} % | {r['final_mm']:.2f} mm | {r['bound_ratio']:.4f} | "
+            f"{r['cost_us']:.0f} |"
         )
     return '\n'.join(out)
 

@@ -598,7 +598,8 @@ class TeleopController:
     ) -> ControlOutput:
         kin = self._kin
         # J and x follow from the checked q and twist: the solver checks nothing again
-        main = self._solver.step_trusted(J, x, math.sqrt(x.dot(x)))
+        x_norm = math.sqrt(x.dot(x))
+        main = self._solver.step_trusted(J, x, x_norm)
         step = main
         qdot = main.qdot
         # ‖θ̇‖ is finite exactly when every entry is, barring an overflow of the square sum
@@ -632,7 +633,7 @@ class TeleopController:
         qdot = scaling.qdot
         posture_speed = 0.0
         if self._posture is not None:
-            qdot, posture_speed = self._add_posture(q, q_lim, J6, J, x, qdot, main, step,
+            qdot, posture_speed = self._add_posture(q, q_lim, J6, J, x_norm, qdot, main, step,
                                                     blocked, period)
         if step is main and untouched and split is None and (
             posture_speed == 0.0 or (main.lam == 0.0 and not np.count_nonzero(main.alphas))
@@ -675,7 +676,7 @@ class TeleopController:
             posture_speed=posture_speed,
         )
 
-    def _add_posture(self, q, q_lim, J6, J, x, qdot, main, step, blocked, period):
+    def _add_posture(self, q, q_lim, J6, J, x_norm, qdot, main, step, blocked, period):
         """
         Return the task's speeds plus the posture term (core.posture), and the term's speed.
 
@@ -693,7 +694,7 @@ class TeleopController:
                 solver, J_used = self._solver, J
             else:
                 solver, J_used = self._reduced, self._reduced_J
-        bound = self._config.solver.qdot_max * math.sqrt(x.dot(x))
+        bound = self._config.solver.qdot_max * x_norm
         term = self._posture.apply(
             q, J6, J, self._solver.subspace, main.sigma_hat, qdot, J_used, solver, step,
             box, held, bound, self._solver,

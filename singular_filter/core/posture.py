@@ -135,7 +135,8 @@ def limit_push(q: np.ndarray, zones: LimitZones, scale=None) -> np.ndarray:
         down -= np.maximum(q - zones.high_edge, 0.0)
     if scale is None:
         return down / zones.width
-    return down * scale
+    down *= scale
+    return down
 
 
 def sigma_gradient(J6: np.ndarray, u6: np.ndarray, v: np.ndarray, chain: np.ndarray) -> np.ndarray:

@@ -9,6 +9,9 @@ The ROS-free teleoperation cycle: twist in, safe joint speeds out.
    origin's motion, so only their axes change);
 3. task selection ``x = S W [v; w]``, ``J_task = S W J6`` (:mod:`singular_filter.core.task_space`);
 4. one solver step (Maciejewski & Klein filtering, :mod:`singular_filter.core.solver`);
+4b. with a task priority (``task_priority``), the strict-priority solve of
+   :mod:`singular_filter.core.priority` gives the speeds instead; the step of 4 still gives
+   the status, σ_min and the reported damping (it is the arm's configuration);
 5. position guard: joints in the margin band that would move further into a limit are
    blocked and the task is solved once more without their Jacobian columns, so the other
    joints make up for them as well as they can (:func:`~singular_filter.core.limits.
@@ -54,6 +57,7 @@ from singular_filter.core.limits import (
     VelocityScaling,
 )
 from singular_filter.core.posture import PostureObjective
+from singular_filter.core.priority import fit_split, PRIORITIES, PrioritySolve
 from singular_filter.core.solver import Solver, SolverConfig, StepResult
 from singular_filter.core.status import classify, describe, Status
 from singular_filter.core.task_space import TaskSpace
@@ -98,6 +102,9 @@ class ControllerConfig:
         joint order), by the speed that can still brake to rest before the margin band with
         that deceleration after that lag (core.limits.braking_speed): the command stream's
         acceleration limits (core.command_shaper.StreamLimits.braking).
+    task_priority: "none" (default: one solve of the whole task), "position" or
+        "orientation": those task rows first, the rest in their null space, a strict priority
+        (core.priority). A task without rows of both kinds has nothing to order: "none".
     """
 
     solver: SolverConfig = field(default_factory=SolverConfig)
@@ -120,6 +127,7 @@ class ControllerConfig:
     posture_uses_damped: bool = False
     braking_deceleration: tuple[float, ...] | None = None
     braking_lag: float = 0.0
+    task_priority: str = 'none'
 
     def posture_active(self, n: int) -> bool:
         """Return whether the secondary objective runs on an n-joint arm."""
@@ -166,6 +174,10 @@ class ControllerConfig:
                                   f'{list(self.braking_deceleration)}')
             if not (math.isfinite(self.braking_lag) and self.braking_lag >= 0.0):
                 raise ConfigError(f'braking_lag={self.braking_lag!r} must be finite and >= 0 s')
+        if self.task_priority not in PRIORITIES:
+            raise ConfigError(
+                f'task_priority={self.task_priority!r} must be one of {", ".join(PRIORITIES)}'
+            )
         self._validate_posture(n)
         return self
 
@@ -208,7 +220,8 @@ class ControlOutput:
 
     qdot: joint speeds to send (n,) [rad/s or m/s], always finite and within the limits.
     step: the solver result whose speeds were used (the re-solve when joints were blocked);
-        None for :meth:`TeleopController.zero_output`.
+        None for :meth:`TeleopController.zero_output`. With a task priority the speeds are
+        the priority solve's, and ``step`` is the whole task's solve (its damping reported).
     velocity_scale: uniform factor in [0, 1] applied for the velocity limits (see VelocityScaling).
     blocked: (n,) bool, joints held at a position limit.
     status, message: the :class:`~singular_filter.core.status.Status` and a readable line
@@ -227,7 +240,8 @@ class ControlOutput:
         that the joint limits took out (core.limit_fit: the singular part gives way before
         uniform scaling); 0 when the limits did not reach into the singular part.
     blocked_names, detail: the blocked joints' names and any extra text, for the message.
-    posture_speed: ‖q̇ₙ‖ [rad/s] of the posture term in ``qdot`` (core.posture), 0 when off.
+    posture_speed: ‖q̇ₙ‖ [rad/s] of the posture term in ``qdot`` (core.posture), 0 when off;
+        :attr:`posture_share` is its share of the joint speed sent.
     """
 
     qdot: np.ndarray
@@ -242,6 +256,18 @@ class ControlOutput:
     sigma_min: float = math.nan
     limit_damping: float = 0.0
     posture_speed: float = 0.0
+
+    @property
+    def posture_share(self) -> float:
+        """
+        Return ‖q̇ₙ‖/‖q̇‖ [1], the posture term's share of the joint speed sent (0 at rest).
+
+        Computed when read (the node reads it once per /diagnostics period). The term lies
+        in the task's null space, nearly orthogonal to the task's speeds, so the share is
+        at most 1 up to the damped projector's leak.
+        """
+        norm = math.sqrt(float(self.qdot.dot(self.qdot)))
+        return self.posture_speed / norm if norm > 0.0 else 0.0
 
     @property
     def message(self) -> str:
@@ -341,6 +367,7 @@ class TeleopController:
         self._upper = np.array(kinematics.upper, dtype=float)
         self._continuous = np.array(kinematics.continuous, dtype=bool)
         self._posture: PostureObjective | None = None
+        self._priority: PrioritySolve | None = None
         self._set_constants(config, self._limits)
         # speeds sent recently, for the joint travel still in flight when q arrives late:
         # running sums of the commands sent, so that the last n of them sum in O(1)
@@ -429,6 +456,14 @@ class TeleopController:
             self._posture = PostureObjective(kin, settings, self._rows, self._row_scale)
             if old is not None and config.posture_nominal is None:
                 self._posture.nominal = old.nominal  # a live retune keeps the captured posture
+        self._priority = self._reduced_priority = None
+        if config.task_priority != 'none':
+            split = PrioritySolve(config.solver, self._rows, config.task_priority)
+            if split.splits:
+                self._priority = split
+                self._reduced_priority = PrioritySolve(
+                    config.solver, self._rows, config.task_priority
+                )
 
     @staticmethod
     def _posture_settings(config: ControllerConfig, limits: np.ndarray) -> dict:
@@ -483,6 +518,8 @@ class TeleopController:
         self._prev_status = None
         if self._posture is not None:
             self._posture.forget()
+        if self._priority is not None:
+            self._priority.reset()
 
     # ------------------------------------------------------------------ the cycle
     def zero_output(
@@ -526,8 +563,29 @@ class TeleopController:
         NON_FINITE_OUTPUT. ``twist_checked=True`` skips the twist's magnitude check: the
         caller has checked it with :func:`~singular_filter.core.validation.check_twist`
         against this configuration's thresholds (the node does so on arrival, and again for
-        the stored twist when the thresholds change).
+        the stored twist when the thresholds change). A refused input is a stop: the caller
+        holds still, so the posture objective captures a new nominal posture when motion
+        resumes (:meth:`hold`).
         """
+        try:
+            return self._update(q, twist6, frame, period, age, twist_checked)
+        except (InputError, ShapeError, ConfigError):
+            self.hold()
+            raise
+
+    def hold(self) -> None:
+        """
+        Take note that zeros are sent without a cycle (stale or refused input): a stop.
+
+        The next commanded cycle captures the nominal posture again, as after a zero command
+        (which the cycle itself notices); the solver estimates are kept (the arm has not
+        moved; :meth:`reset` is for when it may have).
+        """
+        if self._posture is not None:
+            self._posture.forget()
+
+    def _update(self, q, twist6, frame, period, age, twist_checked) -> ControlOutput:
+        """Run :meth:`update`'s cycle; its exceptions are the caller's (see there)."""
         cfg = self._config
         try:
             twist = np.asarray(twist6, dtype=float)
@@ -570,6 +628,8 @@ class TeleopController:
         self._reduced_mask = None
         if self._posture is not None:
             self._posture.forget()  # zeros were sent: motion starts again from here
+        if self._priority is not None:
+            self._priority.reset()
         return self.zero_output(Status.NON_FINITE_OUTPUT, detail)
 
     def _in_flight(self, period: float, age: float) -> np.ndarray | None:
@@ -584,12 +644,19 @@ class TeleopController:
     ) -> ControlOutput:
         kin = self._kin
         # J and x follow from the checked q and twist: the solver checks nothing again
-        main = self._solver.step_trusted(J, x, math.sqrt(x.dot(x)))
+        x_norm = math.sqrt(x.dot(x))
+        main = self._solver.step_trusted(J, x, x_norm)
         step = main
         qdot = main.qdot
         # ‖θ̇‖ is finite exactly when every entry is, barring an overflow of the square sum
         if not math.isfinite(main.qdot_norm) and not np.isfinite(qdot).all():
             return self._failed('solver returned non-finite speeds')
+        split = None
+        if self._priority is not None:
+            split = self._priority.solve(J, x)
+            qdot = split.qdot
+            if not np.isfinite(qdot).all():
+                return self._failed('priority solve returned non-finite speeds')
         q_lim = q if in_flight is None else q + in_flight  # where the joints are when it acts
         if self._headroom.clear(q_lim, period):
             # no joint can block or be capped (limits.Headroom): velocity scaling only
@@ -598,20 +665,28 @@ class TeleopController:
             untouched, removed = bool((np.abs(qdot) <= self._limits).all()), 0.0
             if untouched:
                 scaling = VelocityScaling(qdot.copy(), 1.0)  # s = 1 exactly: nothing to scale
+            elif split is not None:
+                scaling = fit_split(split, -self._limits, self._limits)
             else:
                 lim = self._limits
                 scaling, removed = self._fit(self._solver, main, qdot, J, x, -lim, lim)
         else:
-            blocked, step, scaling, untouched, removed = self._limit(q_lim, J, x, main, period)
+            blocked, step, scaling, untouched, removed = self._limit(
+                q_lim, J, x, main, period, split
+            )
             if scaling is None:
                 return self._failed('re-solve returned non-finite speeds')
         qdot = scaling.qdot
         posture_speed = 0.0
         if self._posture is not None:
-            qdot, posture_speed = self._add_posture(q, q_lim, J6, J, x, qdot, main, step,
+            qdot, posture_speed = self._add_posture(q, q_lim, J6, J, x_norm, qdot, main, step,
                                                     blocked, period)
-        if step is main and untouched and posture_speed == 0.0:
-            error = main.tracking_error  # the solver's own answer
+        if step is main and untouched and split is None and (
+            posture_speed == 0.0 or (main.lam == 0.0 and not np.count_nonzero(main.alphas))
+        ):
+            # the solver's own answer; a posture term adds J q̇ₙ = D M⁻¹ J g, D = λ²I + Σ αᵢ²ûᵢûᵢᵀ
+            # (core.posture), exactly 0 where nothing is damped: the error is the task's
+            error = main.tracking_error
         elif posture_speed > 0.0:
             error = _direction_error_dots(x, J, qdot, scaling.scale)
         else:
@@ -647,7 +722,7 @@ class TeleopController:
             posture_speed=posture_speed,
         )
 
-    def _add_posture(self, q, q_lim, J6, J, x, qdot, main, step, blocked, period):
+    def _add_posture(self, q, q_lim, J6, J, x_norm, qdot, main, step, blocked, period):
         """
         Return the task's speeds plus the posture term (core.posture), and the term's speed.
 
@@ -666,38 +741,49 @@ class TeleopController:
                 solver, J_used = self._solver, J
             else:
                 solver, J_used = self._reduced, self._reduced_J
-        bound = self._config.solver.qdot_max * math.sqrt(x.dot(x))
+        bound = self._config.solver.qdot_max * x_norm
         term = self._posture.apply(
             q, J6, J, self._solver.subspace, main.sigma_hat, qdot, J_used, solver, step,
-            box, held, bound,
+            box, held, bound, self._solver,
         )
         return term.qdot, term.speed
 
-    def _limit(self, q_lim, J, x, main: StepResult, period):
+    def _limit(self, q_lim, J, x, main: StepResult, period, split=None):
         """
         Block, re-solve, then fit the speeds into the box near the position limits.
+
+        ``split``: the priority solve of the cycle (core.priority), or None; with it the
+        re-solve is a priority solve too and its second task gives way first in the box.
 
         Returns (blocked mask, the step whose speeds are used, VelocityScaling or None when the
         re-solve gave non-finite speeds, whether the speeds are that step's own).
         """
         lo, hi, cont = self._lower, self._upper, self._continuous
         margin = self._config.position_margin
-        step, qdot = main, main.qdot
+        step, qdot = main, (main.qdot if split is None else split.qdot)
         blocked = blocked_checked(q_lim, qdot, lo, hi, margin, cont)
         if blocked.any():
             step, qdot = self._resolve_without(J, x, blocked)
+            if split is not None:
+                split = self._reduced_priority.solve(self._reduced_J, x)
+                qdot = split.qdot.copy()
             if not np.isfinite(qdot).all():
                 return blocked, step, None, False, 0.0
             # The re-solve may push another joint into its limit: stop that one outright.
             again = blocked_checked(q_lim, qdot, lo, hi, margin, cont)
             blocked = blocked | again
             qdot[blocked] = 0.0
+            if split is not None:  # the box fit below starts from these: held joints 0 too
+                for part in split:
+                    part[blocked] = 0.0
         else:
             self._reduced_mask = None
         box_lo, box_hi = joint_box(self._limits, q_lim, lo, hi, margin, period, cont,
                                    self._braking)
         if inside(qdot, box_lo, box_hi):
             return blocked, step, VelocityScaling(qdot, 1.0), True, 0.0
+        if split is not None:
+            return blocked, step, fit_split(split, box_lo, box_hi), False, 0.0
         solver, J_used = (self._solver, J) if step is main else (self._reduced, self._reduced_J)
         # a joint the re-solve pushed into its limit was zeroed above: its box holds it at 0
         scaling, removed = self._fit(solver, step, qdot, J_used, x, box_lo, box_hi)
@@ -736,6 +822,8 @@ class TeleopController:
         """Solve again with the blocked joints' columns of J zeroed (they get exactly 0)."""
         if self._reduced_mask is None or not np.array_equal(self._reduced_mask, blocked):
             self._reduced.reset()  # another reduced Jacobian: the old estimate is meaningless
+            if self._reduced_priority is not None:
+                self._reduced_priority.reset()
             self._reduced_mask = blocked.copy()
         J_red = J.copy()
         J_red[:, blocked] = 0.0

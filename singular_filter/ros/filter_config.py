@@ -266,6 +266,7 @@ def build_config(
         posture={'auto': None, 'on': True, 'off': False}[v['posture']],
         posture_gain=float(v['posture_gain']),
         posture_max_speed=float(v['posture_max_speed']) or None,
+        task_priority=v['task_priority'],
     )
     config.validate(n)
     return config

@@ -84,6 +84,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from singular_filter.core.clock_watch import ClockState, ClockWatch
 from singular_filter.core.command_stream import CommandStream
+from singular_filter.core.controller import ControlOutput
 from singular_filter.core.errors import ConfigError, InputError, SingularFilterError
 from singular_filter.core.limits import never_scaled_task_speed, tightened_velocity_limits
 from singular_filter.core.status import (
@@ -158,6 +159,12 @@ class Tick(NamedTuple):
     text: str | Callable[[], str]
     state: tuple[float, ...]  # FILTER_STATE_FIELDS without status
     stop: bool = False  # a stop: the command brakes to rest (or stops at once, see _shape)
+    core: ControlOutput | None = None  # the core's output, None where it did not run
+
+    @property
+    def posture_share(self) -> float:
+        """Return the posture term's share of the joint speed sent (NaN: no core cycle)."""
+        return math.nan if self.core is None else self.core.posture_share
 
     @property
     def message(self) -> str:
@@ -706,14 +713,10 @@ class FilterNode(Node):
         try:
             # the speeds act for one period, computed from a joint state `age` old
             # the twist was checked on arrival (and again if the thresholds changed since)
-            if override is None:
-                res = self.stream.update(self._joint.q, twist, frame, age, twist_checked=True)
-                out = res.control
-            else:  # a stop: the figures of the pose, while the command brakes
-                res = None
-                out = self.controller.update(
-                    self._joint.q, twist, frame, 1.0 / v['rate_hz'], age, twist_checked=True
-                )
+            # a stop with a joint state (no or a rejected command, a pause) is a zero twist:
+            # the stream ramps the command in force down along its line (core.command_stream)
+            res = self.stream.update(self._joint.q, twist, frame, age, twist_checked=True)
+            out = res.control
         except InputError as exc:
             # e.g. linear_speed_reject_threshold lowered below a twist accepted earlier: the
             # input is what is refused, not the computation
@@ -723,9 +726,10 @@ class FilterNode(Node):
         except Exception as exc:  # noqa: BLE001  last resort: never let a cycle kill the node
             self.counters.core_errors += 1
             self._warn('core', f'core failed, holding still: {type(exc).__name__}: {exc}')
+            self.controller.hold()
             status = Status.NON_FINITE_OUTPUT
             return _stop(status, describe(status, detail=str(exc)))
-        qdot = np.asarray(out.qdot if res is None else res.qdot, dtype=float)
+        qdot = np.asarray(res.qdot, dtype=float)
         if qdot.shape != zero.shape or not np.isfinite(qdot).all():
             # last line of defence: the velocity controller would drop it and hold the old value
             self.counters.core_errors += 1
@@ -746,10 +750,13 @@ class FilterNode(Node):
                 float(out.velocity_scale),
                 float(out.limit_damping),
             )
+        state += (res.speed_scale, res.acceleration_ratio)
         if override is None:
             status, text = self._stream_status(out, res)
-            return Tick(qdot, status, text, state + (res.speed_scale, res.acceleration_ratio))
-        return Tick(qdot, override, partial(describe, override, detail=detail), state, stop=True)
+            return Tick(qdot, status, text, state, core=out)
+        if qdot.any():
+            detail = f'{detail}, braking to rest' if detail else 'braking to rest'
+        return Tick(qdot, override, partial(describe, override, detail=detail), state, core=out)
 
     def _stream_status(self, out, res):
         """
@@ -808,6 +815,7 @@ class FilterNode(Node):
         if verdict.state is ClockState.JUMPED_BACK:
             self._cmd = None  # its age is unknown on the new time line: wait for a new one
         self._clock_bad = True
+        self.controller.hold()  # a stop: the next motion captures a new posture
         self._warn('clock', f'sending zeros: {verdict.reason}')
         status = Status.INPUT_REJECTED
         return _stop(status, describe(status, detail=verdict.reason))

@@ -1,0 +1,241 @@
+"""
+What the node sends for each command interface, built from the shaped joint velocity.
+
+The shaper hands over, every period ``dt``, the joint velocity v_k to command and its
+acceleration a_k = (v_k - v_(k-1)) / dt, both within the velocity, acceleration and jerk
+limits. This module turns them into positions (``position``: JointGroupPositionController)
+or trajectory points (``trajectory``: joint_trajectory_controller); ``velocity`` sends v_k as
+it is. Angles in rad, times in s.
+
+Positions: p_k = p_(k-1) + v_k dt, so that a driver sampling them at the node's rate sees
+(p_k - p_(k-1)) / dt = v_k: exactly the shaped velocity, acceleration and jerk. What p
+starts from and is kept near is ``position_source``:
+
+- ``command``: the last commanded position only (anchored once, at start or after
+  :meth:`PositionCommand.reset`, to the measured one). Smooth, but if the arm cannot follow
+  (blocked, held by a protective stop) the command runs away from it, and the arm's position
+  loop rushes to catch up when it is free again;
+- ``measured``: the measured position every cycle, p_k = q_k + v_k dt. Nothing runs away, but
+  the command then carries the measurement's noise (differentiated once for the driver's
+  velocity, three times for its jerk) and a lagging position loop only ever sees a step of
+  v dt ahead of where it is, so it moves at a fraction of the commanded speed;
+- ``bounded`` (default): ``command``, kept within ``position_tolerance`` of the measured
+  position per joint (clipped to it). While the arm follows (its lag below the tolerance)
+  this is ``command`` exactly; when it does not, the command waits at the tolerance, so the
+  arm never has more than the tolerance to catch up.
+
+``benchmarks/position_source.py`` measures the three on a first-order lagging position loop
+with measurement noise; README "Command interfaces" has the figures behind the default.
+
+Trajectory points: the shaped stream read as a curve whose acceleration is linear between
+the samples (a(t_k) = a_k; jerk (a_k - a_(k-1)) / dt, within the jerk limit), velocity
+V_k = v_k - a_k dt / 2 = (v_(k-1) + v_k) / 2 (within the velocity limits, a mean of two that
+are) and positions its exact integral (cubic between samples; ``position_source`` applies to
+them as above). Each message holds this curve's newest state (P_k, V_k, A_k) at
+time_from_start ``horizon`` (0: one period), then the braking tail of
+:mod:`.braking_tail`. A controller that splines on receipt from its current reference
+state to points[0] is, one period after the previous message, exactly at that message's
+points[0]; the quintic between two consecutive curve states is the curve's cubic itself.
+So its reference is the shaped curve, delayed by one period plus transport latency, within
+the limits; and if the stream stops, it follows the last tail to rest. A horizon longer than
+the receive interval makes the controller chase each point (smoother, later, and no longer
+exactly the shaped curve); measured in ``benchmarks/position_source.py``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+from singular_filter.core.braking_tail import braking_tail, Points
+from singular_filter.core.errors import ConfigError, InputError
+
+INTERFACES = ('velocity', 'position', 'trajectory')
+POSITION_SOURCES = ('command', 'measured', 'bounded')
+
+#: the tolerance of ``bounded`` [rad]: above the lag of a position loop at full speed
+#: (UR5: 3.2 rad/s x 10 ms = 0.032 rad), small enough that catching up is a small step
+DEFAULT_TOLERANCE = 0.05
+
+
+@dataclass(frozen=True)
+class OutputSettings:
+    """
+    How positions and trajectory points are made (module docstring).
+
+    ``position_source`` among :data:`POSITION_SOURCES`; ``position_tolerance`` [rad] > 0,
+    used by ``bounded``; ``horizon`` [s] >= 0, the time_from_start of a trajectory's first
+    point, 0 = one period. ConfigError on a bad value.
+    """
+
+    position_source: str = 'bounded'
+    position_tolerance: float = DEFAULT_TOLERANCE
+    horizon: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.position_source not in POSITION_SOURCES:
+            raise ConfigError(
+                f'position_source must be one of {", ".join(POSITION_SOURCES)}, got '
+                f'{self.position_source!r}'
+            )
+        if not (math.isfinite(self.position_tolerance) and self.position_tolerance > 0.0):
+            raise ConfigError(
+                f'position_tolerance must be a finite number > 0 [rad], got '
+                f'{self.position_tolerance!r}'
+            )
+        if not (math.isfinite(self.horizon) and self.horizon >= 0.0):
+            raise ConfigError(
+                f'horizon must be a finite number >= 0 [s] (0 = one period), got '
+                f'{self.horizon!r}'
+            )
+
+
+@dataclass(frozen=True)
+class OutputLimits:
+    """
+    The limits the trajectory tail brakes within, per joint.
+
+    ``acceleration`` (n,) finite > 0 [rad/s^2]; ``jerk`` (n,) > 0 [rad/s^3], inf or nan where
+    there is none (jerk limiting off). ConfigError otherwise.
+    """
+
+    acceleration: np.ndarray
+    jerk: np.ndarray
+
+    def __post_init__(self) -> None:
+        acc = np.array(self.acceleration, dtype=float)
+        jerk = np.array(self.jerk, dtype=float)
+        if acc.ndim != 1 or jerk.shape != acc.shape:
+            raise ConfigError(
+                f'acceleration and jerk limits must be two (n,) arrays, got shapes '
+                f'{acc.shape} and {jerk.shape}'
+            )
+        if not (np.isfinite(acc).all() and (acc > 0.0).all()):
+            raise ConfigError(f'acceleration limits must be finite and > 0, got {acc}')
+        if ((jerk <= 0.0) & ~np.isnan(jerk)).any():
+            raise ConfigError(f'jerk limits must be > 0 (inf or nan: none), got {jerk}')
+        object.__setattr__(self, 'acceleration', acc)
+        object.__setattr__(self, 'jerk', np.where(np.isnan(jerk), math.inf, jerk))
+
+    def jerk_in_force(self, dt: float) -> np.ndarray:
+        """
+        Return the jerk the tail uses: the limit, or where none, acceleration / ``dt``.
+
+        A controller's spline cannot follow a step of acceleration; without a limit the tail
+        reaches its acceleration in one period, as fast as the stream itself could.
+        """
+        return np.where(np.isfinite(self.jerk), self.jerk, self.acceleration / dt)
+
+
+def _checked(name: str, x, n: int) -> np.ndarray:
+    arr = np.asarray(x, dtype=float)
+    if arr.shape != (n,) or not np.isfinite(arr).all():
+        raise InputError(f'{name} must be {n} finite numbers, got {arr!r}')
+    return arr
+
+
+class _Source:
+    """What both position-making commands share: the settings and the ``bounded`` clip."""
+
+    def __init__(self, settings: OutputSettings, n: int) -> None:
+        self.settings = settings
+        self.n = n
+        #: cycles in which ``bounded`` moved the command to within the tolerance
+        self.bounded_cycles = 0
+
+    def within_tolerance(self, p: np.ndarray, q_meas: np.ndarray) -> np.ndarray:
+        """Return ``p`` clipped to within ``position_tolerance`` of ``q_meas``, counted."""
+        tol = self.settings.position_tolerance
+        clipped = np.clip(p, q_meas - tol, q_meas + tol)
+        if (clipped != p).any():
+            self.bounded_cycles += 1
+        return clipped
+
+
+class PositionCommand(_Source):
+    """Positions for a JointGroupPositionController, one per cycle (module docstring)."""
+
+    def __init__(self, settings: OutputSettings, n: int) -> None:
+        super().__init__(settings, n)
+        self.positions: np.ndarray | None = None  # the last command sent
+
+    def reset(self) -> None:
+        """Forget the last command: the next one starts from the measured positions."""
+        self.positions = None
+
+    def update(self, v, q_meas, dt: float) -> np.ndarray:
+        """Return the positions to command for velocity ``v`` over ``dt`` [s]."""
+        v = _checked('velocity', v, self.n)
+        q_meas = _checked('measured positions', q_meas, self.n)
+        source = self.settings.position_source
+        from_measured = self.positions is None or source == 'measured'
+        p = (q_meas if from_measured else self.positions) + v * dt
+        if source == 'bounded':
+            p = self.within_tolerance(p, q_meas)
+        self.positions = p
+        return p
+
+    def rest(self) -> np.ndarray | None:
+        """Return the command that holds the arm where it was last sent (None: none sent)."""
+        return self.positions
+
+
+class TrajectoryCommand(_Source):
+    """Trajectory points for a joint_trajectory_controller (module docstring)."""
+
+    def __init__(self, settings: OutputSettings, n: int) -> None:
+        super().__init__(settings, n)
+        self.knot: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # (P, V, A)
+        self._stopped = True  # the last velocity given was zero
+
+    def reset(self) -> None:
+        """Forget the curve: the next message starts at rest at the measured positions."""
+        self.knot = None
+        self._stopped = True
+
+    def update(self, v, a, q_meas, dt: float, limits: OutputLimits) -> Points:
+        """Return the points of one message (times are time_from_start [s])."""
+        v = _checked('velocity', v, self.n)
+        a = _checked('acceleration', a, self.n)
+        q_meas = _checked('measured positions', q_meas, self.n)
+        if self.knot is None:  # the stream starts from rest where the arm is
+            self.knot = (q_meas, np.zeros(self.n), np.zeros(self.n))
+        p0, v0, a0 = self.knot
+        velocity = v - a * (dt / 2.0)
+        # exact integral of the quadratic velocity between the two samples
+        p = p0 + (v0 + velocity) * (dt / 2.0) - (a - a0) * (dt * dt / 12.0)
+        source = self.settings.position_source
+        if source == 'measured':
+            p = q_meas
+        elif source == 'bounded':
+            p = self.within_tolerance(p, q_meas)
+        self.knot = (p, velocity, a)
+        self._stopped = not v.any()
+        return self._points(dt, limits)
+
+    def rest(self, dt: float, limits: OutputLimits) -> Points | None:
+        """
+        Return a message that leaves the arm at rest, or None when sending one would harm.
+
+        After a zero velocity the next curve state is rest (a = 0 - 0): that message. After
+        a moving one (a stop without a ramp) None: any new message would restart the
+        controller's spline, while the last one's tail already brakes within the limits.
+        """
+        if self.knot is None or not self._stopped:
+            return None
+        p0, v0, a0 = self.knot
+        p = p0 + v0 * (dt / 2.0) + a0 * (dt * dt / 12.0)
+        self.knot = (p, np.zeros(self.n), np.zeros(self.n))
+        return self._points(dt, limits)
+
+    def _points(self, dt: float, limits: OutputLimits) -> Points:
+        p, v, a = self.knot
+        tail = braking_tail(p, v, a, limits.acceleration, limits.jerk_in_force(dt))
+        horizon = self.settings.horizon or dt
+        return Points(
+            np.concatenate(([horizon], horizon + tail.times)),
+            np.vstack((p, tail.positions)),
+            np.vstack((v, tail.velocities)),
+            np.vstack((a, tail.accelerations)),
+        )

@@ -39,13 +39,14 @@ def streams(draw):
     return vmax, amax, jmax, dt, wishes
 
 
-def _run(stream, cut=None, horizon=0.0):
+def _run(stream, cut=None, horizon=0.0, lost=()):
     """
     Feed the shaped stream's messages to the controller stand-in; sample it at 1 kHz.
 
-    The stream stops after ``cut`` messages (all if None); sampling goes on until the last
-    message's tail has ended. Returns the velocity samples, the controller, the command
-    builder and the reference states at each receipt with the curve states sent before it.
+    The stream stops after ``cut`` messages (all if None), and the messages whose index is
+    in ``lost`` never arrive; sampling goes on until the last message's tail has ended.
+    Returns the velocity samples, the controller, and for each receipt the controller's
+    state then with the state the last message received meant for that time.
     """
     vmax, amax, jmax, dt, wishes = stream
     n = len(vmax)
@@ -55,22 +56,23 @@ def _run(stream, cut=None, horizon=0.0):
         velocities = velocities[:cut]
     limits = OutputLimits(amax, jmax)
     builder = TrajectoryCommand(OutputSettings(horizon=horizon), n)
-    q0 = np.linspace(-1.0, 1.0, n)
-    ctrl = QuinticController(q0)
+    ctrl = QuinticController(np.linspace(-1.0, 1.0, n))
     previous = np.zeros(n)
     samples, pairs = [], []
     per_message = round(dt / SAMPLE)
     t_index = 0
-    last = None
-    for v in velocities:
+    last = None  # (receipt time, points) of the last message received
+    for k, v in enumerate(velocities):
         t = t_index * SAMPLE
         q_ref = ctrl.state(t)[0]
-        sent_before = builder.knot
         points = builder.update(v, (v - previous) / dt, q_ref, dt, limits)
-        pairs.append((ctrl.state(t), sent_before))
-        ctrl.receive(t, *points)
-        last = (t, points)
         previous = v
+        if k not in lost:
+            if last is not None:  # where the last message meant the controller to be now
+                i = round((t - last[0]) / dt) - 1
+                pairs.append((ctrl.state(t), tuple(x[i] for x in last[1][1:])))
+            ctrl.receive(t, *points)
+            last = (t, points)
         for _ in range(per_message):
             samples.append(ctrl.state(t_index * SAMPLE)[1])
             t_index += 1
@@ -78,36 +80,54 @@ def _run(stream, cut=None, horizon=0.0):
     while t_index * SAMPLE <= end:
         samples.append(ctrl.state(t_index * SAMPLE)[1])
         t_index += 1
-    return np.array(samples), ctrl, builder, pairs
+    return np.array(samples), ctrl, pairs
 
 
-@settings(max_examples=60, deadline=None)
-@given(streams(), st.data())
-def test_controller_reference_holds_the_limits_tail_included(stream, data):
-    vmax, amax, jmax, dt, wishes = stream
-    cut = data.draw(st.integers(1, len(wishes)))
-    samples, ctrl, builder, _ = _run(stream, cut)
+def _assert_within_limits(samples, stream):
+    vmax, amax, jmax, dt, _ = stream
     # without a jerk limit the stream itself may swing its acceleration across the range
     jerk = np.where(np.isfinite(jmax), jmax, 2.0 * amax / dt)
     v, acc, j = driver_view(samples, SAMPLE)
     assert np.all(v <= vmax * SLACK), (v, vmax)
     assert np.all(acc <= amax * SLACK), (acc, amax)
     assert np.all(j <= jerk * SLACK), (j, jerk)
-    # the tail ends at rest: the last samples do not move
-    end_p, end_v, end_a = ctrl.state(1e9)
-    assert np.array_equal(end_v, np.zeros_like(end_v))
+
+
+def _assert_on_curve(pairs):
+    for (p, v, a), meant in pairs:
+        np.testing.assert_allclose(p, meant[0], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(v, meant[1], rtol=0, atol=1e-7)
+        np.testing.assert_allclose(a, meant[2], rtol=0, atol=1e-4)
+
+
+@settings(max_examples=40, deadline=None)
+@given(streams(), st.data())
+def test_controller_reference_holds_the_limits_tail_included(stream, data):
+    cut = data.draw(st.integers(1, len(stream[4])))
+    samples, ctrl, pairs = _run(stream, cut)
+    _assert_within_limits(samples, stream)
+    _assert_on_curve(pairs)  # one period after a message, at that message's points[0]
+    # the tail ends at rest: the controller holds, the last samples do not move
+    assert not ctrl.state(1e9)[1].any()
     np.testing.assert_allclose(samples[-3:], 0.0, atol=1e-12)
 
 
-@settings(max_examples=30, deadline=None)
-@given(streams())
-def test_controller_is_on_the_shaped_curve_at_each_receipt(stream):
-    """One period after a message, the controller is at that message's points[0]."""
-    _, _, _, pairs = _run(stream)
-    for (p, v, a), sent in pairs[1:]:
-        np.testing.assert_allclose(p, sent[0], rtol=0, atol=1e-9)
-        np.testing.assert_allclose(v, sent[1], rtol=0, atol=1e-7)
-        np.testing.assert_allclose(a, sent[2], rtol=0, atol=1e-4)
+@settings(max_examples=25, deadline=None)
+@given(streams(), st.integers(2, 4), st.data())
+def test_a_longer_horizon_rides_out_lost_messages_on_the_same_curve(stream, m, data):
+    """With m periods of horizon, up to m - 1 lost messages in a row change nothing."""
+    cycles = len(stream[4])
+    lost = set()
+    for k in range(1, cycles - 1):  # the last arrives: its tail, not an older one, ends it
+        run_length = next(i for i in range(m) if k - 1 - i not in lost)
+        if run_length < m - 1 and data.draw(st.booleans()):
+            lost.add(k)
+    dt = stream[3]
+    samples, ctrl, pairs = _run(stream, horizon=m * dt, lost=lost)
+    _assert_within_limits(samples, stream)
+    _assert_on_curve(pairs)
+    reference, _, _ = _run(stream, horizon=m * dt)
+    np.testing.assert_allclose(samples, reference, rtol=0, atol=1e-7)
 
 
 def test_curve_velocity_is_the_mean_of_consecutive_commands_and_positions_its_integral():

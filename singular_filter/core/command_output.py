@@ -31,19 +31,25 @@ Trajectory points: the shaped stream read as a curve whose acceleration is linea
 the samples (a(t_k) = a_k; jerk (a_k - a_(k-1)) / dt, within the jerk limit), velocity
 V_k = v_k - a_k dt / 2 = (v_(k-1) + v_k) / 2 (within the velocity limits, a mean of two that
 are) and positions its exact integral (cubic between samples; ``position_source`` applies to
-them as above). Each message holds this curve's newest state (P_k, V_k, A_k) at
-time_from_start ``horizon`` (0: one period), then the braking tail of
-:mod:`.braking_tail`. A controller that splines on receipt from its current reference
-state to points[0] is, one period after the previous message, exactly at that message's
-points[0]; the quintic between two consecutive curve states is the curve's cubic itself.
-So its reference is the shaped curve, delayed by one period plus transport latency, within
-the limits; and if the stream stops, it follows the last tail to rest. A horizon longer than
-the receive interval makes the controller chase each point (smoother, later, and no longer
-exactly the shaped curve); measured in ``benchmarks/position_source.py``.
+them as above). Each message holds this curve's m newest states S_(k-m+1) ... S_k at
+time_from_start dt, 2 dt, ..., m dt = ``horizon`` (m = horizon / dt rounded, at least 1;
+horizon 0: m = 1), then the braking tail of :mod:`.braking_tail` from S_k.
+
+Why so: a controller that splines on receipt from its current reference state to points[0]
+is, one period after the previous message, exactly at that message's points[0] = S_(k-m);
+and the quintic between two consecutive curve states is the curve's cubic itself. So its
+reference is the shaped curve, delayed by m periods plus transport latency, within the
+limits (the contract's "point at horizon" extrapolated with v h + a h^2 / 2 instead puts
+the controller off the curve at every receipt, by a jerk's worth, and its quintic then
+corrects within h: jerk above the limit). With m >= 2, up to m - 1 messages in a row may be
+lost or late without the reference leaving the curve (it runs on through the older
+message's states); if the stream stops, the reference runs to S_k and follows the tail to
+rest. What it costs: m periods of delay.
 """
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 import math
 
@@ -54,9 +60,10 @@ from singular_filter.core.errors import ConfigError, InputError
 INTERFACES = ('velocity', 'position', 'trajectory')
 POSITION_SOURCES = ('command', 'measured', 'bounded')
 
-#: the tolerance of ``bounded`` [rad]: above the lag of a position loop at full speed
-#: (UR5: 3.2 rad/s x 10 ms = 0.032 rad), small enough that catching up is a small step
-DEFAULT_TOLERANCE = 0.05
+#: the tolerance of ``bounded`` [rad]: above the lag of a position loop at full speed (a
+#: 30 ms time constant at a UR5's 3.2 rad/s), since within it ``bounded`` is ``command``;
+#: the arm's catch-up after being held is tolerance / time constant (benchmarks.position_source)
+DEFAULT_TOLERANCE = 0.1
 
 
 @dataclass(frozen=True)
@@ -65,8 +72,8 @@ class OutputSettings:
     How positions and trajectory points are made (module docstring).
 
     ``position_source`` among :data:`POSITION_SOURCES`; ``position_tolerance`` [rad] > 0,
-    used by ``bounded``; ``horizon`` [s] >= 0, the time_from_start of a trajectory's first
-    point, 0 = one period. ConfigError on a bad value.
+    used by ``bounded``; ``horizon`` [s] >= 0, the time_from_start of a trajectory's newest
+    curve state, a whole number of periods (0: one). ConfigError on a bad value.
     """
 
     position_source: str = 'bounded'
@@ -186,12 +193,18 @@ class TrajectoryCommand(_Source):
 
     def __init__(self, settings: OutputSettings, n: int) -> None:
         super().__init__(settings, n)
-        self.knot: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # (P, V, A)
+        #: the newest curve states (P, V, A), oldest first; empty before the first message
+        self.knots: deque[tuple[np.ndarray, np.ndarray, np.ndarray]] = deque()
         self._stopped = True  # the last velocity given was zero
+
+    @property
+    def knot(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """Return the newest curve state (P, V, A), None before the first message."""
+        return self.knots[-1] if self.knots else None
 
     def reset(self) -> None:
         """Forget the curve: the next message starts at rest at the measured positions."""
-        self.knot = None
+        self.knots.clear()
         self._stopped = True
 
     def update(self, v, a, q_meas, dt: float, limits: OutputLimits) -> Points:
@@ -199,9 +212,9 @@ class TrajectoryCommand(_Source):
         v = _checked('velocity', v, self.n)
         a = _checked('acceleration', a, self.n)
         q_meas = _checked('measured positions', q_meas, self.n)
-        if self.knot is None:  # the stream starts from rest where the arm is
-            self.knot = (q_meas, np.zeros(self.n), np.zeros(self.n))
-        p0, v0, a0 = self.knot
+        if not self.knots:  # the stream starts from rest where the arm is
+            self.knots.append((q_meas, np.zeros(self.n), np.zeros(self.n)))
+        p0, v0, a0 = self.knots[-1]
         velocity = v - a * (dt / 2.0)
         # exact integral of the quadratic velocity between the two samples
         p = p0 + (v0 + velocity) * (dt / 2.0) - (a - a0) * (dt * dt / 12.0)
@@ -210,9 +223,8 @@ class TrajectoryCommand(_Source):
             p = q_meas
         elif source == 'bounded':
             p = self.within_tolerance(p, q_meas)
-        self.knot = (p, velocity, a)
         self._stopped = not v.any()
-        return self._points(dt, limits)
+        return self._add((p, velocity, a), dt, limits)
 
     def rest(self, dt: float, limits: OutputLimits) -> Points | None:
         """
@@ -222,20 +234,26 @@ class TrajectoryCommand(_Source):
         a moving one (a stop without a ramp) None: any new message would restart the
         controller's spline, while the last one's tail already brakes within the limits.
         """
-        if self.knot is None or not self._stopped:
+        if not self.knots or not self._stopped:
             return None
-        p0, v0, a0 = self.knot
+        p0, v0, a0 = self.knots[-1]
         p = p0 + v0 * (dt / 2.0) + a0 * (dt * dt / 12.0)
-        self.knot = (p, np.zeros(self.n), np.zeros(self.n))
-        return self._points(dt, limits)
+        return self._add((p, np.zeros(self.n), np.zeros(self.n)), dt, limits)
 
-    def _points(self, dt: float, limits: OutputLimits) -> Points:
-        p, v, a = self.knot
+    def _add(self, knot, dt: float, limits: OutputLimits) -> Points:
+        """Keep ``knot`` as the newest of the m states, and return the message's points."""
+        m = max(1, round(self.settings.horizon / dt))
+        oldest = self.knots[0]
+        while len(self.knots) < m:  # the curve was at rest before it started
+            self.knots.appendleft((oldest[0], np.zeros(self.n), np.zeros(self.n)))
+        self.knots.append(knot)
+        while len(self.knots) > m:
+            self.knots.popleft()
+        p, v, a = knot
         tail = braking_tail(p, v, a, limits.acceleration, limits.jerk_in_force(dt))
-        horizon = self.settings.horizon or dt
         return Points(
-            np.concatenate(([horizon], horizon + tail.times)),
-            np.vstack((p, tail.positions)),
-            np.vstack((v, tail.velocities)),
-            np.vstack((a, tail.accelerations)),
+            np.concatenate((dt * np.arange(1, m + 1), m * dt + tail.times)),
+            np.vstack([k[0] for k in self.knots] + [tail.positions]),
+            np.vstack([k[1] for k in self.knots] + [tail.velocities]),
+            np.vstack([k[2] for k in self.knots] + [tail.accelerations]),
         )

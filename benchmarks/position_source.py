@@ -76,7 +76,7 @@ def run(
     source: str, tolerance: float, tau: float, sigma: float, rate: float, block: bool,
     seed: int = 1,
 ):
-    """Return the figures of one run (module docstring)."""
+    """Return the figures of one simulated teleop sequence (module docstring)."""
     dt = 1.0 / rate
     rng = np.random.default_rng(seed)
     speed = shaped_speed(dt)
@@ -153,8 +153,8 @@ def main(argv=None) -> int:
                 )
     print(
         'speed: arm/commanded over the cruise; track, drift: arm from the intended motion '
-        '[mrad], largest / at the end; v, a, j: the command on the driver\'s samples over '
-        'the limits; catch-up: the arm\'s peak speed over its limit after being held 0.3 s'
+        '[mrad], largest / at the end; v, a, j: the command on the samples of the driver, '
+        'over the limits; catch-up: peak speed of the arm over its limit after a 0.3 s hold'
     )
     return 0
 

@@ -61,6 +61,9 @@ class QuinticController:
     def receive(self, t: float, times, positions, velocities, accelerations) -> None:
         """Replace the trajectory at time ``t`` (header stamp 0: starts on receipt)."""
         p, v, a = self.state(t)
+        positions, velocities, accelerations = (
+            np.array(x, dtype=float) for x in (positions, velocities, accelerations)
+        )
         self.segments = []
         start = t
         for k in range(len(times)):

@@ -1,0 +1,149 @@
+"""
+The filter node's command publisher, for its ``command_interface`` (ROS layer only).
+
+One :class:`CommandOutput` per node owns the publisher and its message, and turns each
+cycle's shaped velocity into what the interface needs (:mod:`singular_filter.core.
+command_output` does the arithmetic):
+
+- ``velocity``: std_msgs/Float64MultiArray of joint velocities [rad/s] on ``commands``, for
+  a JointGroupVelocityController;
+- ``position``: std_msgs/Float64MultiArray of joint positions [rad] on ``commands``, for a
+  JointGroupPositionController;
+- ``trajectory``: trajectory_msgs/JointTrajectory on ``joint_trajectory``, for a
+  joint_trajectory_controller.
+
+Topics are relative: remap them to the controller's (``/<controller>/commands``,
+``/<controller>/joint_trajectory``). The Float64MultiArray messages are preallocated: the
+message keeps one ``array.array('d')``, which rosidl takes without checking each element (a
+list is type- and range-checked entry by entry). A JointTrajectory has header.stamp 0 (the
+controller starts it on receipt), the joint names, and points with positions, velocities and
+accelerations (so the controller fits quintics); time_from_start in whole nanoseconds.
+
+:meth:`CommandOutput.publish_rest` sends what leaves the arm at rest: zeros (a velocity
+controller holds its last command forever), the last positions again, or a trajectory's
+state at rest; see :meth:`~singular_filter.core.command_output.TrajectoryCommand.rest` for
+when a trajectory sends nothing.
+"""
+
+from __future__ import annotations
+
+import array
+
+from builtin_interfaces.msg import Duration
+import numpy as np
+from singular_filter.core.braking_tail import Points
+from singular_filter.core.command_output import (
+    INTERFACES,
+    OutputLimits,
+    OutputSettings,
+    PositionCommand,
+    TrajectoryCommand,
+)
+from singular_filter.core.errors import ConfigError
+from std_msgs.msg import Float64MultiArray
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+#: the topic of each interface, relative to the node's namespace
+TOPICS = {'velocity': 'commands', 'position': 'commands', 'trajectory': 'joint_trajectory'}
+
+
+class CommandOutput:
+    """
+    The publisher of the configured interface, and what it needs to remember.
+
+    ``settings`` (:class:`~singular_filter.core.command_output.OutputSettings`) is read for
+    ``position`` and ``trajectory``; ConfigError for an unknown interface.
+    """
+
+    def __init__(
+        self, node, interface: str, joint_names, settings: OutputSettings, depth: int = 10
+    ) -> None:
+        if interface not in INTERFACES:
+            raise ConfigError(
+                f'command_interface must be one of {", ".join(INTERFACES)}, got {interface!r}'
+            )
+        self.interface = interface
+        self.joint_names = list(joint_names)
+        n = len(self.joint_names)
+        self.topic = TOPICS[interface]
+        if interface == 'trajectory':
+            self.publisher = node.create_publisher(JointTrajectory, self.topic, depth)
+            self.builder = TrajectoryCommand(settings, n)
+            self._msg = JointTrajectory(joint_names=self.joint_names)
+        else:
+            self.publisher = node.create_publisher(Float64MultiArray, self.topic, depth)
+            self.builder = PositionCommand(settings, n) if interface == 'position' else None
+            self._msg = Float64MultiArray()
+            self._buf = array.array('d', bytes(8 * n))
+            self._view = np.frombuffer(self._buf, dtype=float)
+            self._zero = np.zeros(n)
+
+    @property
+    def settings(self) -> OutputSettings:
+        """Return the settings in force (none matter for ``velocity``)."""
+        return self.builder.settings if self.builder is not None else OutputSettings()
+
+    @settings.setter
+    def settings(self, settings: OutputSettings) -> None:
+        if self.builder is not None:
+            self.builder.settings = settings
+
+    def reset(self) -> None:
+        """Start positions again from the measured state (after the arm may have moved)."""
+        if self.builder is not None:
+            self.builder.reset()
+
+    def publish(self, v, a, q_meas, dt: float, limits: OutputLimits) -> None:
+        """
+        Publish one cycle's command for the shaped velocity ``v`` and acceleration ``a``.
+
+        ``q_meas``: the measured positions; ``dt``: the period [s]; ``limits``: what a
+        trajectory's tail brakes within. InputError on non-finite inputs (nothing is sent).
+        """
+        if self.interface == 'velocity':  # the fast path: today's command, as it was
+            self._send_array(v)
+        elif self.interface == 'position':
+            self._send_array(self.builder.update(v, q_meas, dt))
+        else:
+            self._send_points(self.builder.update(v, a, q_meas, dt, limits))
+
+    def publish_rest(self, dt: float, limits: OutputLimits) -> bool:
+        """Publish the command that leaves the arm at rest; return whether one was sent."""
+        if self.interface == 'velocity':
+            self._send_array(self._zero)
+            return True
+        if self.interface == 'position':
+            held = self.builder.rest()
+            if held is None:
+                return False
+            self._send_array(held)
+            return True
+        points = self.builder.rest(dt, limits)
+        if points is None:
+            return False
+        self._send_points(points)
+        return True
+
+    def _send_array(self, values) -> None:
+        self._view[:] = values
+        self._msg.data = self._buf  # an array.array('d') is taken as it is
+        self.publisher.publish(self._msg)
+
+    def _send_points(self, points: Points) -> None:
+        msg = self._msg
+        msg.points = [
+            JointTrajectoryPoint(
+                positions=array.array('d', points.positions[k].tobytes()),
+                velocities=array.array('d', points.velocities[k].tobytes()),
+                accelerations=array.array('d', points.accelerations[k].tobytes()),
+                time_from_start=duration(points.times[k]),
+            )
+            for k in range(len(points.times))
+        ]
+        self.publisher.publish(msg)
+
+
+def duration(seconds: float) -> Duration:
+    """Return ``seconds`` >= 0 as a Duration, rounded to the nearest nanosecond."""
+    total = round(seconds * 1e9)
+    return Duration(sec=total // 1_000_000_000, nanosec=total % 1_000_000_000)

@@ -1,0 +1,89 @@
+"""
+The filter node's command-interface parameters (:mod:`.command_output`), ROS-free.
+
+For the integrator: append :data:`OUTPUT_SPECS` to the filter's table and build the core's
+settings with :func:`output_settings`. ``command_interface`` is read-only (it decides the
+publisher's type and topic); so is ``command_horizon``, since a different number of curve
+states in a message would restart the controller's spline off the curve. The position
+source and its tolerance may change at runtime (they act from the next cycle).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+from singular_filter.core.command_output import (
+    DEFAULT_TOLERANCE,
+    INTERFACES,
+    OutputSettings,
+    POSITION_SOURCES,
+)
+from singular_filter.ros.param_schema import DOUBLE, ParamRange, ParamSpec, STRING
+
+OUTPUT_SPECS: tuple[ParamSpec, ...] = (
+    ParamSpec(
+        'command_interface',
+        STRING,
+        'velocity',
+        'What the node publishes. velocity (default): std_msgs/Float64MultiArray of joint '
+        'velocities on commands, for a JointGroupVelocityController; position: the same '
+        'type with joint positions (the shaped velocities integrated, see position_source), '
+        'for a JointGroupPositionController; trajectory: trajectory_msgs/JointTrajectory on '
+        'joint_trajectory, for a joint_trajectory_controller (as MoveIt Servo publishes it: '
+        'stamp 0, positions, velocities and accelerations, then a braking tail). velocity '
+        'and position controllers hold each value until the next: run the node at the '
+        "driver's rate (UR 500 Hz, Franka 1 kHz), so its samples see the limits the node "
+        'keeps; a joint_trajectory_controller splines between points, so 250 Hz is fine.',
+        read_only=True,
+        choices=INTERFACES,
+    ),
+    ParamSpec(
+        'command_horizon',
+        DOUBLE,
+        0.0,
+        'trajectory only [s]: time_from_start of the newest commanded state, a whole number '
+        'm of periods (rounded; 0 = one period). Each message carries the m newest states of '
+        'the shaped motion at 1..m periods, then a tail that brakes to rest within the '
+        'acceleration and jerk limits: the controller is on the shaped motion at every '
+        'receipt, m periods late, and up to m - 1 lost messages in a row change nothing. '
+        'Default 0: the least delay, for a stream on one machine; 0.02 at 250 Hz rides out '
+        '4 lost or late messages.',
+        ParamRange(0.0, 1.0),
+        read_only=True,
+    ),
+    ParamSpec(
+        'position_source',
+        STRING,
+        'bounded',
+        'position and trajectory only: what the commanded positions integrate from. command: '
+        'the last commanded position (the driver sees exactly the shaped velocity, but where '
+        'the arm cannot follow, e.g. held in a protective stop, the command runs away and the '
+        'arm rushes back to it when free); measured: the measured position every cycle (the '
+        "driver sees the measurement's noise differentiated, and a lagging position loop "
+        'moves at a fraction of the commanded speed: 4-25 % with 5-50 ms lags); bounded '
+        '(default): command, clipped to within position_tolerance of the measured position, '
+        'which is command exactly while the arm lags less than the tolerance '
+        '(benchmarks.position_source).',
+        choices=POSITION_SOURCES,
+    ),
+    ParamSpec(
+        'position_tolerance',
+        DOUBLE,
+        DEFAULT_TOLERANCE,
+        'bounded only [rad]: how far the commanded position may run ahead of the measured '
+        "one, per joint. Above the arm's lag at its fastest (velocity limit x its position "
+        'loop time constant), else the command is clipped while the arm follows (a fault on '
+        'an arm that judges its command); an arm held still catches up at about tolerance / '
+        'time constant when freed. Default 0.1: 3.2 rad/s with up to a 30 ms lag.',
+        ParamRange(1e-4, 10.0),
+    ),
+)
+
+
+def output_settings(values: Mapping[str, Any]) -> OutputSettings:
+    """Return the core's settings from the parameter values (ConfigError on a bad one)."""
+    return OutputSettings(
+        position_source=values['position_source'],
+        position_tolerance=float(values['position_tolerance']),
+        horizon=float(values['command_horizon']),
+    )

@@ -2,12 +2,12 @@
 
 import math
 
+from benchmarks.quintic_controller import QuinticController
 import numpy as np
 import pytest
 
 rclpy = pytest.importorskip('rclpy')
 
-from quintic_controller import QuinticController  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from ros_helpers import ros_harness  # noqa: E402
 from singular_filter.core.command_output import OutputLimits, OutputSettings  # noqa: E402

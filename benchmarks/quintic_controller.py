@@ -58,16 +58,26 @@ class QuinticController:
         zero = np.zeros_like(self.hold)
         return self.hold.copy(), zero, zero.copy()
 
-    def receive(self, t: float, times, positions, velocities, accelerations) -> None:
-        """Replace the trajectory at time ``t`` (header stamp 0: starts on receipt)."""
+    def receive(
+        self, t: float, times, positions, velocities, accelerations, stamp: float = 0.0
+    ) -> None:
+        """
+        Replace the trajectory at time ``t``.
+
+        ``stamp`` 0: the points' times count from the receipt; else from ``stamp``, and
+        points already past are skipped (the spline runs to the first one ahead).
+        """
         p, v, a = self.state(t)
         positions, velocities, accelerations = (
             np.array(x, dtype=float) for x in (positions, velocities, accelerations)
         )
+        origin = stamp if stamp else t
         self.segments = []
         start = t
         for k in range(len(times)):
-            end = t + times[k]
+            end = origin + times[k]
+            if end <= t:
+                continue
             self.segments.append(
                 (
                     start,

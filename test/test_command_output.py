@@ -11,6 +11,7 @@ from singular_filter.core.command_output import (
     OutputLimits,
     OutputSettings,
     PositionCommand,
+    StampSchedule,
     TrajectoryCommand,
 )
 from singular_filter.core.errors import ConfigError, InputError
@@ -255,6 +256,7 @@ def test_bad_settings_and_limits_are_config_errors():
         {'position_tolerance': 0.0},
         {'position_tolerance': math.nan},
         {'horizon': -0.001},
+        {'stamp': 'now'},
     ):
         with pytest.raises(ConfigError):
             OutputSettings(**bad)
@@ -276,3 +278,23 @@ def test_non_finite_inputs_are_input_errors():
         out.update(np.array([math.nan, 0.0]), np.zeros(2), np.zeros(2), 0.004, limits)
     with pytest.raises(InputError):
         PositionCommand(OutputSettings(), 2).update(np.zeros(3), np.zeros(2), 0.004)
+
+
+def test_stamp_schedule_is_one_period_apart_while_on_time_and_restarts_when_not():
+    dt = 0.004
+    period = 4_000_000
+    schedule = StampSchedule()
+    start = 1_700_000_000_123_456_789
+    rng = np.random.default_rng(5)
+    # each cycle up to a fifth of a period early or late: never half a period off the first
+    stamps = [
+        schedule.stamp(start + k * period + int(rng.uniform(-0.2, 0.2) * period), dt)
+        for k in range(100)
+    ]
+    assert abs(stamps[0] - start) <= 0.2 * period  # the first is the clock's time
+    assert set(np.diff(stamps)) == {period}
+    assert schedule.restarts == 0
+    late = start + 100 * period + period  # a cycle a whole period late
+    assert schedule.stamp(late, dt) == late and schedule.restarts == 1
+    schedule.reset()
+    assert schedule.stamp(late + 7, dt) == late + 7 and schedule.restarts == 1

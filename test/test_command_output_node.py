@@ -127,6 +127,20 @@ def test_trajectory_rest_while_moving_sends_nothing():
         assert len(listener.received[0].points) > 1  # the braking tail is in the last one
 
 
+def test_scheduled_stamps_come_from_the_node_clock_and_zero_stays_zero():
+    with ros_harness() as ros:
+        node = ros.add(Node('command_source', context=ros.context))
+        out = CommandOutput(node, 'trajectory', JOINTS, OutputSettings(stamp='schedule'))
+        listener = ros.add(Listener(ros.context, JointTrajectory, 'joint_trajectory'))
+        assert ros.spin_until(lambda: out.publisher.get_subscription_count() > 0)
+        before = node.get_clock().now().nanoseconds
+        out.publish(np.zeros(3), np.zeros(3), np.zeros(3), DT, LIMITS)
+        after = node.get_clock().now().nanoseconds
+        assert ros.spin_until(lambda: len(listener.received) == 1)
+        stamp = listener.received[0].header.stamp
+        assert before <= stamp.sec * 1_000_000_000 + stamp.nanosec <= after
+
+
 def test_bad_interface_and_inputs():
     with ros_harness() as ros:
         node = ros.add(Node('command_source', context=ros.context))

@@ -45,6 +45,16 @@ corrects within h: jerk above the limit). With m >= 2, up to m - 1 messages in a
 lost or late without the reference leaving the curve (it runs on through the older
 message's states); if the stream stops, the reference runs to S_k and follows the tail to
 rest. What it costs: m periods of delay.
+
+Stamps (``trajectory_stamp``): ``zero`` (default, as MoveIt Servo) makes the controller time
+each message from its receipt, so a message received late (transport jitter, or a
+controller that takes it at its next update tick) warps the curve in time, and the spline
+corrects that within one period: measured up to 40x the acceleration limit for 1 ms of
+jitter at 250 Hz, whatever the points (``benchmarks/trajectory_points.py``). ``schedule``
+stamps message k with t_0 + k dt (:class:`StampSchedule`), so the curve has one time line
+and a late receipt lands on it: within the limits under the same jitter, with m >= 2. It
+needs the controller on the node's ROS clock (one machine, synchronised clocks, or both on
+``/clock``).
 """
 
 from __future__ import annotations
@@ -59,6 +69,7 @@ from singular_filter.core.errors import ConfigError, InputError
 
 INTERFACES = ('velocity', 'position', 'trajectory')
 POSITION_SOURCES = ('command', 'measured', 'bounded')
+STAMPS = ('zero', 'schedule')
 
 #: the tolerance of ``bounded`` [rad]: above the lag of a position loop at full speed (a
 #: 30 ms time constant at a UR5's 3.2 rad/s), since within it ``bounded`` is ``command``;
@@ -73,12 +84,14 @@ class OutputSettings:
 
     ``position_source`` among :data:`POSITION_SOURCES`; ``position_tolerance`` [rad] > 0,
     used by ``bounded``; ``horizon`` [s] >= 0, the time_from_start of a trajectory's newest
-    curve state, a whole number of periods (0: one). ConfigError on a bad value.
+    curve state, a whole number of periods (0: one); ``stamp`` among :data:`STAMPS`, the
+    trajectory's header stamps. ConfigError on a bad value.
     """
 
     position_source: str = 'bounded'
     position_tolerance: float = DEFAULT_TOLERANCE
     horizon: float = 0.0
+    stamp: str = 'zero'
 
     def __post_init__(self) -> None:
         if self.position_source not in POSITION_SOURCES:
@@ -91,6 +104,8 @@ class OutputSettings:
                 f'position_tolerance must be a finite number > 0 [rad], got '
                 f'{self.position_tolerance!r}'
             )
+        if self.stamp not in STAMPS:
+            raise ConfigError(f'stamp must be one of {", ".join(STAMPS)}, got {self.stamp!r}')
         if not (math.isfinite(self.horizon) and self.horizon >= 0.0):
             raise ConfigError(
                 f'horizon must be a finite number >= 0 [s] (0 = one period), got '
@@ -257,3 +272,34 @@ class TrajectoryCommand(_Source):
             np.vstack([k[1] for k in self.knots] + [tail.velocities]),
             np.vstack([k[2] for k in self.knots] + [tail.accelerations]),
         )
+
+
+class StampSchedule:
+    """
+    Header stamps one period apart, for ``trajectory_stamp`` ``schedule`` (module docstring).
+
+    The first stamp is the clock's time; each next one is one period later, as long as the
+    clock agrees within half a period (the node's cycles run on time). Otherwise, and after
+    :meth:`reset`, the schedule restarts at the clock's time (counted in ``restarts``): once,
+    the warp that stamp 0 gives on every late receipt. Integer nanoseconds, as stamps are.
+    """
+
+    def __init__(self) -> None:
+        self.origin: int | None = None
+        self.count = 0
+        self.restarts = 0
+
+    def reset(self) -> None:
+        """Start the next schedule at the clock's time."""
+        self.origin = None
+
+    def stamp(self, now_ns: int, dt: float) -> int:
+        """Return the stamp [ns] of the message sent at clock time ``now_ns`` [ns]."""
+        if self.origin is not None:
+            self.count += 1
+            due = self.origin + round(self.count * dt * 1e9)
+            if abs(now_ns - due) <= dt * 0.5e9:
+                return due
+            self.restarts += 1
+        self.origin, self.count = now_ns, 0
+        return now_ns

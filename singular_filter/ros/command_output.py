@@ -16,8 +16,10 @@ Topics are relative: remap them to the controller's (``/<controller>/commands``,
 ``/<controller>/joint_trajectory``). The Float64MultiArray messages are preallocated: the
 message keeps one ``array.array('d')``, which rosidl takes without checking each element (a
 list is type- and range-checked entry by entry). A JointTrajectory has header.stamp 0 (the
-controller starts it on receipt), the joint names, and points with positions, velocities and
-accelerations (so the controller fits quintics); time_from_start in whole nanoseconds.
+controller starts it on receipt; ``trajectory_stamp`` ``schedule``: one period apart on the
+node's ROS clock, :class:`~singular_filter.core.command_output.StampSchedule`), the joint
+names, and points with positions, velocities and accelerations (so the controller fits
+quintics); time_from_start in whole nanoseconds.
 
 :meth:`CommandOutput.publish_rest` sends what leaves the arm at rest: zeros (a velocity
 controller holds its last command forever), the last positions again, or a trajectory's
@@ -29,7 +31,7 @@ from __future__ import annotations
 
 import array
 
-from builtin_interfaces.msg import Duration
+from builtin_interfaces.msg import Duration, Time
 import numpy as np
 from singular_filter.core.braking_tail import Points
 from singular_filter.core.command_output import (
@@ -37,6 +39,7 @@ from singular_filter.core.command_output import (
     OutputLimits,
     OutputSettings,
     PositionCommand,
+    StampSchedule,
     TrajectoryCommand,
 )
 from singular_filter.core.errors import ConfigError
@@ -66,6 +69,8 @@ class CommandOutput:
         self.joint_names = list(joint_names)
         n = len(self.joint_names)
         self.topic = TOPICS[interface]
+        self._clock = node.get_clock()
+        self.schedule = StampSchedule()
         if interface == 'trajectory':
             self.publisher = node.create_publisher(JointTrajectory, self.topic, depth)
             self.builder = TrajectoryCommand(settings, n)
@@ -92,6 +97,7 @@ class CommandOutput:
         """Start positions again from the measured state (after the arm may have moved)."""
         if self.builder is not None:
             self.builder.reset()
+        self.schedule.reset()
 
     def publish(self, v, a, q_meas, dt: float, limits: OutputLimits) -> None:
         """
@@ -105,7 +111,7 @@ class CommandOutput:
         elif self.interface == 'position':
             self._send_array(self.builder.update(v, q_meas, dt))
         else:
-            self._send_points(self.builder.update(v, a, q_meas, dt, limits))
+            self._send_points(self.builder.update(v, a, q_meas, dt, limits), dt)
 
     def publish_rest(self, dt: float, limits: OutputLimits) -> bool:
         """Publish the command that leaves the arm at rest; return whether one was sent."""
@@ -121,7 +127,7 @@ class CommandOutput:
         points = self.builder.rest(dt, limits)
         if points is None:
             return False
-        self._send_points(points)
+        self._send_points(points, dt)
         return True
 
     def _send_array(self, values) -> None:
@@ -129,8 +135,11 @@ class CommandOutput:
         self._msg.data = self._buf  # an array.array('d') is taken as it is
         self.publisher.publish(self._msg)
 
-    def _send_points(self, points: Points) -> None:
+    def _send_points(self, points: Points, dt: float) -> None:
         msg = self._msg
+        if self.builder.settings.stamp == 'schedule':
+            ns = self.schedule.stamp(self._clock.now().nanoseconds, dt)
+            msg.header.stamp = Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
         msg.points = [
             JointTrajectoryPoint(
                 positions=array.array('d', points.positions[k].tobytes()),

@@ -3,8 +3,8 @@ The filter node's command-interface parameters (:mod:`.command_output`), ROS-fre
 
 For the integrator: append :data:`OUTPUT_SPECS` to the filter's table and build the core's
 settings with :func:`output_settings`. ``command_interface`` is read-only (it decides the
-publisher's type and topic); so is ``command_horizon``, since a different number of curve
-states in a message would restart the controller's spline off the curve. The position
+publisher's type and topic); so are ``trajectory_stamp`` and ``command_horizon``: a change
+of either mid-stream would restart the controller's spline off the curve. The position
 source and its tolerance may change at runtime (they act from the next cycle).
 """
 
@@ -17,6 +17,7 @@ from singular_filter.core.command_output import (
     INTERFACES,
     OutputSettings,
     POSITION_SOURCES,
+    STAMPS,
 )
 from singular_filter.ros.param_schema import DOUBLE, ParamRange, ParamSpec, STRING
 
@@ -50,6 +51,21 @@ OUTPUT_SPECS: tuple[ParamSpec, ...] = (
         '4 lost or late messages.',
         ParamRange(0.0, 1.0),
         read_only=True,
+    ),
+    ParamSpec(
+        'trajectory_stamp',
+        STRING,
+        'zero',
+        'trajectory only: header.stamp of each message. zero (default, as MoveIt Servo): the '
+        'controller times the points from the receipt, so a message received late warps the '
+        'motion in time and the spline corrects it within a period (up to 40x the '
+        'acceleration limit for 1 ms of jitter at 250 Hz, benchmarks.trajectory_points); '
+        'schedule: one period apart on the ROS clock of this node, so a late receipt lands on '
+        'the same motion (within the limits under that jitter with command_horizon of 2 or '
+        'more periods). schedule needs the controller on the same clock (one machine, '
+        'synchronised clocks, or both on /clock).',
+        read_only=True,
+        choices=STAMPS,
     ),
     ParamSpec(
         'position_source',
@@ -86,4 +102,5 @@ def output_settings(values: Mapping[str, Any]) -> OutputSettings:
         position_source=values['position_source'],
         position_tolerance=float(values['position_tolerance']),
         horizon=float(values['command_horizon']),
+        stamp=values['trajectory_stamp'],
     )

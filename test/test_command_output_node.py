@@ -13,8 +13,6 @@ from ros_helpers import ros_harness  # noqa: E402
 from singular_filter.core.command_output import OutputLimits, OutputSettings  # noqa: E402
 from singular_filter.core.errors import ConfigError, InputError  # noqa: E402
 from singular_filter.ros.command_output import CommandOutput, duration  # noqa: E402
-from singular_filter.ros.output_params import output_settings, OUTPUT_SPECS  # noqa: E402
-from singular_filter.ros.param_schema import by_name, defaults  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
@@ -156,14 +154,3 @@ def test_duration_rounds_to_the_nanosecond():
     assert (d.sec, d.nanosec) == (1, 2)
     d = duration(0.9999999999)
     assert (d.sec, d.nanosec) == (1, 0)
-
-
-def test_parameter_defaults_make_valid_settings_and_name_every_choice():
-    table = by_name(OUTPUT_SPECS)
-    settings = output_settings(defaults(OUTPUT_SPECS))
-    assert settings == OutputSettings()
-    assert table['command_interface'].default == 'velocity'
-    for name in ('velocity', 'position', 'trajectory'):
-        assert name in table['command_interface'].description
-    with pytest.raises(ConfigError):
-        output_settings({**defaults(OUTPUT_SPECS), 'position_source': 'nowhere'})

@@ -100,7 +100,10 @@ def test_launch_files_show_their_arguments(env):
     assert sim.returncode == 0 and real.returncode == 0, (sim, real)
     for name in ('robot_model', 'robot_description', 'params_file', 'log_level', 'dds'):
         assert f"'{name}':" in sim.output, sim
-    for name in ('robot_model', 'robot_description', 'params_file', 'controller', 'log_level'):
+    for name in (
+        'robot_model', 'robot_description', 'params_file', 'controller', 'command_interface',
+        'log_level',
+    ):
         assert f"'{name}':" in real.output, real
 
 

@@ -24,6 +24,7 @@ DEPENDENCIES = {
     'diagnostic_msgs': ('diagnostic_msgs', None),
     'rcl_interfaces': ('rcl_interfaces', None),
     'builtin_interfaces': ('builtin_interfaces', None),
+    'trajectory_msgs': ('trajectory_msgs', None),
     'numpy': ('python3-numpy', 'numpy'),
     'scipy': ('python3-scipy', 'scipy'),
     'pinocchio': ('pinocchio', 'pin'),

@@ -43,11 +43,9 @@ from singular_filter.core.command_output import (
     TrajectoryCommand,
 )
 from singular_filter.core.errors import ConfigError
+from singular_filter.ros.output_params import TOPICS
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
-
-#: the topic of each interface, relative to the node's namespace
-TOPICS = {'velocity': 'commands', 'position': 'commands', 'trajectory': 'joint_trajectory'}
 
 
 class CommandOutput:

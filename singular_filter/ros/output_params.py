@@ -21,6 +21,16 @@ from singular_filter.core.command_output import (
 )
 from singular_filter.ros.param_schema import DOUBLE, ParamRange, ParamSpec, STRING
 
+#: the topic each interface publishes on, relative to the node's namespace
+TOPICS = {'velocity': 'commands', 'position': 'commands', 'trajectory': 'joint_trajectory'}
+#: the controller each interface feeds, by the name ros2_control configurations usually give
+#: it (the UR driver's JTC is scaled_joint_trajectory_controller: name it in the launch)
+CONTROLLERS = {
+    'velocity': 'forward_velocity_controller',
+    'position': 'forward_position_controller',
+    'trajectory': 'joint_trajectory_controller',
+}
+
 OUTPUT_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'command_interface',

@@ -139,6 +139,20 @@ def test_scheduled_stamps_come_from_the_node_clock_and_zero_stays_zero():
         assert before <= stamp.sec * 1_000_000_000 + stamp.nanosec <= after
 
 
+def test_new_settings_act_from_the_next_cycle():
+    with ros_harness() as ros:
+        out, listener = _pair(ros, 'position', OutputSettings(position_source='command'))
+        v = np.array([1.0, 0.0, 0.0])
+        out.publish(v, np.zeros(3), np.zeros(3), DT, LIMITS)
+        out.publish(v, np.zeros(3), np.zeros(3), DT, LIMITS)  # command: 2 steps from 0
+        out.apply(OutputSettings(position_source='measured'))
+        q = np.array([0.5, 0.0, 0.0])
+        out.publish(v, np.zeros(3), q, DT, LIMITS)  # measured: one step from q
+        assert ros.spin_until(lambda: len(listener.received) == 3)
+        got = [m.data[0] for m in listener.received]
+        assert got == pytest.approx([DT, 2 * DT, 0.5 + DT])
+
+
 def test_bad_interface_and_inputs():
     with ros_harness() as ros:
         node = ros.add(Node('command_source', context=ros.context))

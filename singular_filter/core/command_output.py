@@ -119,7 +119,9 @@ class OutputLimits:
     The limits the trajectory tail brakes within, per joint.
 
     ``acceleration`` (n,) finite > 0 [rad/s^2]; ``jerk`` (n,) > 0 [rad/s^3], inf or nan where
-    there is none (jerk limiting off). ConfigError otherwise.
+    there is none (jerk limiting off). ConfigError otherwise. No velocity limits: the tail
+    only slows down, once the acceleration in progress has ended, which a shaped stream has
+    room for (v + a|a| / 2j within the velocity limit: how it can stop within them itself).
     """
 
     acceleration: np.ndarray

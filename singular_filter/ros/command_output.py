@@ -81,18 +81,18 @@ class CommandOutput:
             self._view = np.frombuffer(self._buf, dtype=float)
             self._zero = np.zeros(n)
 
-    @property
-    def settings(self) -> OutputSettings:
-        """Return the settings in force (none matter for ``velocity``)."""
-        return self.builder.settings if self.builder is not None else OutputSettings()
-
-    @settings.setter
-    def settings(self, settings: OutputSettings) -> None:
+    def apply(self, settings: OutputSettings) -> None:
+        """Put new settings in force from the next cycle (none matter for ``velocity``)."""
         if self.builder is not None:
             self.builder.settings = settings
 
     def reset(self) -> None:
-        """Start positions again from the measured state (after the arm may have moved)."""
+        """
+        Start again from the measured state, at rest: at start-up, or after the arm may have moved.
+
+        E.g. after a stale joint state. For ``trajectory`` the next message then starts a
+        curve at rest where the arm is measured: call it when the stream is at rest.
+        """
         if self.builder is not None:
             self.builder.reset()
         self.schedule.reset()
@@ -102,7 +102,8 @@ class CommandOutput:
         Publish one cycle's command for the shaped velocity ``v`` and acceleration ``a``.
 
         ``q_meas``: the measured positions; ``dt``: the period [s]; ``limits``: what a
-        trajectory's tail brakes within. InputError on non-finite inputs (nothing is sent).
+        trajectory's tail brakes within. ``velocity`` sends ``v`` as it is (the node has
+        checked it); the others raise InputError on non-finite inputs, sending nothing.
         """
         if self.interface == 'velocity':  # the fast path: today's command, as it was
             self._send_array(v)

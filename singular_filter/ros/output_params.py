@@ -98,9 +98,10 @@ OUTPUT_SPECS: tuple[ParamSpec, ...] = (
         DEFAULT_TOLERANCE,
         'bounded only [rad]: how far the commanded position may run ahead of the measured '
         "one, per joint. Above the arm's lag at its fastest (velocity limit x its position "
-        'loop time constant), else the command is clipped while the arm follows (a fault on '
-        'an arm that judges its command); an arm held still catches up at about tolerance / '
-        'time constant when freed. Default 0.1: 3.2 rad/s with up to a 30 ms lag.',
+        'loop time constant; for trajectory plus velocity limit x command_horizon, as the '
+        'newest state is that far ahead), else the command is clipped while the arm follows '
+        '(a fault on an arm that judges its command); an arm held still catches up at about '
+        'tolerance / time constant when freed. Default 0.1: 3.2 rad/s with up to a 30 ms lag.',
         ParamRange(1e-4, 10.0),
     ),
 )

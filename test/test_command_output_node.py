@@ -137,6 +137,7 @@ def test_scheduled_stamps_come_from_the_node_clock_and_zero_stays_zero():
         assert ros.spin_until(lambda: len(listener.received) == 1)
         stamp = listener.received[0].header.stamp
         assert before <= stamp.sec * 1_000_000_000 + stamp.nanosec <= after
+        assert len(listener.received[0].points) == 2  # at rest: a schedule keeps two states
 
 
 def test_new_settings_act_from_the_next_cycle():

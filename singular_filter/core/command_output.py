@@ -41,7 +41,8 @@ and the quintic between two consecutive curve states is the curve's cubic itself
 reference is the shaped curve, delayed by m periods plus transport latency, within the
 limits (the contract's "point at horizon" extrapolated with v h + a h^2 / 2 instead puts
 the controller off the curve at every receipt, by a jerk's worth, and its quintic then
-corrects within h: jerk above the limit). With m >= 2, up to m - 1 messages in a row may be
+corrects within h: 2-8x the acceleration limit for h = 20-4 ms, measured in
+``benchmarks/trajectory_points.py``). With m >= 2, up to m - 1 messages in a row may be
 lost or late without the reference leaving the curve (it runs on through the older
 message's states); if the stream stops, the reference runs to S_k and follows the tail to
 rest. What it costs: m periods of delay.
@@ -52,9 +53,10 @@ controller that takes it at its next update tick) warps the curve in time, and t
 corrects that within one period: measured up to 40x the acceleration limit for 1 ms of
 jitter at 250 Hz, whatever the points (``benchmarks/trajectory_points.py``). ``schedule``
 stamps message k with t_0 + k dt (:class:`StampSchedule`), so the curve has one time line
-and a late receipt lands on it: within the limits under the same jitter, with m >= 2. It
-needs the controller on the node's ROS clock (one machine, synchronised clocks, or both on
-``/clock``).
+and a late receipt lands on it: within the limits under the same jitter. It takes m >= 2
+(a receipt after message k-1's last state would otherwise find the controller in its
+tail), and needs the controller on the node's ROS clock (one machine, synchronised clocks,
+or both on ``/clock``).
 """
 
 from __future__ import annotations
@@ -84,8 +86,9 @@ class OutputSettings:
 
     ``position_source`` among :data:`POSITION_SOURCES`; ``position_tolerance`` [rad] > 0,
     used by ``bounded``; ``horizon`` [s] >= 0, the time_from_start of a trajectory's newest
-    curve state, a whole number of periods (0: one); ``stamp`` among :data:`STAMPS`, the
-    trajectory's header stamps. ConfigError on a bad value.
+    curve state, a whole number of periods (0: one; with ``stamp`` ``schedule`` at least
+    two); ``stamp`` among :data:`STAMPS`, the trajectory's header stamps. ConfigError on a
+    bad value.
     """
 
     position_source: str = 'bounded'
@@ -259,7 +262,7 @@ class TrajectoryCommand(_Source):
 
     def _add(self, knot, dt: float, limits: OutputLimits) -> Points:
         """Keep ``knot`` as the newest of the m states, and return the message's points."""
-        m = max(1, round(self.settings.horizon / dt))
+        m = max(2 if self.settings.stamp == 'schedule' else 1, round(self.settings.horizon / dt))
         oldest = self.knots[0]
         while len(self.knots) < m:  # the curve was at rest before it started
             self.knots.appendleft((oldest[0], np.zeros(self.n), np.zeros(self.n)))

@@ -71,8 +71,8 @@ OUTPUT_SPECS: tuple[ParamSpec, ...] = (
         'motion in time and the spline corrects it within a period (up to 40x the '
         'acceleration limit for 1 ms of jitter at 250 Hz, benchmarks.trajectory_points); '
         'schedule: one period apart on the ROS clock of this node, so a late receipt lands on '
-        'the same motion (within the limits under that jitter with command_horizon of 2 or '
-        'more periods). schedule needs the controller on the same clock (one machine, '
+        'the same motion (within the limits under that jitter); it uses a command_horizon of '
+        'at least 2 periods, and needs the controller on the same clock (one machine, '
         'synchronised clocks, or both on /clock).',
         read_only=True,
         choices=STAMPS,

@@ -209,17 +209,18 @@ def test_reset_starts_again_from_the_measurement():
     assert out.rest() is not None
 
 
-def test_trajectory_rest_after_zero_velocity_is_one_point_at_rest_and_none_while_moving():
+def test_trajectory_rest_after_zero_velocity_ends_at_rest_without_a_tail_none_while_moving():
     dt = 0.004
     limits = OutputLimits(np.full(2, 10.0), np.full(2, 5000.0))
-    out = TrajectoryCommand(OutputSettings(), 2)
+    out = TrajectoryCommand(OutputSettings(horizon=2 * dt), 2)
     assert out.rest(dt, limits) is None  # nothing sent: nothing to hold
     out.update(np.array([0.02, 0.0]), np.array([5.0, 0.0]), np.zeros(2), dt, limits)
     assert out.rest(dt, limits) is None  # moving: the last tail brakes, a message would not
     out.update(np.zeros(2), np.array([-5.0, 0.0]), np.zeros(2), dt, limits)
     rest = out.rest(dt, limits)
-    assert len(rest.times) == 1 and rest.times[0] == dt
-    assert not rest.velocities.any() and not rest.accelerations.any()
+    np.testing.assert_allclose(rest.times, [dt, 2 * dt])  # the two curve states, no tail
+    assert rest.velocities[0].any()  # the state before: still slowing (v = 0 - a dt / 2)
+    assert not rest.velocities[-1].any() and not rest.accelerations[-1].any()
 
 
 @settings(max_examples=100, deadline=None)

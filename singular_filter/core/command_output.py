@@ -78,6 +78,9 @@ STAMPS = ('zero', 'schedule')
 #: the arm's catch-up after being held is tolerance / time constant (benchmarks.position_source)
 DEFAULT_TOLERANCE = 0.1
 
+#: the default horizon [s]: two periods at 250 Hz, so that one lost message changes nothing
+DEFAULT_HORIZON = 0.008
+
 
 @dataclass(frozen=True)
 class OutputSettings:
@@ -93,7 +96,7 @@ class OutputSettings:
 
     position_source: str = 'bounded'
     position_tolerance: float = DEFAULT_TOLERANCE
-    horizon: float = 0.0
+    horizon: float = DEFAULT_HORIZON
     stamp: str = 'zero'
 
     def __post_init__(self) -> None:

@@ -13,13 +13,15 @@ from __future__ import annotations
 from typing import Any, Mapping
 
 from singular_filter.core.command_output import (
-    DEFAULT_TOLERANCE,
     INTERFACES,
     OutputSettings,
     POSITION_SOURCES,
     STAMPS,
 )
 from singular_filter.ros.param_schema import DOUBLE, ParamRange, ParamSpec, STRING
+
+# the library's defaults are the node's defaults: one source
+_DEFAULT = OutputSettings()
 
 #: the topic each interface publishes on, relative to the node's namespace
 TOPICS = {'velocity': 'commands', 'position': 'commands', 'trajectory': 'joint_trajectory'}
@@ -51,21 +53,21 @@ OUTPUT_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'command_horizon',
         DOUBLE,
-        0.0,
+        _DEFAULT.horizon,
         'trajectory only [s]: time_from_start of the newest commanded state, a whole number '
         'm of periods (rounded; 0 = one period). Each message carries the m newest states of '
         'the shaped motion at 1..m periods, then a tail that brakes to rest within the '
         'acceleration and jerk limits: the controller is on the shaped motion at every '
         'receipt, m periods late, and up to m - 1 lost messages in a row change nothing. '
-        'Default 0: the least delay, for a stream on one machine; 0.02 at 250 Hz rides out '
-        '4 lost or late messages.',
+        'Default 0.008: 2 periods at 250 Hz, so one lost message changes nothing (with one '
+        'period it costs 5.8x the acceleration limit, benchmarks.trajectory_points).',
         ParamRange(0.0, 1.0),
         read_only=True,
     ),
     ParamSpec(
         'trajectory_stamp',
         STRING,
-        'zero',
+        _DEFAULT.stamp,
         'trajectory only: header.stamp of each message. zero (default, as MoveIt Servo): the '
         'controller times the points from the receipt, so a message received late warps the '
         'motion in time and the spline corrects it within a period (up to 40x the '
@@ -80,7 +82,7 @@ OUTPUT_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'position_source',
         STRING,
-        'bounded',
+        _DEFAULT.position_source,
         'position and trajectory only: what the commanded positions integrate from. command: '
         'the last commanded position (the driver sees exactly the shaped velocity, but where '
         'the arm cannot follow, e.g. held in a protective stop, the command runs away and the '
@@ -95,7 +97,7 @@ OUTPUT_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec(
         'position_tolerance',
         DOUBLE,
-        DEFAULT_TOLERANCE,
+        _DEFAULT.position_tolerance,
         'bounded only [rad]: how far the commanded position may run ahead of the measured '
         "one, per joint. Above the arm's lag at its fastest (velocity limit x its position "
         'loop time constant; for trajectory plus velocity limit x command_horizon, as the '

@@ -84,7 +84,7 @@ def braking_tail(p, v, a, acceleration, jerk) -> Points:
     point is at rest exactly (velocity and acceleration 0); no points when already at rest.
     """
     p, v, a = (np.array(x, dtype=float) for x in (p, v, a))
-    times, states = [], []
+    n = len(p)
     # phase 1: each joint's acceleration to zero at its own jerk limit
     ends = np.where(a != 0.0, np.maximum(np.abs(a) / jerk, MIN_PIECE), 0.0)
     bounds = []  # piece ends, at least MIN_PIECE apart; a ramp ends at the first after it
@@ -93,42 +93,39 @@ def braking_tail(p, v, a, acceleration, jerk) -> Points:
             bounds.append(end)
         else:
             bounds[-1] = end
-    finish = np.array([next((b for b in bounds if b >= e), 0.0) for e in ends])
+    t = np.array(bounds).reshape(-1, 1)  # (B, 1): the states at every bound at once
+    finish = np.array(bounds + [0.0])[np.searchsorted(bounds, ends)] if bounds else ends
+    finish = np.where(ends > 0.0, finish, 0.0)
     jerks = np.where(finish > 0.0, -a / np.where(finish > 0.0, finish, 1.0), 0.0)
-    t = 0.0
-    for end in bounds:
-        p, v, a = _advance(p, v, a, np.where(finish >= end, jerks, 0.0), end - t)
-        a = np.where(finish <= end, 0.0, a)  # exactly zero where the ramp ended
-        t = end
-        times.append(t)
-        states.append((p, v, a))
-    a = np.zeros_like(a)
-    # phase 2: brake along v with one common factor
+    ramp = np.minimum(t, finish)  # (B, n): time each joint has ramped by each bound
+    v1 = v + a * ramp + jerks * (ramp * ramp / 2.0)
+    # the cubic while ramping, then coasting at the velocity reached
+    p1 = p + v * ramp + a * (ramp * ramp / 2.0) + jerks * (ramp ** 3 / 6.0) + v1 * (t - ramp)
+    a1 = np.where(t >= finish, 0.0, a + jerks * ramp)  # exactly zero where a ramp ended
+    times, positions, velocities, accelerations = [t[:, 0]], [p1], [v1], [a1]
+    if bounds:
+        p, v = p1[-1], v1[-1]
+    # phase 2: brake along v with one common factor s
     speed = np.abs(v)
-    moving = speed > 0.0
-    if moving.any():
-        inv_alpha = float(np.max(speed / acceleration))
-        inv_gamma = float(np.max(speed / jerk))
-        x, s, ds = 0.0, 1.0, 0.0  # integral of s, s, s'
-        p1, v1 = p, v
-        for duration, dds in _scale_profile(inv_alpha, inv_gamma):
+    if speed.any():
+        pieces = _scale_profile(float(np.max(speed / acceleration)), float(np.max(speed / jerk)))
+        scale = np.empty((len(pieces), 3))  # x = integral of s, s, s' at each piece's end
+        x, s, ds, clock = 0.0, 1.0, 0.0, float(t[-1, 0]) if bounds else 0.0
+        ends = np.empty(len(pieces))
+        for k, (duration, dds) in enumerate(pieces):
             x, s, ds = _advance(x, s, ds, dds, duration)
-            t += duration
-            times.append(t)
-            states.append((p1 + v1 * x, v1 * s, v1 * ds))
-        # the profile ends at s = 0, s' = 0 up to rounding: make the rest exact
-        last = states[-1]
-        states[-1] = (last[0], np.zeros_like(v1), np.zeros_like(v1))
-    elif states:
-        last = states[-1]
-        states[-1] = (last[0], np.zeros_like(v), np.zeros_like(v))
-    n = len(p)
-    if not states:
-        empty = np.zeros((0, n))
-        return Points(np.zeros(0), empty, empty.copy(), empty.copy())
+            clock += duration
+            scale[k], ends[k] = (x, s, ds), clock
+        scale[-1, 1:] = 0.0  # the profile ends at s = 0, s' = 0 up to rounding: exactly
+        times.append(ends)
+        positions.append(p + scale[:, :1] * v)
+        velocities.append(scale[:, 1:2] * v)
+        accelerations.append(scale[:, 2:] * v)
+    elif bounds:  # at rest once the accelerations ended (up to rounding): exactly
+        velocities[-1][-1] = 0.0
     return Points(
-        np.array(times),
-        np.array([s[0] for s in states]),
-        np.array([s[1] for s in states]),
-        np.array([s[2] for s in states]),
+        np.concatenate(times),
+        np.vstack(positions),
+        np.vstack(velocities),
+        np.vstack(accelerations),
     )

@@ -84,7 +84,6 @@ def braking_tail(p, v, a, acceleration, jerk) -> Points:
     point is at rest exactly (velocity and acceleration 0); no points when already at rest.
     """
     p, v, a = (np.array(x, dtype=float) for x in (p, v, a))
-    n = len(p)
     # phase 1: each joint's acceleration to zero at its own jerk limit
     ends = np.where(a != 0.0, np.maximum(np.abs(a) / jerk, MIN_PIECE), 0.0)
     bounds = []  # piece ends, at least MIN_PIECE apart; a ramp ends at the first after it

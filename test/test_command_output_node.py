@@ -54,6 +54,7 @@ def test_velocity_publishes_the_velocity_and_zeros_at_rest():
         assert out.publish_rest(DT, LIMITS)
         assert ros.spin_until(lambda: len(listener.received) == 2)
         np.testing.assert_array_equal(listener.received[1].data, np.zeros(3))
+        assert out.positions is None
 
 
 def test_position_publishes_integrated_positions_and_holds_the_last_at_rest():
@@ -67,6 +68,7 @@ def test_position_publishes_integrated_positions_and_holds_the_last_at_rest():
         assert out.publish_rest(DT, LIMITS)
         assert ros.spin_until(lambda: len(listener.received) == len(velocities) + 1)
         sent = np.array([m.data for m in listener.received])
+        np.testing.assert_array_equal(out.positions, sent[-1])
         # each message is the previous plus v dt, from the measured start
         np.testing.assert_allclose(sent[0], q + velocities[0] * DT)
         np.testing.assert_allclose(np.diff(sent[:-1], axis=0) / DT, velocities[1:], atol=1e-9)
@@ -108,6 +110,7 @@ def test_trajectory_messages_drive_a_quintic_controller_along_the_shaped_curve_t
             point = msg.points[0]
             first = (point.positions, point.velocities, point.accelerations)
         last = listener.received[-1]
+        np.testing.assert_array_equal(out.positions, last.points[1].positions)  # the newest
         assert len(last.points) == 2  # at rest: the two curve states, no tail
         assert not np.any([p.velocities for p in last.points])
         assert not np.any([p.accelerations for p in last.points])

@@ -81,6 +81,21 @@ class CommandOutput:
             self._view = np.frombuffer(self._buf, dtype=float)
             self._zero = np.zeros(n)
 
+    @property
+    def positions(self):
+        """
+        Return the positions last commanded (None: ``velocity``, or nothing sent yet).
+
+        For ``trajectory`` the newest curve state's, which the controller reaches one horizon
+        later. They lead the measured ones by the arm's lag (``bounded``: at most
+        ``position_tolerance``), so a position-limit guard should judge them too.
+        """
+        if isinstance(self.builder, PositionCommand):
+            return self.builder.positions
+        if self.builder is not None and self.builder.knot is not None:
+            return self.builder.knot[0]
+        return None
+
     def apply(self, settings: OutputSettings) -> None:
         """Put new settings in force from the next cycle (none matter for ``velocity``)."""
         if self.builder is not None:

@@ -52,7 +52,11 @@ def _run(stream, cut=None, horizon=0.0, lost=()):
     vmax, amax, jmax, dt, wishes = stream
     n = len(vmax)
     velocities = shaped_stream(wishes, vmax, amax, jmax, dt)
-    assert np.all(np.abs(velocities) <= vmax * SLACK)  # the stream is what the shaper gives
+    # the stream is what the shaper gives: within the limits at the node's rate
+    acc = np.diff(np.vstack((np.zeros(n), velocities)), axis=0) / dt
+    assert np.all(np.abs(velocities) <= vmax * SLACK)
+    assert np.all(np.abs(acc) <= amax * SLACK)
+    assert np.all(np.abs(np.diff(np.vstack((np.zeros(n), acc)), axis=0)) / dt <= jmax * SLACK)
     if cut is not None:
         velocities = velocities[:cut]
     limits = OutputLimits(amax, jmax)

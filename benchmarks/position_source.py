@@ -4,7 +4,9 @@ What the position command integrates from: ``command``, ``measured`` or ``bounde
 ROS-free. A JointGroupPositionController (zero-order hold, fed at its own rate) drives an arm
 whose position loop lags: each joint follows its command as a first-order lag,
 dq/dt = (p - q) / tau, integrated exactly over each driver period. The node measures the arm
-one period late (the joint state it has is the previous sample's) with Gaussian noise.
+one period late (the joint state it has is the previous sample's) with Gaussian noise, and
+with ``--late`` a share of cycles in which the newest state has not arrived yet (the node
+uses the one before: two periods old).
 Every cycle the node commands, from a shaped stream v_k (a teleop-like sequence on the six
 joints along one direction: ramp up, cruise, reverse, cruise, stop; every joint within the
 velocity, acceleration and jerk limits below), the positions of
@@ -24,7 +26,7 @@ Figures, per position source, lag tau and noise sigma:
   velocity limit [1], i.e. how hard its position loop rushes to where the command went.
 
 ``python -m benchmarks.position_source [--rate 500] [--taus 0.005 0.02 0.05]
-[--sigmas 0 2e-5 2e-4] [--tolerances 0.05]`` (a few seconds).
+[--sigmas 0 2e-5 2e-4] [--tolerances 0.1] [--late 0]`` (a few seconds).
 """
 
 from __future__ import annotations
@@ -74,7 +76,7 @@ def shaped_speed(dt: float) -> np.ndarray:
 
 def run(
     source: str, tolerance: float, tau: float, sigma: float, rate: float, block: bool,
-    seed: int = 1,
+    late: float = 0.0, seed: int = 1,
 ):
     """Return the figures of one simulated teleop sequence (module docstring)."""
     dt = 1.0 / rate
@@ -83,14 +85,16 @@ def run(
     command = PositionCommand(OutputSettings(source, tolerance), len(VMAX))
     q = np.zeros(len(VMAX))
     q_meas = q.copy()
+    older = q.copy()  # the state before, used when the newest is late
     decay = math.exp(-dt / tau)
     sent, arm, intended = [], [], []
     goal = np.zeros(len(VMAX))
     for k, u in enumerate(speed):
         v = u * DIRECTION
-        p = command.update(v, q_meas, dt).copy()
+        heard = older if late and rng.random() < late else q_meas  # no draw when 0
+        p = command.update(v, heard, dt).copy()
         goal = goal + v * dt
-        q_meas = q + rng.normal(0.0, sigma, q.shape)  # read now, used next cycle
+        older, q_meas = q_meas, q + rng.normal(0.0, sigma, q.shape)  # read now, used next
         held = block and BLOCK[0] <= k * dt < BLOCK[1]
         if not held:
             q = p + (q - p) * decay
@@ -127,12 +131,16 @@ def main(argv=None) -> int:
         '--tolerances', type=float, nargs='+', default=[DEFAULT_TOLERANCE],
         help='position_tolerance of bounded [rad], one row each',
     )
+    parser.add_argument(
+        '--late', type=float, default=0.0, help='share of cycles whose newest state is late'
+    )
     args = parser.parse_args(argv)
     variants = [('command', DEFAULT_TOLERANCE), ('measured', DEFAULT_TOLERANCE)] + [
         ('bounded', tol) for tol in args.tolerances
     ]
     print(
-        f'position loop: first-order lag tau; measurement one period late, noise sigma; '
+        f'position loop: first-order lag tau; measurement one period late, noise sigma, '
+        f'{args.late:g} of the cycles one more period late; '
         f'{args.rate:g} Hz; limits a {AMAX[0]:g} rad/s^2, j {JMAX[0]:g} rad/s^3'
     )
     header = (
@@ -143,8 +151,8 @@ def main(argv=None) -> int:
     for tau in args.taus:
         for sigma in args.sigmas:
             for source, tol in variants:
-                f = run(source, tol, tau, sigma, args.rate, block=False)
-                held = run(source, tol, tau, sigma, args.rate, block=True)
+                f = run(source, tol, tau, sigma, args.rate, False, args.late)
+                held = run(source, tol, tau, sigma, args.rate, True, args.late)
                 name = f'bounded {tol:g}' if source == 'bounded' else source
                 print(
                     f'{name:>13} {tau * 1e3:6.0f} {sigma:7.0e} {f["speed"]:6.3f} '

@@ -91,8 +91,9 @@ def test_command_burst_at_ten_times_loop_rate(ros):
     """
     Check that a burst of ten twists per loop period is handled safely.
 
-    The core only ever sees twists that were sent, the latest wins, the node keeps its cycle,
-    and every output is safe.
+    The core only ever sees twists between those that were sent (the stream blends a change
+    of command in task space, core.command_stream), the latest wins, the node keeps its
+    cycle, and every output is safe.
     """
     rig = Rig(ros)
     assert ros.spin_until(
@@ -117,7 +118,8 @@ def test_command_burst_at_ten_times_loop_rate(ros):
     rig.twist = None
     assert ros.spin_until(lambda: np.array_equal(rig.calls[-1][1], sent[-1]), 2.0)
     seen = [c[1] for c in rig.calls if np.any(c[1])]
-    assert seen and all(any(np.array_equal(s, t) for t in sent) for s in seen)
+    lo, hi = np.min(sent, axis=0), np.max(sent, axis=0)
+    assert seen and all(((s >= lo - 1e-12) & (s <= hi + 1e-12)).all() for s in seen)
     assert rig.node.counters.cycles > cycles_before and rig.node.counters.twist_rejected == 0
     assert replay_matches(rig.events, rig.reference())
     assert_safe(rig)

@@ -343,9 +343,10 @@ def test_startup_error_gives_one_fatal_line_and_exit_2(startup_errors, case, nee
 
 def test_topic_pub_of_a_nan_twist_gives_zeros_and_input_rejected(arm, env, logs, observer):
     """
-    A NaN twist from ros2 topic pub stops a moving arm: zero commands, status INPUT_REJECTED.
+    A NaN twist from ros2 topic pub stops a moving arm: status INPUT_REJECTED, then zeros.
 
-    Every cycle from the first rejection on, while the bad twist keeps coming, sends zeros.
+    Every cycle from the first rejection on, while the bad twist keeps coming, brakes: no
+    joint speeds up, and once at exact zeros the command stays there.
     """
     observer.twist.msg = Twist()
     observer.twist.msg.linear.x = 0.05
@@ -375,8 +376,12 @@ def test_topic_pub_of_a_nan_twist_gives_zeros_and_input_rejected(arm, env, logs,
         pub.kill()
     assert later_states and all(_status(m) == Status.INPUT_REJECTED for m in later_states)
     assert all(_field(m, 'status_code') == 13 for m in later_states)  # the documented code
-    assert later_commands and all(not any(m.data) for m in later_commands)
-    assert all(math.isfinite(x) for m in later_commands for x in m.data)
+    # the stop is a ramp within the acceleration limits, then exact zeros that stay
+    assert later_commands and all(math.isfinite(x) for m in later_commands for x in m.data)
+    speeds = [[abs(x) for x in m.data] for m in later_commands]
+    assert all(b <= a + 1e-12 for s0, s1 in zip(speeds, speeds[1:]) for a, b in zip(s0, s1))
+    rest = next(i for i, m in enumerate(later_commands) if not any(m.data))
+    assert all(not any(m.data) for m in later_commands[rest:])
 
 
 # ---------------------------------------------------------------------------- use_sim_time

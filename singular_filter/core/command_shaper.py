@@ -40,6 +40,12 @@ from singular_filter.core.errors import ConfigError, ShapeError
 HOLD = 'hold'  # zero-order hold of each message (JointGroupVelocity/PositionController)
 INTERPOLATE = 'interpolate'  # splines between points (joint_trajectory_controller)
 
+#: INTERPOLATE: the stream keeps 1/this of the limits, since the controller's quintic between
+#: two states overshoots the stream's acceleration (random key sequences on the PUMA into the
+#: strict driver at 1 kHz, the loop of test/test_stream_at_the_driver.py: faults at 1.0 and
+#: 1.05, up to 1.027x the limit; none at 1.1-1.2 in 12 sequences each)
+INTERPOLATION_MARGIN = 1.2
+
 
 def _positive(name: str, values, n: int, allow_inf: bool = False) -> np.ndarray:
     arr = np.array(values, dtype=float).reshape(-1)
@@ -115,7 +121,8 @@ class StreamLimits:
         Return (B, C): the per-message step box and step-change box [rad/s].
 
         INTERPOLATE: the controller's spline follows the points, so the limits apply to the
-        stream itself: B = a T, C = j T² (T the node's period).
+        stream itself, less the spline's overshoot: B = a T / M, C = j T² / M (T the node's
+        period, M = INTERPOLATION_MARGIN).
 
         HOLD: the driver sees each message's change Δ within one of its samples (period t):
         an acceleration Δ/t during that sample, rising from and falling back to what it was,
@@ -127,8 +134,8 @@ class StreamLimits:
         """
         a, j = self.acceleration, self.jerk
         if self.sampling == INTERPOLATE:
-            T = self.period
-            return a * T, j * T * T
+            T, m = self.period, INTERPOLATION_MARGIN
+            return a * T / m, j * T * T / m
         t, m = self.driver_period, self.jitter_margin
         with np.errstate(invalid='ignore'):
             B = np.minimum(a * t, j * t * t) / m

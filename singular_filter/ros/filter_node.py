@@ -83,6 +83,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from singular_filter.core.clock_watch import ClockState, ClockWatch
+from singular_filter.core.command_output import OutputLimits
 from singular_filter.core.command_stream import CommandStream
 from singular_filter.core.controller import ControlOutput
 from singular_filter.core.errors import ConfigError, InputError, SingularFilterError
@@ -106,8 +107,10 @@ from singular_filter.ros import (
     filter_params,
     graph_joins,
     scheduling,
+    output_params,
     stream_config,
 )
+from singular_filter.ros.command_output import CommandOutput
 from singular_filter.ros.declare import (
     coerce_integers,
     declare_checked,
@@ -245,7 +248,15 @@ class FilterNode(Node):
         )
         limits_file = stream_config.read_file(values, self.kinematics.joint_names)
         config = filter_config.build_config(values, self.kinematics, limits_file)
+        # declared with the limits in force, as velocity_limits (a dump then loads back)
         settings, self._limits_in_force = self._stream_settings(values, config, limits_file)
+        in_force = stream_config.limits_in_force(
+            {**values, 'jerk_limiting': True}, self.kinematics,
+            settings_velocity(self.kinematics, config), limits_file,
+        )
+        for name, limit in (('acceleration_limits', in_force.acceleration),
+                            ('jerk_limits', in_force.jerk)):
+            values[name] = declare_derived(self, table[name], limit.tolist())
         self.stream = CommandStream(self.kinematics, config, settings, 1.0 / values['rate_hz'])
         self.controller = self.stream.controller
         self._paused = False
@@ -273,9 +284,7 @@ class FilterNode(Node):
         n = len(self.joint_names)
         self._zero = np.zeros(n)
         self._zero.setflags(write=False)
-        self._cmd_msg = Float64MultiArray()
-        self._cmd_buf = array.array('d', bytes(8 * n))
-        self._cmd_view = np.frombuffer(self._cmd_buf, dtype=float)
+        self._sent = np.zeros(n)  # the last velocity published, for its acceleration
         self._state_msg = Float64MultiArray()
         self._state_buf = array.array('d', bytes(8 * len(FILTER_STATE_FIELDS)))
         self._state_view = np.frombuffer(self._state_buf, dtype=float)
@@ -294,7 +303,8 @@ class FilterNode(Node):
             TwistStamped, 'cmd_vel_stamped', self._on_twist_stamped, best_effort
         )
         self.create_subscription(JointState, 'joint_states', self._on_joint_state, best_effort)
-        self._cmd_pub = self.create_publisher(Float64MultiArray, 'commands', 10)
+        self._output = CommandOutput(self, values['command_interface'], self.joint_names,
+                                     output_params.output_settings(values))
         self._state_pub = self.create_publisher(Float64MultiArray, '~/filter_state', 10)
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_service(SetBool, '~/pause', self._on_pause)
@@ -324,9 +334,7 @@ class FilterNode(Node):
 
     def _stream_settings(self, values, config, limits_file):
         """Return the stream's settings and the limits in force (ConfigError on a bad set)."""
-        velocity = tightened_velocity_limits(
-            self.kinematics.velocity_limits, config.velocity_limits, self.kinematics.joint_names
-        )
+        velocity = settings_velocity(self.kinematics, config)
         limits = stream_config.limits_in_force(values, self.kinematics, velocity, limits_file)
         return stream_config.stream_settings(values, limits), limits
 
@@ -495,6 +503,7 @@ class FilterNode(Node):
         old = self.values
         config, (settings, self._limits_in_force) = config
         self.stream.reconfigure(config, settings, 1.0 / values['rate_hz'])
+        self._output.apply(output_params.output_settings(values))
         self.values = values
         self.counters.parameter_updates += 1
         changed = ', '.join(f'{k}={values[k]!r}' for k in values if values[k] != old[k])
@@ -848,11 +857,21 @@ class FilterNode(Node):
         self._state_pub.publish(self._state_msg)
 
     def _publish_command(self, qdot) -> None:
-        # preallocated: the message keeps an array.array('d'), which rosidl takes without
-        # checking each element (a list is type- and range-checked entry by entry)
-        self._cmd_view[:] = qdot
-        self._cmd_msg.data = self._cmd_buf
-        self._cmd_pub.publish(self._cmd_msg)
+        """Publish the cycle's velocity in the form of command_interface (ros.command_output)."""
+        period = 1.0 / self.values['rate_hz']
+        if self._output.interface == 'velocity':  # the fast path: no acceleration needed
+            self._output.publish(qdot, None, None, period, None)
+        else:
+            q = self._joint.q if self._joint is not None else None
+            if q is None:
+                return  # no position known: nothing a position or trajectory can say
+            accel = (qdot - self._sent) / period
+            self._output.publish(qdot, accel, q, period, self._output_limits())
+        self._sent = np.array(qdot, dtype=float)
+
+    def _output_limits(self) -> OutputLimits:
+        limits = self._limits_in_force
+        return OutputLimits(limits.acceleration, limits.jerk)
 
     def _publish_diagnostics(self) -> None:
         tick = self.last_tick
@@ -900,9 +919,10 @@ class FilterNode(Node):
                 self._publish_command(self.stream.brake().qdot)
                 time.sleep(period)
             self.stream.stop_now()
-            self._publish_command(np.zeros(len(self.joint_names)))
+            if self._output.interface == 'velocity' or self._joint is not None:
+                self._output.publish_rest(period, self._output_limits())
             # give the zeros a chance to reach reliable subscribers before the writer goes
-            self._cmd_pub.wait_for_all_acked(Duration(seconds=0.2))
+            self._output.publisher.wait_for_all_acked(Duration(seconds=0.2))
 
     def destroy_node(self) -> None:
         """Publish zeros, then destroy the node."""
@@ -911,6 +931,13 @@ class FilterNode(Node):
         except Exception as exc:  # noqa: BLE001 - shutting down: never mask the destroy
             self.get_logger().error(f'could not publish zeros on shutdown: {exc}')
         super().destroy_node()
+
+
+def settings_velocity(kinematics, config):
+    """Return the velocity limits the default acceleration and jerk limits derive from."""
+    return tightened_velocity_limits(
+        kinematics.velocity_limits, config.velocity_limits, kinematics.joint_names
+    )
 
 
 def _braking_text(text) -> str:

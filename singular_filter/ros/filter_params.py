@@ -32,6 +32,7 @@ from singular_filter.ros.param_schema import (
     ParamSpec,
     STRING,
 )
+from singular_filter.ros.output_params import OUTPUT_SPECS
 from singular_filter.ros.robot_params import ROBOT_SPECS
 
 EXECUTORS = ('events', 'single_threaded')
@@ -395,20 +396,9 @@ SPECS: tuple[ParamSpec, ...] = ROBOT_SPECS + (
         '(0.012 rad).',
         ParamRange(0.0, 1.0),
     ),
+    # --- command interface (ros.output_params) ---
+    *OUTPUT_SPECS,
     # --- command stream: what the driver accepts ---
-    ParamSpec(
-        'command_interface',
-        STRING,
-        'velocity',
-        'What the node publishes, for which controller: velocity = Float64MultiArray joint '
-        'velocities on commands (a JointGroupVelocityController), position = '
-        'Float64MultiArray joint positions on commands (a JointGroupPositionController; '
-        'rate_hz must equal the driver rate), trajectory = trajectory_msgs/JointTrajectory '
-        'on joint_trajectory (a joint_trajectory_controller, as MoveIt Servo publishes it). '
-        'docs/command_stream.md says how each is shaped for the driver.',
-        read_only=True,
-        choices=('velocity', 'position', 'trajectory'),
-    ),
     ParamSpec(
         'acceleration_limits',
         DOUBLE_ARRAY,
@@ -417,8 +407,9 @@ SPECS: tuple[ParamSpec, ...] = ROBOT_SPECS + (
         'published command holds them as the driver samples it (see driver_rate_hz), '
         'starting, stopping and through singularities. The tighter of this and '
         'joint_limits_file holds; where neither gives one, 2 x the velocity limit per second '
-        '(full speed in 0.5 s). Acceleration limiting cannot be switched off. The values in '
-        'force and their sources are logged at start-up.',
+        '(full speed in 0.5 s). Acceleration limiting cannot be switched off. Not given: the '
+        'parameter then holds the values in force (logged at start-up with their sources).',
+        derived=True,
     ),
     ParamSpec(
         'jerk_limits',
@@ -426,7 +417,9 @@ SPECS: tuple[ParamSpec, ...] = ROBOT_SPECS + (
         [],
         'Per-joint jerk limits [rad/s^3 or m/s^3], in joint_names order; the tighter of '
         'this and joint_limits_file; default 1000 x the velocity limit per s^2 (500 x the '
-        "default acceleration: Franka's ratio on every joint).",
+        "default acceleration: Franka's ratio on every joint). Not given: the values in "
+        'force, as for acceleration_limits.',
+        derived=True,
     ),
     ParamSpec(
         'jerk_limiting',

@@ -303,3 +303,9 @@ def test_stamp_schedule_is_one_period_apart_while_on_time_and_restarts_when_not(
     assert schedule.stamp(late, dt) == late and schedule.restarts == 1
     schedule.reset()
     assert schedule.stamp(late + 7, dt) == late + 7 and schedule.restarts == 1
+    # allowed to be late by up to `late` (the horizon less a period): the schedule holds
+    held = [schedule.stamp(late + 7 + k * period + int(0.9 * period), dt, late=0.004)
+            for k in range(1, 4)]
+    assert held == [late + 7 + k * period for k in range(1, 4)] and schedule.restarts == 1
+    assert schedule.stamp(late + 7 + 5 * period + 2 * period, dt, late=0.004) != (
+        late + 7 + 5 * period) and schedule.restarts == 2  # later than that: a restart

@@ -78,7 +78,8 @@ def test_position_publishes_integrated_positions_and_holds_the_last_at_rest():
 def test_trajectory_messages_drive_a_quintic_controller_along_the_shaped_curve_to_rest():
     with ros_harness() as ros:
         out, listener = _pair(
-            ros, 'trajectory', OutputSettings(horizon=2 * DT), JointTrajectory, 'joint_trajectory'
+            ros, 'trajectory', OutputSettings(horizon=2 * DT, stamp='zero'), JointTrajectory,
+            'joint_trajectory'
         )
         q = np.array([0.5, -0.5, 1.0])
         velocities = _stream() + [np.zeros(3)] * 3

@@ -97,7 +97,7 @@ class OutputSettings:
     position_source: str = 'bounded'
     position_tolerance: float = DEFAULT_TOLERANCE
     horizon: float = DEFAULT_HORIZON
-    stamp: str = 'zero'
+    stamp: str = 'schedule'
 
     def __post_init__(self) -> None:
         if self.position_source not in POSITION_SOURCES:
@@ -287,9 +287,12 @@ class StampSchedule:
     Header stamps one period apart, for ``trajectory_stamp`` ``schedule`` (module docstring).
 
     The first stamp is the clock's time; each next one is one period later, as long as the
-    clock agrees within half a period (the node's cycles run on time). Otherwise, and after
-    :meth:`reset`, the schedule restarts at the clock's time (counted in ``restarts``): once,
-    the warp that stamp 0 gives on every late receipt. Integer nanoseconds, as stamps are.
+    clock agrees: no more than half a period early, and no later than ``late`` [s] (default
+    half a period; the publisher passes the horizon less one period, since a message that
+    late still has all its points ahead of the controller, so the curve is kept as it is).
+    Otherwise, and after :meth:`reset`, the schedule restarts at the clock's time (counted in
+    ``restarts``): once, the warp that stamp 0 gives on every late receipt. Integer
+    nanoseconds, as stamps are.
     """
 
     def __init__(self) -> None:
@@ -301,12 +304,13 @@ class StampSchedule:
         """Start the next schedule at the clock's time."""
         self.origin = None
 
-    def stamp(self, now_ns: int, dt: float) -> int:
+    def stamp(self, now_ns: int, dt: float, late: float | None = None) -> int:
         """Return the stamp [ns] of the message sent at clock time ``now_ns`` [ns]."""
         if self.origin is not None:
             self.count += 1
             due = self.origin + round(self.count * dt * 1e9)
-            if abs(now_ns - due) <= dt * 0.5e9:
+            slack = 0.5 * dt if late is None else max(0.5 * dt, late)
+            if -dt * 0.5e9 <= now_ns - due <= slack * 1e9:
                 return due
             self.restarts += 1
         self.origin, self.count = now_ns, 0

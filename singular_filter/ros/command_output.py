@@ -152,7 +152,9 @@ class CommandOutput:
     def _send_points(self, points: Points, dt: float) -> None:
         msg = self._msg
         if self.builder.settings.stamp == 'schedule':
-            ns = self.schedule.stamp(self._clock.now().nanoseconds, dt)
+            # a message up to the horizon less one period late still lies ahead: keep the curve
+            late = self.builder.settings.horizon - dt
+            ns = self.schedule.stamp(self._clock.now().nanoseconds, dt, late)
             msg.header.stamp = Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
         msg.points = [
             JointTrajectoryPoint(

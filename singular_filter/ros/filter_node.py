@@ -106,8 +106,8 @@ from singular_filter.ros import (
     filter_config,
     filter_params,
     graph_joins,
-    scheduling,
     output_params,
+    scheduling,
     stream_config,
 )
 from singular_filter.ros.command_output import CommandOutput

@@ -22,6 +22,7 @@ from singular_filter.core.damping import DAMPING_LAWS
 from singular_filter.core.presets import ZONE_SHARE
 from singular_filter.core.solver import ALPHA_LAWS, ESTIMATORS, FORMULATIONS
 from singular_filter.core.task_space import AXES
+from singular_filter.ros.output_params import OUTPUT_SPECS
 from singular_filter.ros.param_schema import (
     BOOL,
     by_name,
@@ -32,7 +33,6 @@ from singular_filter.ros.param_schema import (
     ParamSpec,
     STRING,
 )
-from singular_filter.ros.output_params import OUTPUT_SPECS
 from singular_filter.ros.robot_params import ROBOT_SPECS
 
 EXECUTORS = ('events', 'single_threaded')

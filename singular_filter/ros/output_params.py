@@ -68,14 +68,15 @@ OUTPUT_SPECS: tuple[ParamSpec, ...] = (
         'trajectory_stamp',
         STRING,
         _DEFAULT.stamp,
-        'trajectory only: header.stamp of each message. zero (default, as MoveIt Servo): the '
-        'controller times the points from the receipt, so a message received late warps the '
-        'motion in time and the spline corrects it within a period (up to 40x the '
-        'acceleration limit for 1 ms of jitter at 250 Hz, benchmarks.trajectory_points); '
-        'schedule: one period apart on the ROS clock of this node, so a late receipt lands on '
-        'the same motion (within the limits under that jitter); it uses a command_horizon of '
-        'at least 2 periods, and needs the controller on the same clock (one machine, '
-        'synchronised clocks, or both on /clock).',
+        'trajectory only: header.stamp of each message. schedule (default): one period '
+        'apart on the ROS clock of this node, so a message received late lands on the same '
+        'motion (up to command_horizon less a period late); it uses a command_horizon of at '
+        'least 2 periods, and needs the controller on the same clock (one machine, '
+        'synchronised clocks, or both on /clock). zero (as MoveIt Servo): the controller times '
+        'the points from the receipt, so a late receipt warps the motion in time (up to 40x '
+        'the acceleration limit for 1 ms of jitter at 250 Hz, benchmarks.trajectory_points; '
+        'the strict simulator faulted in 6 of 6 in-process runs at 1.02-1.48x its limit, 0 of '
+        '12 with schedule). Use zero only across machines whose clocks disagree.',
         read_only=True,
         choices=STAMPS,
     ),

@@ -202,18 +202,31 @@ def markdown(rows, crossing) -> str:
     return '\n'.join(lines)
 
 
+def measure():
+    """Return (rows, crossing, worst ratio to a limit, faults) of every case."""
+    rows = []
+    for case, (limits_file, driver_rate, interface) in CASES.items():
+        rows += run_keys(case.split(' ')[0], case, limits_file, driver_rate, interface)
+    crossing = run_crossing()
+    worst = max([r['acc'] for r in rows] + [r['jerk'] for r in rows] + [crossing['acc']])
+    faults = sum(r['faults'] for r in rows) + crossing['faults']
+    return rows, crossing, worst, faults
+
+
+def report_section() -> str:
+    """Return the markdown section of REPORT.md: the table and the worst figures."""
+    rows, crossing, worst, faults = measure()
+    return (markdown(rows, crossing)
+            + f'\n\nWorst acceleration or jerk per unit of its limit: {worst:.3f}; faults: '
+            f'{faults}.\n')
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('--markdown', action='store_true', help='print the README table')
     args = ap.parse_args(argv)
-    rows = []
-    for case, (limits_file, driver_rate, interface) in CASES.items():
-        arm = case.split(' ')[0]
-        rows += run_keys(arm, case, limits_file, driver_rate, interface)
-    crossing = run_crossing()
+    rows, crossing, worst, faults = measure()
     print(markdown(rows, crossing) if args.markdown else '\n'.join(map(str, rows + [crossing])))
-    worst = max([r['acc'] for r in rows] + [r['jerk'] for r in rows] + [crossing['acc']])
-    faults = sum(r['faults'] for r in rows) + crossing['faults']
     print(f'\nworst acceleration or jerk / limit: {worst:.3f}; faults: {faults}')
     return 0
 

@@ -17,7 +17,7 @@ import shlex
 import sys
 import time
 
-from benchmarks import node_loop, posture, report, solver_cost, tracking
+from benchmarks import command_limits, node_loop, posture, report, solver_cost, tracking
 
 
 def main(argv=None) -> int:
@@ -57,6 +57,11 @@ def main(argv=None) -> int:
     timings['posture'] = time.monotonic() - t
     print(posture_text, flush=True)
 
+    t = time.monotonic()
+    limits_text = command_limits.report_section()
+    timings['command limits'] = time.monotonic() - t
+    print(limits_text, flush=True)
+
     loop_rows, loop_error = [], None
     if args.no_node_loop:
         loop_error = '--no-node-loop'
@@ -95,6 +100,9 @@ def main(argv=None) -> int:
     with path.open('a') as report_file:
         report_file.write('\n## 5. The posture objective\n\n' + posture.__doc__.split('\n\n', 1)[1]
                           + '\n' + posture_text)
+        # the command stream as the driver sees it (issue 17)
+        report_file.write('\n## 6. Commands a real arm accepts\n\n'
+                          + command_limits.__doc__.split('\n\n', 2)[2] + '\n' + limits_text)
     print(f'wrote {path} in {timings["total"]:.0f} s')
     return 0
 

@@ -152,6 +152,37 @@ def run_keys(arm: str, case: str, limits_file: str, driver_rate: float, interfac
     return rows
 
 
+def run_stale(arm: str, limits_file: str, driver_rate: float):
+    """
+    A stale joint state at full speed along x: stale_state_stop ramp against immediate.
+
+    Ramp: the shaper brakes the last command blind (CommandStream.brake, the braking caps at
+    the positions carried forward); immediate: zeros at once. Returns per mode the stopping
+    time, the tip's travel and the largest acceleration / limit the driver reads.
+    """
+    out = {}
+    for mode in ('ramp', 'immediate'):
+        kin, stream, acc, jerk = build(arm, limits_file, driver_rate, 'velocity')
+        key = np.array([SPEED, 0.0, 0.0, 0.0, 0.0, 0.0])
+        q = np.array(robots.ROBOTS[arm].home, dtype=float)
+        for _ in range(300):
+            v = stream.update(q, key, 'base', 0.0).qdot
+            q = q + v * PERIOD
+        commands, p0, steps = [v], kin.forward(q)[1], 0
+        if mode == 'immediate':
+            stream.stop_now()
+            commands.append(np.zeros(kin.n))
+        while not stream.at_rest:
+            v = stream.brake().qdot
+            q = q + v * PERIOD
+            commands.append(v)
+            steps += 1
+        a, j, faults = judge(commands, driver_rate, 'velocity', acc, jerk)
+        out[mode] = {'stop_s': steps * PERIOD, 'stop_mm': 1e3 * float(
+            np.linalg.norm(kin.forward(q)[1] - p0)), 'acc': a, 'faults': faults}
+    return out
+
+
 def run_crossing():
     """Run the demo's PUMA wrist crossing with Franka-like limits through the stream."""
     kin, stream, acc, jerk = build('puma560', 'puma560.yaml', 250.0, 'velocity')
@@ -175,6 +206,17 @@ def run_crossing():
     crossings = int(np.count_nonzero(s[1:] != s[:-1]))
     return {'acc': a, 'jerk': j, 'faults': faults, 'min_scale': scale, 'off_deg': off,
             'crossings': crossings}
+
+
+def stale_markdown(stale) -> str:
+    """Return the stale-state stop table: ramp against immediate, per arm."""
+    lines = ['| arm (driver) | stale_state_stop | stop [s] | tip travel [mm] | max accel / limit '
+             '| faults |', '|---|---|---|---|---|---|']
+    for case, modes in stale.items():
+        for mode, r in modes.items():
+            lines.append(f'| {case} | {mode} | {r["stop_s"]:.3f} | {r["stop_mm"]:.2f} | '
+                         f'{r["acc"]:.2f} | {r["faults"]} |')
+    return '\n'.join(lines)
 
 
 def markdown(rows, crossing) -> str:
@@ -210,24 +252,27 @@ def measure():
     crossing = run_crossing()
     worst = max([r['acc'] for r in rows] + [r['jerk'] for r in rows] + [crossing['acc']])
     faults = sum(r['faults'] for r in rows) + crossing['faults']
-    return rows, crossing, worst, faults
+    stale = {case: run_stale(case, f, rate) for case, (f, rate, interface) in CASES.items()
+             if interface == 'velocity'}
+    return rows, crossing, worst, faults, stale
 
 
 def report_section() -> str:
     """Return the markdown section of REPORT.md: the table and the worst figures."""
-    rows, crossing, worst, faults = measure()
+    rows, crossing, worst, faults, stale = measure()
     return (markdown(rows, crossing)
             + f'\n\nWorst acceleration or jerk per unit of its limit: {worst:.3f}; faults: '
-            f'{faults}.\n')
+            f'{faults}.\n\nA stale joint state at 5 cm/s:\n\n' + stale_markdown(stale) + '\n')
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('--markdown', action='store_true', help='print the README table')
     args = ap.parse_args(argv)
-    rows, crossing, worst, faults = measure()
+    rows, crossing, worst, faults, stale = measure()
     print(markdown(rows, crossing) if args.markdown else '\n'.join(map(str, rows + [crossing])))
     print(f'\nworst acceleration or jerk / limit: {worst:.3f}; faults: {faults}')
+    print('\nA stale joint state at 5 cm/s:\n\n' + stale_markdown(stale))
     return 0
 
 

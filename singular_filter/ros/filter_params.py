@@ -467,7 +467,9 @@ SPECS: tuple[ParamSpec, ...] = ROBOT_SPECS + (
         'transport hiccup, and a stop over the limits would make a Franka abort with a '
         'reflex; the last command already respected the braking distance to every position '
         'limit, so the blind ramp stays inside them); immediate = zeros at once (the one '
-        'exception to the limits, for a driver that brakes by itself).',
+        'exception to the limits, for a driver that brakes by itself). Measured at 5 cm/s '
+        '(benchmarks.command_limits): the ramp stops within 0.04-0.34 s and 0.7-8.2 mm; '
+        'immediate zeros read as 3.8-21x the acceleration limit.',
         choices=('ramp', 'immediate'),
     ),
     # --- output ---

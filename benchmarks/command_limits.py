@@ -154,7 +154,7 @@ def run_keys(arm: str, case: str, limits_file: str, driver_rate: float, interfac
 
 def run_stale(arm: str, limits_file: str, driver_rate: float):
     """
-    A stale joint state at full speed along x: stale_state_stop ramp against immediate.
+    Stop at full speed along x on a stale joint state: stale_state_stop ramp, immediate.
 
     Ramp: the shaper brakes the last command blind (CommandStream.brake, the braking caps at
     the positions carried forward); immediate: zeros at once. Returns per mode the stopping

@@ -433,8 +433,9 @@ def test_teleop_twist_keyboard_i_moves_and_k_stops(arm, env, logs, observer):
     """
     teleop_twist_keyboard in a tmux pane: key i moves the arm, key k stops it.
 
-    k sends a zero twist, so the stop shows as a zero command with a fresh twist (status
-    neither COMMAND_STALE nor INPUT_REJECTED), not as the command timeout.
+    k sends a zero twist, so the braking starts while that twist is fresh (status neither
+    COMMAND_STALE nor INPUT_REJECTED), not at the command timeout, and the ramp ends in
+    exact zeros (it may outlast the timeout: teleop_twist_keyboard's 0.5 m/s is fast).
     """
     socket = str(logs / 'tmux.sock')
     tmux = ['tmux', '-S', socket]
@@ -467,14 +468,20 @@ def test_teleop_twist_keyboard_i_moves_and_k_stops(arm, env, logs, observer):
             press('i')
             time.sleep(0.1)
         stop = len(observer.states)
+        moving = _field(observer.states[stop - 1][1], 'qdot_norm')
         press('k')
 
-        def stopped():
+        def braking():  # by the zero twist of k, while it is fresh (not by the timeout)
             return any(
-                _field(m, 'qdot_norm') == 0.0 and _status(m) not in _NOT_FRESH
+                _field(m, 'qdot_norm') < moving and _status(m) not in _NOT_FRESH
                 for _, m in observer.states[stop:]
             )
 
+        def stopped():  # then the ramp ends in exact zeros
+            return any(_field(m, 'qdot_norm') == 0.0 for _, m in observer.states[stop:])
+
+        last = [list(m.data) for _, m in observer.states[stop:][-5:]]
+        assert wait_until(braking, 5.0), last
         assert wait_until(stopped, 5.0), [list(m.data) for _, m in observer.states[stop:][-5:]]
         press('C-c')
     finally:

@@ -778,9 +778,9 @@ class FilterNode(Node):
         status = out.status
         if res.speed_scale < 1.0:
             status = Status.SLOWED_FOR_SINGULARITY
-        elif (res.ramp < 1.0 or not res.on_target) and status not in (
+        elif (res.ramp < 1.0 or not res.on_target) and res.qdot.any() and status not in (
             Status.JOINT_BOUND, *SINGULARITY_STATUSES
-        ):
+        ):  # ramping: at rest under a zero command nothing is limited
             status = Status.ACCELERATION_LIMITED
         if status is out.status:
             return status, partial(getattr, out, 'message')

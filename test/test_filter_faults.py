@@ -14,12 +14,20 @@ import numpy as np
 import pytest
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
+from rclpy.qos import QoSProfile
 from singular_filter.core.status import Status
 from singular_filter.ros import filter_config, filter_params, param_schema
+from std_msgs.msg import Float64MultiArray
 from test_filter_node import replay_matches, Rig
 
 MOVE = ((0.05, -0.02, 0.03), (0.0, 0.1, 0.0))
 LATENCIES: dict[str, list[float]] = {'joint_state_timeout': [], 'command_timeout': []}
+#: what the first JOINT_STATE_STALE status may take beyond joint_state_timeout + 2 cycles here:
+#: the peer, the filter and the recorder share one executor in one process, so the status also
+#: waits for the callbacks queued before it and, on a loaded machine, for the process to be
+#: scheduled (the watchdog counts only time the node ran). With the node scheduled the
+#: watchdog itself stays within the 2 cycles (docs/node_loop.md, "The new watchdog").
+STALE_ALLOWANCE = 0.05  # [s]
 
 
 def assert_safe(rig):
@@ -54,17 +62,33 @@ def test_joint_state_dropout_zeros_then_resumes(ros):
     """
     Check that the output is zero while joint states stop, and the core's once they resume.
 
-    The stale->zero delay beyond the timeout is recorded.
+    The stop begins (the first JOINT_STATE_STALE status) within joint_state_timeout + 2 cycles
+    + STALE_ALLOWANCE of the last joint state sent; the stale->zero delay is recorded.
     """
-    rig = Rig(ros, {'joint_state_timeout': 0.05})
+    rig = Rig(ros, {'joint_state_timeout': 0.1})  # the default: the issue's 108 ms target
+    statuses = []  # (receive time, status_code: the last field of ~/filter_state)
+    rig.peer.create_subscription(
+        Float64MultiArray,
+        '/singular_filter/filter_state',
+        lambda m: statuses.append((time.monotonic(), m.data[-1])),
+        QoSProfile(depth=1000),
+    )
+    timeout = rig.node.values['joint_state_timeout']
+    bound = timeout + 2.0 / rig.node.values['rate_hz'] + STALE_ALLOWANCE
     rig.twist = MOVE
     for _ in range(3):
         assert rig.moving()
         rig.js_on = False
         assert rig.stopped()
-        stale_at = rig.last_js_time + rig.node.values['joint_state_timeout']
+        last_state = rig.last_js_time
+        stale_at = last_state + timeout
         LATENCIES['joint_state_timeout'].append(first_zero_after(rig, stale_at) - stale_at)
         assert rig.states[-1].data[-1] == float(Status.JOINT_STATE_STALE)
+        # the stop begins (first JOINT_STATE_STALE status) within timeout + 2 cycles
+        first_stale = min(
+            t for t, code in statuses if t > last_state and code == Status.JOINT_STATE_STALE
+        )
+        assert first_stale - last_state <= bound, (first_stale - last_state, bound)
         rig.js_on = True
     assert rig.moving()
     assert rig.events.count('reset') == 3  # each recovery re-initialises the estimate

@@ -404,11 +404,13 @@ def test_invalid_parameter_is_refused_with_reason(ros, values, needle):
     rig = Rig(ros)
     client = AsyncParameterClient(rig.peer, 'singular_filter')
     assert client.wait_for_services(5.0)
-    before = rig.node.controller.config
+    before, values_before = rig.node.controller.config, dict(rig.node.values)
     (result,) = _set(ros, client, **values)
     assert not result.successful and needle in result.reason
     assert rig.node.controller.config is before
-    assert rig.node.values == {**param_schema.defaults(filter_params.SPECS), **rig.node.values}
+    # every value as before the refused set, the refused names included
+    assert rig.node.values == values_before
+    assert all(rig.node.values.get(name) != value for name, value in values.items())
 
 
 def test_zero_on_command_timeout(ros):

@@ -57,16 +57,26 @@ import subprocess
 import sys
 import time
 
-from benchmarks.processes import node_command, REPO, spawn, stop
+from benchmarks.harness import (
+    add_trees_argument,
+    cpu_seconds,
+    FILTER_MODULE,
+    median_p99,
+    node_command,
+    parse_trees,
+    PUMA_JOINTS,
+    REPO,
+    SIMULATOR_MODULE,
+    spawn,
+    stop,
+)
 import numpy as np
 
 DOMAIN_ID = int(os.environ.get('SINGULAR_FILTER_BENCH_DOMAIN', '63'))
-FILTER_MODULE = 'singular_filter.ros.filter_node'
 FLOOR_MODULE = 'benchmarks.floor_node'
 TWIST_HZ = 50.0
 SPEED = 0.02  # m/s
 SIM_HZ = 250.0
-PUMA_JOINTS = tuple(f'joint{i}' for i in range(1, 7))
 
 
 @dataclass(frozen=True)
@@ -94,14 +104,6 @@ class LoopRow:
     def cpu_per_cycle_us(self) -> float:
         """CPU time per command sent [µs] (the rate-independent cost of one cycle)."""
         return 1e4 * self.cpu_pct / self.achieved_hz if self.achieved_hz > 0 else math.nan
-
-
-def _cpu_seconds(pid: int) -> float:
-    """Utime + stime [s] of process pid (fields 14 and 15 of /proc/<pid>/stat)."""
-    raw = Path(f'/proc/{pid}/stat').read_text()
-    tail = raw.rindex(')') + 2  # after "(comm)"; the split's [0] is field 3
-    fields = raw[tail:].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
 def _start(module: str, params: dict, log: Path, tree: Path = REPO) -> subprocess.Popen:
@@ -237,7 +239,7 @@ def measure_rate(
 
     logdir.mkdir(parents=True, exist_ok=True)
     sim = _start(
-        'singular_filter.ros.simulator_node',
+        SIMULATOR_MODULE,
         {'robot_model': 'puma560', 'rate_hz': SIM_HZ},
         logdir / f'sim_{rate_hz:g}.log',
     )
@@ -262,11 +264,11 @@ def measure_rate(
         d = d / np.linalg.norm(d)
         n_cmd0, n_tw0, n_echo0 = len(mon.commands), len(mon.twists), len(mon.echo)
         mon.mode = 'flip'
-        t0, cpu0 = time.monotonic(), _cpu_seconds(filt.pid)
-        sim0, mon0 = _cpu_seconds(sim.pid), time.process_time()
+        t0, cpu0 = time.monotonic(), cpu_seconds(filt.pid)
+        sim0, mon0 = cpu_seconds(sim.pid), time.process_time()
         _spin_until(ex, t0 + window)
-        t1, cpu1 = time.monotonic(), _cpu_seconds(filt.pid)
-        sim1, mon1 = _cpu_seconds(sim.pid), time.process_time()
+        t1, cpu1 = time.monotonic(), cpu_seconds(filt.pid)
+        sim1, mon1 = cpu_seconds(sim.pid), time.process_time()
         mon.mode = 'idle'
         _spin_until(ex, time.monotonic() + 0.1)  # collect replies to the last twists
         ex.shutdown()
@@ -290,7 +292,7 @@ def measure_rate(
             latencies.append(times[after[0]] - tk)
         else:
             missed += 1
-    lat = np.array(latencies) * 1e3 if latencies else np.array([math.nan])
+    latency_median, latency_p99 = median_p99(np.array(latencies) * 1e3)
     echo = np.array(mon.echo[n_echo0:])
     hops = [
         echo[np.searchsorted(echo, tk)] - tk
@@ -315,8 +317,8 @@ def measure_rate(
         cpu_pct=100.0 * (cpu1 - cpu0) / (t1 - t0),
         sim_cpu_pct=100.0 * (sim1 - sim0) / (t1 - t0),
         monitor_cpu_pct=100.0 * (mon1 - mon0) / (t1 - t0),
-        latency_median_ms=float(np.median(lat)),
-        latency_p99_ms=float(np.percentile(lat, 99)),
+        latency_median_ms=latency_median,
+        latency_p99_ms=latency_p99,
         hop_median_ms=float(np.median(hops) * 1e3) if hops else math.nan,
         twists=len(twists),
         missed=missed,
@@ -418,14 +420,12 @@ def main(argv=None) -> int:
         default=list(NODES),
         help="floor, floor_shaped (with the filter node's other entities), filter, filter@NAME",
     )
-    ap.add_argument(
-        '--trees', nargs='*', default=[], help='NAME=PATH: another source tree of the filter'
-    )
+    add_trees_argument(ap, 'the filter (node filter@NAME)')
     ap.add_argument('--short', action='store_true', help='quick look: 5 s windows, one repeat')
     args = ap.parse_args(argv)
     if args.short:
         args.window, args.repeats = 5.0, 1
-    TREES.update({t.split('=', 1)[0]: Path(t.split('=', 1)[1]) for t in args.trees})
+    TREES.update(parse_trees(args.trees))
     rows = run_all(args.rates, args.window, args.repeats, args.logs, args.executors, args.nodes)
     print(table(rows))
     print()

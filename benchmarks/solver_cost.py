@@ -47,7 +47,7 @@ import time
 from typing import Callable
 
 from benchmarks import robots
-from benchmarks.baselines import KdlWdls, MoveItServoStyle, WdlsConfig
+from benchmarks.harness import median_p99, test_helper
 from benchmarks.numpy_counts import count
 import numpy as np
 from scipy.linalg.lapack import dpotrf, dpotrs
@@ -57,7 +57,6 @@ from singular_filter.core.presets import derive_arm_defaults
 from singular_filter.core.solver import Solver, SolverConfig
 from singular_filter.core.subspace import ritz_update
 
-_TESTS = Path(__file__).resolve().parents[1] / 'test'
 
 #: λ_max [m/rad] and α of the paper's PUMA runs; θ̇_max = 1/(2λ_max) (eq. 10).
 LAMBDA_MAX = 0.08
@@ -230,12 +229,7 @@ def flat_deviation(name: str = 'ur5', samples: int = 1000) -> float:
 
 def frozen():
     """Return the frozen references (reference_solver, reference_controller) from test/."""
-    if str(_TESTS) not in sys.path:
-        sys.path.insert(0, str(_TESTS))
-    import reference_controller
-    import reference_solver
-
-    return reference_solver, reference_controller
+    return test_helper('reference_solver'), test_helper('reference_controller')
 
 
 class TrustedStep:
@@ -266,9 +260,10 @@ def make_stepper(method: str, kin) -> Callable:
     if method == 'default_trusted':
         return TrustedStep(make_stepper('default', kin))
     if method == 'moveit_style':
-        return MoveItServoStyle(kin.jacobian, speed_bound=QDOT_MAX)
+        return test_helper('baselines').MoveItServoStyle(kin.jacobian, speed_bound=QDOT_MAX)
     if method == 'kdl_wdls':
-        return KdlWdls(WdlsConfig.from_qdot_max(QDOT_MAX))
+        baselines = test_helper('baselines')
+        return baselines.KdlWdls(baselines.WdlsConfig.from_qdot_max(QDOT_MAX))
     if method == 'floor':
         return FloorFilter(QDOT_MAX)
     if method == 'default_flat':
@@ -342,7 +337,7 @@ def measure(
             per_step = st.factorisations / st.steps if hasattr(st, 'factorisations') else math.nan
             rows.append(
                 CostRow(
-                    name, m, float(np.median(a)), float(np.percentile(a, 99)), len(a), per_step
+                    name, m, *median_p99(a), len(a), per_step
                 )
             )
     return rows
@@ -397,7 +392,7 @@ def measure_cycle(name: str = 'puma560', samples: int = 4000, rounds: int = 5) -
     rows = []
     for m, t in times.items():
         a = np.asarray(t) / 1e3
-        rows.append(CostRow(name, m, float(np.median(a)), float(np.percentile(a, 99)), len(a)))
+        rows.append(CostRow(name, m, *median_p99(a), len(a)))
     return rows
 
 

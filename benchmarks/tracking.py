@@ -53,7 +53,7 @@ import math
 from typing import Callable
 
 from benchmarks import robots
-from benchmarks.baselines import KdlWdls, MoveItServoStyle, WdlsConfig
+from benchmarks.harness import test_helper
 import numpy as np
 from singular_filter.core.kinematics import ArmKinematics, pose_error, solve_pose
 from singular_filter.core.solver import Solver, SolverConfig
@@ -258,7 +258,7 @@ SPATIAL = Setting(
 class _ObservingKinematics:
     """Kinematics proxy that tells a MoveIt-style stepper each configuration it is given."""
 
-    def __init__(self, kin: ArmKinematics, observer: MoveItServoStyle) -> None:
+    def __init__(self, kin: ArmKinematics, observer) -> None:  # a baselines.MoveItServoStyle
         self._kin, self._observer = kin, observer
 
     def forward_and_jacobian(self, q, expressed_in: str = 'base'):
@@ -271,11 +271,15 @@ class _ObservingKinematics:
 
 def make_method(label: str, kin, traj: Trajectory, st: Setting):
     """(kinematics to simulate with, stepper) for method `label` on `traj`."""
+    baselines = test_helper('baselines')  # the peers, tested in test/test_baselines.py
     if label == 'moveit_style':
-        servo = MoveItServoStyle(lambda q: task_jacobian(kin, traj, q)[2], speed_bound=st.qdot_max)
+        servo = baselines.MoveItServoStyle(
+            lambda q: task_jacobian(kin, traj, q)[2], speed_bound=st.qdot_max
+        )
         return _ObservingKinematics(kin, servo), servo
     if label == 'kdl_wdls':
-        return kin, KdlWdls(WdlsConfig(eps=1.0 / st.qdot_max, lam=st.lambda_max))
+        wdls = baselines.WdlsConfig(eps=1.0 / st.qdot_max, lam=st.lambda_max)
+        return kin, baselines.KdlWdls(wdls)
     bound = {'qdot_max': st.qdot_max, 'lambda_max': st.lambda_max}
     if label == 'previous_node':
         # the node's defaults before issue 8: α per command, eq. 35, same-cycle correction

@@ -56,8 +56,21 @@ import subprocess
 import sys
 import time
 
-from benchmarks.node_loop import _cpu_seconds, FILTER_MODULE, PUMA_JOINTS, REPO
-from benchmarks.processes import node_command, spawn, stop
+from benchmarks.harness import (
+    add_trees_argument,
+    cpu_seconds,
+    FILTER_MODULE,
+    Gaps,
+    node_command,
+    observer_command,
+    parse_trees,
+    PUMA_JOINTS,
+    REPO,
+    set_realtime,
+    SIMULATOR_MODULE,
+    spawn,
+    stop,
+)
 import numpy as np
 from singular_filter.ros import dds_profile
 
@@ -89,106 +102,7 @@ def _node(
     return _spawn(node_command(module, params), log, tree, dds)
 
 
-def set_realtime(pid: int, priority: int = RT_PRIORITY) -> int:
-    """Put every thread of process `pid` under SCHED_FIFO `priority`; return the count."""
-    tids = [int(t) for t in os.listdir(f'/proc/{pid}/task')]
-    for tid in tids:
-        os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
-    return len(tids)
-
-
-# ----------------------------------------------------------------------------- observer
-def observe(out: Path, realtime: bool, twist: bool) -> None:
-    """Observer process: record joint_states, filter_state and commands until SIGINT."""
-    if realtime:  # before rclpy starts its threads, so that they all inherit the policy
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(RT_PRIORITY))
-    from geometry_msgs.msg import Twist
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from rclpy.signals import SignalHandlerOptions
-    from sensor_msgs.msg import JointState
-    from std_msgs.msg import Float64MultiArray
-
-    stopping = []
-    signal.signal(signal.SIGINT, lambda *_: stopping.append(1))
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    node = rclpy.create_node(f'observer_{os.getpid()}')
-    states, statuses, commands = [], [], []
-
-    def on_state(msg):
-        states.append(
-            (time.monotonic(), time.time(), msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
-        )
-
-    def on_status(msg):
-        statuses.append((time.monotonic(), msg.data[-1] if len(msg.data) else math.nan))
-
-    def on_command(msg):
-        commands.append(time.monotonic())
-
-    best_effort = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
-    node.create_subscription(JointState, 'joint_states', on_state, best_effort)
-    node.create_subscription(Float64MultiArray, '/singular_filter/filter_state', on_status, 100)
-    node.create_subscription(Float64MultiArray, 'commands', on_command, 100)
-    if twist:
-        pub = node.create_publisher(Twist, 'cmd_vel', 10)
-        sign = [1.0]
-
-        def send():
-            sign[0] = -sign[0]
-            msg = Twist()
-            msg.linear.x = 0.02 * sign[0]
-            pub.publish(msg)
-
-        node.create_timer(0.02, send)
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    while not stopping:
-        executor.spin_once(timeout_sec=0.05)
-    np.savez(
-        out,
-        states=np.array(states).reshape(-1, 3),
-        statuses=np.array(statuses).reshape(-1, 2),
-        commands=np.array(commands),
-    )
-    node.destroy_node()
-    rclpy.try_shutdown()
-
-
 # ----------------------------------------------------------------------------- analysis
-@dataclass(frozen=True)
-class Gaps:
-    """Gap statistics of one stream of times [s]."""
-
-    count: int
-    median_ms: float
-    p99_ms: float
-    max_ms: float
-    over_timeout: int  # gaps longer than joint_state_timeout
-
-    @staticmethod
-    def of(times: np.ndarray) -> Gaps:
-        """Return the statistics of the gaps between consecutive `times`."""
-        g = np.diff(np.sort(times))
-        if len(g) == 0:
-            return Gaps(len(times), math.nan, math.nan, math.nan, 0)
-        return Gaps(
-            len(times),
-            float(np.median(g) * 1e3),
-            float(np.percentile(g, 99) * 1e3),
-            float(g.max() * 1e3),
-            int(np.sum(g > TIMEOUT)),
-        )
-
-    def row(self, observer: str) -> str:
-        """Return a Markdown table row."""
-        return (
-            f'| {observer} | {self.count} | {self.median_ms:.1f} | {self.p99_ms:.1f} | '
-            f'{self.max_ms:.1f} | {self.over_timeout} |'
-        )
-
-
 def false_stale(statuses: np.ndarray, heard: np.ndarray) -> tuple[int, int]:
     """
     Count stale cycles, and those while the stream was continuous.
@@ -270,7 +184,7 @@ def run_phase(
     procs = []
     try:
         sim = _node(
-            'singular_filter.ros.simulator_node',
+            SIMULATOR_MODULE,
             {'robot_model': 'puma560', 'rate_hz': SIM_HZ},
             logdir / f'sim_{name}.log',
             dds=dds,
@@ -295,24 +209,23 @@ def run_phase(
         observers = {}
         for kind, path in files.items():
             path.unlink(missing_ok=True)
-            args = [sys.executable, '-m', 'benchmarks.watchdog_load', '--observe', str(path)]
-            if kind == 'rt':
-                args += ['--twist', '--realtime']
+            prioritised = kind == 'rt'
+            args = observer_command(path, RT_PRIORITY if prioritised else 0, twist=prioritised)
             observers[kind] = _spawn(args, logdir / f'obs_{kind}_{name}.log', dds=dds)
             procs.append(observers[kind])
         time.sleep(6.0)  # start-up and discovery
         if rt:
-            set_realtime(sim.pid)
+            set_realtime(sim.pid, RT_PRIORITY)
         busy = []
         if loaded:
             busy = [_busy(cpu, busy_nice) for cpu in range(2)]
             procs += busy
-        t0, cpu0 = time.monotonic(), _cpu_seconds(filt.pid)
+        t0, cpu0 = time.monotonic(), cpu_seconds(filt.pid)
         if name == 'paused':
             _pause_filter(filt, window)
         else:
             time.sleep(window)
-        t1, cpu1 = time.monotonic(), _cpu_seconds(filt.pid)
+        t1, cpu1 = time.monotonic(), cpu_seconds(filt.pid)
         stops = []
         for _ in range(STOPS if rt or name == 'idle' else 0):  # real stops of the source
             sim.send_signal(signal.SIGSTOP)
@@ -344,10 +257,10 @@ def run_phase(
     return Phase(
         name=name,
         window=t1 - t0,
-        stamps=Gaps.of(states[:, 2] if len(states) else states),
-        rt_arrivals=Gaps.of(states[:, 0] if len(states) else states),
-        normal_arrivals=Gaps.of(_in(normal['states'], t0, t1)[:, 0]),
-        filter_ticks=Gaps.of(_in(rt_obs['commands'], t0, t1, None)),
+        stamps=Gaps.of(states[:, 2] if len(states) else states, TIMEOUT),
+        rt_arrivals=Gaps.of(states[:, 0] if len(states) else states, TIMEOUT),
+        normal_arrivals=Gaps.of(_in(normal['states'], t0, t1)[:, 0], TIMEOUT),
+        filter_ticks=Gaps.of(_in(rt_obs['commands'], t0, t1, None), TIMEOUT),
         transport_p99_ms=float(np.percentile(transport, 99)),
         transport_max_ms=float(np.max(transport)),
         stale=stale,
@@ -402,9 +315,7 @@ def main(argv=None) -> int:
         default=BUSY_NICE,
         help='niceness of the busy processes (negative: they outrank the nodes)',
     )
-    ap.add_argument(
-        '--trees', nargs='*', default=[], help='NAME=PATH: also run the filter of this tree'
-    )
+    add_trees_argument(ap, 'the filter')
     ap.add_argument(
         '--dds',
         nargs='+',
@@ -413,16 +324,8 @@ def main(argv=None) -> int:
         help="every process's DDS transport, interleaved if several (udp_loopback: "
         'config/fastdds_udp_loopback.xml)',
     )
-    ap.add_argument('--observe', type=Path, help=argparse.SUPPRESS)
-    ap.add_argument('--realtime', action='store_true', help=argparse.SUPPRESS)
-    ap.add_argument('--twist', action='store_true', help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
-    if args.observe:
-        observe(args.observe, args.realtime, args.twist)
-        return 0
-    trees = [('this tree', REPO)] + [
-        (t.split('=', 1)[0], Path(t.split('=', 1)[1])) for t in args.trees
-    ]
+    trees = [('this tree', REPO), *parse_trees(args.trees).items()]
     phases = []
     for name in args.phases:  # the trees and transports interleaved, phase by phase
         for label, tree in trees:

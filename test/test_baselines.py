@@ -1,8 +1,8 @@
-"""Tests of the peer baselines in benchmarks/baselines.py (MoveIt Servo style, KDL wdls)."""
+"""Tests of the peer baselines in test/baselines.py (MoveIt Servo style, KDL wdls)."""
 
 import math
 
-from benchmarks.baselines import (
+from baselines import (
     KdlWdls,
     MoveItServoStyle,
     servo_singularity_scale,

@@ -11,7 +11,7 @@ per run (``python -m benchmarks.cli_joins``, README "DDS transport").
 About 45 s per case (marked slow); skipped where ``ros2`` is not on PATH.
 """
 
-from benchmarks import cli_joins
+import cli_looks
 import pytest
 import ros2_cli
 
@@ -30,8 +30,8 @@ def test_the_cli_joining_and_leaving_never_stops_the_arm(
 ):
     """20 CLI joins at 1.5 s: 0 stale cycles, the loop runs, the CLI and the teleop are heard."""
     domain = ros2_cli.private_domain_triple()
-    env = cli_joins.user_env(colcon_overlay, domain, discovery_range, tmp_path)
-    looked = cli_joins.session(target, None, env, domain, JOINS, EVERY, tmp_path)
+    env = cli_looks.user_env(colcon_overlay, domain, discovery_range, tmp_path)
+    looked = cli_looks.session(target, None, env, domain, JOINS, EVERY, tmp_path)
     assert looked.stale == 0, (looked, _stale_lines(tmp_path))
     # the filter ran through the window (a stuck filter would publish no stale cycle)
     assert looked.cycles > 0 and looked.silent_seconds == 0, looked

@@ -1,6 +1,9 @@
 """
 Peer methods reimplemented with the `Solver.step(J, xdot) -> StepResult` protocol.
 
+The benchmarks compare the filter against them (``benchmarks.solver_cost``,
+``benchmarks.tracking``); ``test_baselines.py`` checks that they do what the peers do.
+
 ``MoveItServoStyle``: MoveIt Servo's singularity handling, from moveit2
 ``moveit_ros/moveit_servo/src/utils/common.cpp``, ``velocityScalingFactorForSingularity``
 (read at commit 00081cb1012db1300a02533c85edfa3a988e9f7e), with its thresholds

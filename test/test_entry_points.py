@@ -13,6 +13,7 @@ import subprocess
 import sys
 import time
 
+from geometry_msgs.msg import Twist
 import numpy as np
 import pytest
 from rclpy.node import Node
@@ -149,14 +150,21 @@ def test_the_signal_handler_only_sets_a_flag():
     assert stop.requested
 
 
-def test_a_second_sigint_during_shutdown_still_exits_cleanly_with_zeros(ros):
+@pytest.mark.parametrize(
+    'signals',
+    [(signal.SIGINT,), (signal.SIGTERM,), (signal.SIGINT, signal.SIGINT)],
+    ids=['SIGINT', 'SIGTERM', 'SIGINT twice 20 ms apart'],
+)
+def test_a_signal_while_the_arm_moves_ends_the_filter_cleanly_with_zeros(ros, signals):
     """
-    Check that two SIGINTs 20 ms apart, as ``ros2 launch`` delivers them, end the filter cleanly.
+    Check that Ctrl-C (SIGINT), kill (SIGTERM) or launch's two SIGINTs end the filter cleanly.
 
-    The node runs in another process under a 1 kHz joint-state stream (many message takes to
-    interrupt); it must exit 0 without a traceback, and the last command it sends is zero.
-    (The second signal used to land in Python's finalization, which resets handlers to the
-    OS default: exit -2.)
+    The console script runs in another process under a 1 kHz joint-state stream (many message
+    takes to interrupt) and a twist that moves the arm; after the signal it must exit 0
+    without a traceback, and its last command is zero. The second SIGINT comes 20 ms after
+    the first, as ``ros2 launch`` delivers them (group, then process): it used to land in
+    Python's finalization, which resets handlers to the OS default (exit -2). The same
+    contract through the real ``ros2 launch``: test_launch.py.
     """
     peer = ros.add(Node('peer', context=ros.context))
     commands = []
@@ -167,6 +175,9 @@ def test_a_second_sigint_during_shutdown_still_exits_cleanly_with_zeros(ros):
         QoSProfile(depth=1000),
     )
     pub = peer.create_publisher(JointState, 'joint_states', 10)
+    twist_pub = peer.create_publisher(Twist, 'cmd_vel', 10)
+    twist = Twist()
+    twist.linear.x = 0.05
 
     def publish_state():
         msg = JointState(name=PUMA_JOINTS, position=[0.0, -0.8, 2.3, 0.0, 0.5, 0.0])
@@ -174,6 +185,7 @@ def test_a_second_sigint_during_shutdown_still_exits_cleanly_with_zeros(ros):
         pub.publish(msg)
 
     peer.create_timer(0.001, publish_state)
+    peer.create_timer(0.02, lambda: twist_pub.publish(twist))
     proc = subprocess.Popen(
         # the console script users run
         [str(Path(sys.executable).parent / 'filter_node'), '--ros-args', '-p',
@@ -184,16 +196,20 @@ def test_a_second_sigint_during_shutdown_still_exits_cleanly_with_zeros(ros):
         text=True,
     )
     try:
-        assert ros.spin_until(lambda: len(commands) > 50, 30.0), 'no commands from the node'
-        proc.send_signal(signal.SIGINT)
-        time.sleep(0.02)
-        proc.send_signal(signal.SIGINT)
+        moving = ros.spin_until(lambda: commands and any(commands[-1]), 30.0)
+        assert moving, 'no moving command from the node'
+        before = len(commands)
+        for k, sig in enumerate(signals):
+            if k:
+                time.sleep(0.02)  # the gap between launch's two signals: the thing under test
+            proc.send_signal(sig)
         assert ros.spin_until(lambda: proc.poll() is not None, 10.0)
-        ros.spin_for(0.2)
+        # the node is gone: wait until its last command (zeros) has arrived
+        ros.spin_until(lambda: len(commands) > before and not any(commands[-1]), 2.0)
     finally:
         if proc.poll() is None:
             proc.kill()
         out = proc.communicate()[0]
     assert proc.returncode == 0, out
     assert 'Traceback' not in out and 'Exception' not in out, out
-    assert commands and not any(commands[-1])
+    assert len(commands) > before and not any(commands[-1])

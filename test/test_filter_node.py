@@ -479,84 +479,19 @@ def test_main_exits_2_on_bad_configuration(args, needle, capfd):
     assert not rclpy.ok()
 
 
-class _Peer:
-    """Only the peer half of a Rig, for a filter node running in another process."""
-
-    def __init__(self, ros):
-        self.rig = Rig.__new__(Rig)
-        rig = self.rig
-        rig.ros, rig.node = ros, None
-        rig.peer = ros.add(Node('peer', context=ros.context))
-        rig.positions, rig.js_on, rig.js_mutator, rig.rng = (
-            {**Q_FREE, **EXTRA},
-            True,
-            None,
-            random.Random(1),
-        )
-        rig.twist, rig.twist_frame, rig.stamp_offset = None, None, 0.0
-        rig.commands, rig.command_times = [], []
-        rig.peer.create_subscription(
-            Float64MultiArray, 'commands', rig._on_command, QoSProfile(depth=1000)
-        )
-        rig.js_pub = rig.peer.create_publisher(JointState, 'joint_states', 10)
-        rig.twist_pub = rig.peer.create_publisher(Twist, 'cmd_vel', 10)
-        rig.peer.create_timer(0.01, rig.publish_joint_state)
-        rig.peer.create_timer(0.02, rig.publish_twist)
-
-
-@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
-def test_main_publishes_zeros_when_signalled(ros, sig):
-    """
-    Check that the entry point, when signalled, sends a final zero command and exits 0.
-
-    The signal is Ctrl-C (SIGINT) or kill/launch (SIGTERM), sent while the arm moves.
-    """
-    rig = _Peer(ros).rig
-    proc = subprocess.Popen(
-        [sys.executable, '-m', 'singular_filter.ros.filter_node', '--ros-args', '-p',
-         'robot_model:=puma560'],  # fmt: skip
-        cwd=ROOT,
-        env=dict(os.environ),
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
-    )
-    try:
-        rig.twist = ((0.05, 0.0, 0.0), (0.0, 0.0, 0.0))
-        assert ros.spin_until(lambda: rig.commands and np.any(rig.commands[-1]), 20.0)
-        rig.twist = None  # the command stays fresh for command_timeout (0.75 s) after this
-        ros.spin_for(0.05)
-        moving = len(rig.commands)
-        assert np.any(rig.commands[-1])
-        proc.send_signal(sig)
-        assert ros.spin_until(lambda: proc.poll() is not None, 10.0)
-        ros.spin_for(0.2)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-        err = proc.communicate()[1]
-    assert proc.returncode == 0, err
-    assert len(rig.commands) > moving and not np.any(rig.commands[-1])
-
-
 def test_events_executor_option_runs_the_loop(tmp_path):
     """With executor:=events the filter_node executable publishes commands (it uses spin_once)."""
-    import os
-    import subprocess
-    import sys
-    import time as _time
-
-    env = dict(os.environ)
+    # the probe waits for the commands themselves, however long the node takes to start
     script = (
         'import rclpy, time\n'
         'from std_msgs.msg import Float64MultiArray\n'
         "rclpy.init(); n = rclpy.create_node('probe'); got = []\n"
         "n.create_subscription(Float64MultiArray, 'commands', got.append, 10)\n"
-        'end = time.monotonic() + 8\n'
+        'end = time.monotonic() + 30\n'
         'while time.monotonic() < end and len(got) < 20: rclpy.spin_once(n, timeout_sec=0.05)\n'
         'print(len(got))\n'
     )
+    env = dict(os.environ)
     node = subprocess.Popen(
         [
             sys.executable,
@@ -573,12 +508,11 @@ def test_events_executor_option_runs_the_loop(tmp_path):
         stderr=subprocess.DEVNULL,
     )
     try:
-        _time.sleep(1.0)
         out = subprocess.run(
-            [sys.executable, '-c', script], env=env, capture_output=True, text=True, timeout=30
+            [sys.executable, '-c', script], env=env, capture_output=True, text=True, timeout=60
         )
     finally:
-        node.send_signal(subprocess.signal.SIGINT)
+        node.send_signal(signal.SIGINT)
         node.wait(10)
     assert int(out.stdout.strip() or 0) >= 20
 

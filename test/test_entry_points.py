@@ -3,7 +3,8 @@ The nodes as a ROS user starts, inspects and stops them: parameters, start-up er
 
 The parameter tests go through the parameter services that ``ros2 param dump`` / ``get``
 call (rclpy's AsyncParameterClient); the others run the console entry points as processes.
-test/test_ros2_cli.py repeats the essentials with the real ``ros2`` tools where they exist.
+One test per contract: start-up errors (exit status 2) and signals (Ctrl-C) here, a dump
+loading back through the real ``ros2`` tools in test/test_ros2_cli.py.
 """
 
 import os
@@ -11,6 +12,7 @@ from pathlib import Path
 import signal
 import subprocess
 import sys
+import sysconfig
 import time
 
 from geometry_msgs.msg import Twist
@@ -25,7 +27,6 @@ from singular_filter.ros.filter_node import FilterNode
 from singular_filter.ros.simulator_node import JointSimulator
 from singular_filter.ros.stop import StopRequest
 from std_msgs.msg import Float64MultiArray
-import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 PUMA_JOINTS = [f'joint{i}' for i in range(1, 7)]
@@ -63,83 +64,77 @@ def test_derived_parameters_hold_what_is_in_force(ros):
     np.testing.assert_array_equal(node.controller.velocity_limits, urdf_limits)
 
 
-@pytest.mark.parametrize('node_class', [FilterNode, JointSimulator], ids=['filter', 'simulator'])
-def test_a_dump_loads_back_into_the_same_parameters(ros, node_class, tmp_path):
-    """Check that the dumped values, written as a params file, start a node with equal values."""
-    given = {'joint_names': PUMA_JOINTS[::-1], 'robot_model': 'puma560'}
-    first = ros.add(
-        node_class(
-            context=ros.context,
-            parameter_overrides=[Parameter(k, value=v) for k, v in given.items()],
-        )
-    )
-    peer = ros.add(Node('peer', context=ros.context))
-    dumped = _dump(ros, peer, first.get_name())
-    dumped.pop('use_sim_time', None)
-    path = tmp_path / 'dump.yaml'
-    plain = {k: list(v) if isinstance(v, (list, tuple)) else v for k, v in dumped.items()}
-    path.write_text(yaml.safe_dump({first.get_name(): {'ros__parameters': plain}}))
-    ros.remove(first)
-    second = ros.add(
-        node_class(context=ros.context, cli_args=['--ros-args', '--params-file', str(path)])
-    )
-    again = _dump(ros, peer, second.get_name())
-    again.pop('use_sim_time', None)
-    assert again == dumped
-    assert list(again['joint_names']) == given['joint_names']
-
-
-def _run_entry(module, *ros_args, timeout=60.0):
-    return subprocess.run(
-        [sys.executable, '-m', module, '--ros-args', *ros_args],
-        cwd=ROOT,
-        env={**os.environ, 'ROS_LOG_DIR': os.environ.get('ROS_LOG_DIR', '/tmp/sf_test_logs')},
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-    )
+PANDA_URDF = (
+    Path(sysconfig.get_paths()['purelib'])
+    / 'cmeel.prefix/share/example-robot-data/robots/panda_description/urdf/panda.urdf'
+)
+FILTER, SIMULATOR = 'singular_filter.ros.filter_node', 'singular_filter.ros.simulator_node'
+#: case -> (module, its --ros-args, what the FATAL line must name)
+START_UP_ERRORS = {
+    'out_of_range': (FILTER, ['-p', 'max_joint_speed_ratio:=-1.0'], 'max_joint_speed_ratio'),
+    'wrong_type': (FILTER, ['-p', 'rate_hz:=fast'], 'rate_hz'),
+    'unknown_model': (FILTER, ['-p', 'robot_model:=no_such_robot'], 'no_such_robot'),
+    'below_eq10': (  # lambda_max below eq. 10 for the derived bound
+        FILTER, ['-p', 'robot_model:=puma560', '-p', 'lambda_max:=0.001'], 'lambda_max'
+    ),
+    'task_axes': (FILTER, ['-p', 'robot_model:=planar_2link'], 'task_axes'),  # 6 axes, 2 joints
+    'tip_frame': (
+        FILTER, ['-p', 'robot_model:=puma560', '-p', 'tip_frame:=no_such_link'], 'tip_frame'
+    ),
+    'bad_urdf_text': (FILTER, ['-p', "robot_description:=<robot name='x'><link"],
+                      'robot_description'),
+    # example-robot-data's Panda with no tip_frame: the deepest link is a finger
+    'gripper_tip': (FILTER, ['-p', f'robot_model:={PANDA_URDF}'], 'panda_finger_joint2'),
+    'missing_file': (FILTER, ['--params-file', 'MISSING'], 'missing.yaml'),
+    'malformed_file': (FILTER, ['--params-file', 'MALFORMED'], 'malformed.yaml'),
+    'sim_out_of_range': (SIMULATOR, ['-p', 'rate_hz:=0.0'], 'rate_hz'),
+    'sim_missing_file': (SIMULATOR, ['--params-file', 'MISSING'], 'missing.yaml'),
+}
 
 
 @pytest.fixture(scope='module')
-def bad_params_files(tmp_path_factory):
-    """Return (missing, malformed) params file paths."""
+def start_up_errors(tmp_path_factory):
+    """Start every case of START_UP_ERRORS at once; return case -> (exit status, output)."""
     d = tmp_path_factory.mktemp('params')
     malformed = d / 'malformed.yaml'
     malformed.write_text('/**:\n  ros__parameters:\n    rate_hz: [1.0, 2\n')
-    return str(d / 'missing.yaml'), str(malformed)
+    files = {'MISSING': str(d / 'missing.yaml'), 'MALFORMED': str(malformed)}
+    env = {**os.environ, 'ROS_LOG_DIR': os.environ.get('ROS_LOG_DIR', '/tmp/sf_test_logs')}
+    procs = {
+        case: subprocess.Popen(
+            [sys.executable, '-m', module, '--ros-args', *[files.get(a, a) for a in args]],
+            cwd=ROOT,
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+        )
+        for case, (module, args, _) in START_UP_ERRORS.items()
+    }
+    results = {}
+    for case, proc in procs.items():
+        try:
+            out = proc.communicate(timeout=120.0)[0]
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            out = proc.communicate()[0] + '\n[killed: still running after 120 s]'
+        results[case] = (proc.returncode, out)
+    return results
 
 
-@pytest.mark.parametrize(
-    'module,args',
-    [
-        ('singular_filter.ros.filter_node', ['-p', 'max_joint_speed_ratio:=-1.0']),
-        ('singular_filter.ros.filter_node', ['-p', 'rate_hz:=fast']),
-        ('singular_filter.ros.filter_node', ['-p', 'robot_model:=no_such_robot']),
-        ('singular_filter.ros.filter_node', ['--params-file', 'MISSING']),
-        ('singular_filter.ros.filter_node', ['--params-file', 'MALFORMED']),
-        ('singular_filter.ros.simulator_node', ['-p', 'rate_hz:=0.0']),
-        ('singular_filter.ros.simulator_node', ['--params-file', 'MISSING']),
-    ],
-    ids=[
-        'out_of_range',
-        'wrong_type',
-        'unknown_model',
-        'missing_file',
-        'malformed_file',
-        'sim_out_of_range',
-        'sim_missing_file',
-    ],
-)
-def test_start_up_errors_are_one_fatal_line_and_exit_status_2(module, args, bad_params_files):
-    """Check that a bad configuration gives exit status 2, one FATAL line, no traceback."""
-    missing, malformed = bad_params_files
-    args = [{'MISSING': missing, 'MALFORMED': malformed}.get(a, a) for a in args]
-    proc = _run_entry(module, *args)
-    out = proc.stdout + proc.stderr
-    assert proc.returncode == 2, out
+@pytest.mark.parametrize('case', list(START_UP_ERRORS))
+def test_start_up_errors_are_one_fatal_line_naming_the_culprit_and_exit_status_2(
+    start_up_errors, case
+):
+    """Check that a bad configuration exits 2 with one FATAL line naming it and no traceback."""
+    if case == 'gripper_tip' and not PANDA_URDF.is_file():
+        pytest.skip(f'example-robot-data not installed ({PANDA_URDF})')
+    code, out = start_up_errors[case]
+    assert code == 2, out
     assert 'Traceback' not in out, out
     fatal = [line for line in out.splitlines() if '[FATAL]' in line]
     assert len(fatal) == 1 and 'cannot start' in fatal[0], out
+    assert START_UP_ERRORS[case][2] in fatal[0], out
 
 
 def test_the_signal_handler_only_sets_a_flag():

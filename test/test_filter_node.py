@@ -17,7 +17,6 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Twist, TwistStamped
 import numpy as np
 import pytest
-import rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
@@ -27,7 +26,6 @@ from singular_filter.core.controller import TeleopController
 from singular_filter.core.status import field_names, Status
 from singular_filter.ros import (
     filter_config,
-    filter_node,
     filter_params,
     param_schema,
     robot_params,
@@ -456,27 +454,6 @@ def test_params_file_with_wildcard_node_name(ros):
     rig.twist = ((0.05, 0.05, 0.0), (0.0, 0.0, 0.0))
     assert rig.moving()
     assert replay_matches(rig.events, rig.reference())
-
-
-@pytest.mark.parametrize(
-    'args,needle',
-    [
-        (['-p', 'robot_model:=no_such_model'], 'robot_model'),
-        (['-p', 'robot_model:=planar_2link'], 'task_axes'),  # 6 task axes, 2 joints
-        (['-p', 'robot_model:=puma560', '-p', 'lambda_max:=0.001'], 'lambda_max'),
-        (['-p', 'robot_model:=puma560', '-p', 'tip_frame:=no_such_link'], 'tip_frame'),
-        (['-p', "robot_description:=<robot name='x'><link"], 'robot_description'),
-    ],
-)
-def test_main_exits_2_on_bad_configuration(args, needle, capfd):
-    """Start-up with a bad configuration logs one line naming the parameter and exits 2."""
-    with pytest.raises(SystemExit) as exc:
-        filter_node.main(['--ros-args', *args])
-    assert exc.value.code == 2
-    err = capfd.readouterr().err
-    fatal = [line for line in err.splitlines() if 'cannot start' in line]
-    assert len(fatal) == 1 and needle in fatal[0]
-    assert not rclpy.ok()
 
 
 def test_events_executor_option_runs_the_loop(tmp_path):

@@ -3,7 +3,8 @@ The launch files under ``ros2 launch``, after a colcon build: start-up, and Ctrl
 
 Ctrl-C is sent as a terminal sends it, to the whole process group: ``ros2 launch`` and both
 nodes get SIGINT, and then launch sends each node a SIGINT of its own, so every node is
-interrupted twice. It must still end cleanly: exit 0, a final zero command, no traceback.
+interrupted twice. It must still end cleanly: exit 0, a final zero command, no traceback
+(checked once, on sim.launch.py; the signals one by one: test_entry_points.py).
 An in-process rclpy participant drives the arm and records what the filter publishes.
 Skipped where ``ros2`` is not on PATH.
 """
@@ -62,7 +63,11 @@ class LaunchRun:
         """Interrupt the process group as a terminal's Ctrl-C does; wait for launch to end."""
         self.interrupted_at = time.monotonic()
         self.returncode = self.launch.interrupt(SHUTDOWN)
-        time.sleep(0.3)  # let the last messages arrive
+        # the nodes are gone: wait until the filter's last command (zeros) has arrived
+        wait_until(lambda: (after := self._after_interrupt()) and not any(after[-1].data), 2.0)
+
+    def _after_interrupt(self):
+        return [m for t, m in self.commands if t > self.interrupted_at]
 
     def close(self):
         """Kill whatever is left; stop the participant."""
@@ -83,7 +88,7 @@ class LaunchRun:
         finished = [line for line in output.splitlines() if 'process has finished cleanly' in line]
         for name in processes:
             assert any(f'[{name}-' in line for line in finished), f'{name} unfinished:\n{output}'
-        after = [m for t, m in self.commands if t > self.interrupted_at]
+        after = self._after_interrupt()
         assert after, 'no command after Ctrl-C'
         assert not any(after[-1].data), f'last command {list(after[-1].data)} is not zeros'
 
@@ -131,7 +136,7 @@ def test_sim_launch_with_a_urdf_a_params_file_and_the_udp_profile(env, domain, s
     """
     sim.launch.py with robot_model:=<URDF path> params_file:=<file> runs that robot in both nodes.
 
-    The simulator publishes the URDF's joints and the filter commands as many; Ctrl-C ends both.
+    The simulator publishes the URDF's joints and the filter commands as many.
     The params file's joint_simulator section reaches the simulator: it starts at its
     initial_positions. With dds:=udp_loopback both nodes run without a shared-memory thread,
     and this test's participant (Fast DDS defaults) still reaches them.
@@ -159,8 +164,6 @@ def test_sim_launch_with_a_urdf_a_params_file_and_the_udp_profile(env, domain, s
         assert list(run_.joint_states[-1][1].name) == joints
         assert len(run_.commands[-1][1].data) == len(joints)
         assert f'from q0={start} rad (initial_positions)' in run_.launch.output()
-        run_.ctrl_c()
-        run_.assert_clean_exit(['filter_node', 'simulator_node'])
     finally:
         run_.close()
 
@@ -170,7 +173,7 @@ def test_filter_launch_for_a_real_arm_commands_the_named_controller(env, domain,
     filter.launch.py with a URDF as robot_description sends the joint speeds to the controller.
 
     The participant plays the arm's joint_state_broadcaster; commands arrive on
-    /<controller>/commands; Ctrl-C ends the filter with a zero command.
+    /<controller>/commands. (Ctrl-C, the same node's shutdown: the sim.launch.py test.)
     """
     urdf = (share / 'models' / 'puma560.urdf').read_text()
     controller = 'test_velocity_controller'
@@ -194,7 +197,5 @@ def test_filter_launch_for_a_real_arm_commands_the_named_controller(env, domain,
     try:
         run_.wait_moving()
         assert len(run_.commands[-1][1].data) == len(state.name)
-        run_.ctrl_c()
-        run_.assert_clean_exit(['filter_node'])
     finally:
         run_.close()

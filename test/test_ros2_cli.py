@@ -8,9 +8,7 @@ participant records what the filter publishes. Skipped where ``ros2`` is not on 
 """
 
 import math
-from pathlib import Path
 import subprocess
-import sysconfig
 import time
 
 from geometry_msgs.msg import Twist
@@ -32,10 +30,16 @@ GAIN = 'max_joint_speed_ratio'
 CONFIG = 'puma560_paper.yaml'  # it sets the bound, so a refused set can be checked against it
 #: discovery of a new participant takes 3-5 s on a loaded 2-core machine
 DISCOVERY = 30.0
-PANDA_URDF = (
-    Path(sysconfig.get_paths()['purelib'])
-    / 'cmeel.prefix/share/example-robot-data/robots/panda_description/urdf/panda.urdf'
-)
+#: half a second of the filter's cycles at its default 250 Hz, each heard on filter_state
+#: and on commands
+HALF_A_SECOND = 125
+
+
+def _cycles_after(observer, t):
+    """Return the cycles heard after ``t``: the fewer of filter_state and commands messages."""
+    states = sum(when > t for when, _ in list(observer.states))
+    commands = sum(when > t for when, _ in list(observer.commands))
+    return min(states, commands)
 
 
 def _on_domain(env, domain_id):
@@ -209,133 +213,66 @@ def test_param_dump_holds_every_parameter_with_its_value(arm, observer, dumped):
     assert values['joint_names'] == _puma_joints(), text
 
 
-def test_dump_loads_back_with_params_file_and_gives_the_same_values(env, share, logs, domain):
-    """
-    A dump loads back with --params-file and gives the same values.
+#: node -> (executable, its name, start-up arguments with a non-default value, that value)
+_DUMPED_NODES = {
+    'filter': (
+        'filter_node', FILTER, ['--params-file', f'SHARE/config/{CONFIG}', '-p', f'{GAIN}:=7.5'],
+        (GAIN, 7.5),
+    ),
+    'simulator': (
+        'simulator_node',
+        '/joint_simulator',
+        ['-p', 'robot_model:=puma560', '-p', 'rate_hz:=125.0'],
+        ('rate_hz', 125.0),
+    ),
+}
 
-    The dumped node got joint_names and a non-default GAIN at start-up; a second filter
-    started from its dump (on another domain, under the same name) dumps the same.
+
+@pytest.mark.parametrize('node', list(_DUMPED_NODES))
+def test_dump_loads_back_with_params_file_and_gives_the_same_values(
+    env, share, logs, domain, node
+):
     """
+    A ``ros2 param dump`` loads back with --params-file and gives the same values.
+
+    The dumped node got joint_names and a non-default value at start-up; a second node
+    started from its dump (on another domain, under the same name) dumps the same. (Loading
+    a dump into a running filter: test_messages_true.py.)
+    """
+    executable, name, args, (changed, value) = _DUMPED_NODES[node]
+    args = [a.replace('SHARE', str(share)) for a in args]
     first_env, second_env = _on_domain(env, domain + 1), _on_domain(env, domain + 2)
     joints = _puma_joints()
     first = Background(
-        [
-            'ros2', 'run', PKG, 'filter_node', '--ros-args',
-            '--params-file', str(share / 'config' / CONFIG),
-            '-p', f'joint_names:=[{", ".join(joints)}]',
-            '-p', f'{GAIN}:=7.5',
-        ],
+        ['ros2', 'run', PKG, executable, '--ros-args', *args,
+         '-p', f'joint_names:=[{", ".join(joints)}]'],  # fmt: skip
         first_env,
-        logs / 'dumped_filter.log',
-    )  # fmt: skip
+        logs / f'dumped_{node}.log',
+    )
+    dump_args = ['ros2', 'param', 'dump', '--no-daemon', '--timeout', '15', name]
     second = None
     try:
-        dump = call_service(_param('dump'), first_env)  # waits for the node to be discovered
+        dump = call_service(dump_args, first_env)  # waits for the node to be discovered
         assert dump.returncode == 0, f'{dump}\n{first.output()}'
-        values = ros2_cli.parse_dump(dump.output, FILTER)
-        assert values.get('joint_names') == joints and values.get(GAIN) == 7.5, dump.output
+        values = ros2_cli.parse_dump(dump.output, name)
+        assert values.get('joint_names') == joints and values.get(changed) == value, dump.output
         nulls = sorted(k for k, v in values.items() if v is None)
         assert not nulls, f'dumped as null: {nulls}\n{dump.output}'
-        path = logs / 'dump.yaml'
+        path = logs / f'dump_{node}.yaml'
         path.write_text(dump.output)
         second = Background(
-            ['ros2', 'run', PKG, 'filter_node', '--ros-args', '--params-file', str(path)],
+            ['ros2', 'run', PKG, executable, '--ros-args', '--params-file', str(path)],
             second_env,
-            logs / 'reloaded_filter.log',
+            logs / f'reloaded_{node}.log',
         )
-        again = call_service(_param('dump'), second_env)
+        again = call_service(dump_args, second_env)
         assert again.returncode == 0, f'the dumped file does not load:\n{second.output()}'
-        assert ros2_cli.parse_dump(again.output, FILTER) == values, again
+        assert ros2_cli.parse_dump(again.output, name) == values, again
     finally:
         for proc in (first, second):
             if proc is not None:
                 proc.interrupt(15.0)
                 proc.kill()
-
-
-def test_ros2_param_load_of_a_dump_restores_every_runtime_value(env, logs, domain, dumped):
-    """
-    ros2 param load of the running filter's dump into a default filter restores its values.
-
-    The dump (the paper's configuration) holds estimator norm and singular_directions 1,
-    which ros2 param load sets one at a time in that order: a check of each change alone
-    would refuse the first. Only the read-only parameters fail, as ros2 param load reports
-    for any node; a dump of the loaded filter then equals the source's in everything else.
-    """
-    text, source = dumped
-    assert (source['estimator'], source['singular_directions']) == ('norm', 1), text
-    path = logs / 'load.yaml'
-    path.write_text(text)
-    load_env = _on_domain(env, domain + 1)
-    target = Background(
-        ['ros2', 'run', PKG, 'filter_node', '--ros-args', '-p', 'robot_model:=puma560'],
-        load_env,
-        logs / 'loaded.log',
-    )
-    try:
-        before = ros2_cli.parse_dump(call_service(_param('dump'), load_env).output, FILTER)
-        assert before['singular_directions'] == 2, before  # the default: a real change
-        load = call_service(
-            ['ros2', 'param', 'load', '--no-daemon', FILTER, str(path)], load_env
-        )
-        assert load.returncode == 0, f'{load}\n{target.output()}'
-        failed = [line for line in load.output.splitlines() if ' failed' in line]
-        assert failed and all('read-only' in line for line in failed), [
-            line for line in failed if 'read-only' not in line
-        ]
-        for name in ('estimator', 'singular_directions', 'alpha_law', GAIN):
-            assert f'Set parameter {name} successful' in load.output, load
-        after = ros2_cli.parse_dump(call_service(_param('dump'), load_env).output, FILTER)
-        read_only = {name for name in source if f'parameter: {name}' in load.output}
-        differ = {k: (source[k], after.get(k)) for k in source if k not in read_only
-                  and after.get(k) != source[k]}
-        assert not differ, f'{differ}\n{target.output()}'
-    finally:
-        target.interrupt(15.0)
-        target.kill()
-
-
-# ---------------------------------------------------------------------------- start-up errors
-
-_MALFORMED = '/**/singular_filter:\n  ros__parameters: {rate_hz: [1.0,\n'
-
-
-@pytest.fixture(scope='module')
-def startup_errors(env, domain, logs):
-    """Run the filter with each bad configuration at once; return the results by case."""
-    malformed = logs / 'malformed.yaml'
-    malformed.write_text(_MALFORMED)
-    cases = {
-        'unknown_model': ['-p', 'robot_model:=no_such_model'],
-        'out_of_range': ['-p', f'{GAIN}:=-1.0'],
-        'missing_params_file': ['--params-file', str(logs / 'no_such_file.yaml')],
-        'malformed_params_file': ['--params-file', str(malformed)],
-        # example-robot-data's Panda with no tip_frame: the deepest link is a finger
-        'gripper_tip': ['-p', f'robot_model:={PANDA_URDF}'],
-    }
-    commands = [['ros2', 'run', PKG, 'filter_node', '--ros-args', *a] for a in cases.values()]
-    return dict(zip(cases, run_all(commands, _on_domain(env, domain + 2), timeout=60.0)))
-
-
-@pytest.mark.parametrize(
-    'case, needle',
-    [
-        ('unknown_model', 'robot_model'),
-        ('out_of_range', GAIN),
-        ('missing_params_file', 'no_such_file.yaml'),
-        ('malformed_params_file', 'malformed.yaml'),
-        ('gripper_tip', 'panda_finger_joint2'),
-    ],
-)
-def test_startup_error_gives_one_fatal_line_and_exit_2(startup_errors, case, needle):
-    """A bad configuration at start-up: one FATAL line naming the culprit, exit 2, no traceback."""
-    if case == 'gripper_tip' and not PANDA_URDF.is_file():
-        pytest.skip(f'example-robot-data not installed ({PANDA_URDF})')
-    result = startup_errors[case]
-    fatal = [line for line in result.output.splitlines() if 'FATAL' in line]
-    assert result.returncode == 2, result
-    assert 'Traceback' not in result.output, result
-    assert len(fatal) == 1 and needle in fatal[0], result
 
 
 # ---------------------------------------------------------------------------- ros2 topic pub
@@ -367,7 +304,7 @@ def test_topic_pub_of_a_nan_twist_gives_zeros_and_input_rejected(arm, env, logs,
         )
         assert rejected, f'no INPUT_REJECTED on filter_state:\n{pub.output()}'
         first = next(t for t, m in observer.states[start:] if _status(m) == Status.INPUT_REJECTED)
-        time.sleep(0.5)  # half a second of cycles under the bad twist
+        assert wait_until(lambda: _cycles_after(observer, first) >= HALF_A_SECOND, 10.0)
         later_states = [m for t, m in observer.states if t > first]
         later_commands = [m for t, m in observer.commands if t > first]
     finally:
@@ -407,7 +344,7 @@ def test_param_set_use_sim_time_with_no_clock_stops_the_arm_and_says_why(arm, en
         first = next(
             t for t, m in observer.states if t > switched and _status(m) == Status.INPUT_REJECTED
         )
-        time.sleep(0.5)  # half a second of cycles with the clock at 0
+        assert wait_until(lambda: _cycles_after(observer, first) >= HALF_A_SECOND, 10.0)
         later = [m for t, m in observer.commands if t > first]
         assert later and all(not any(m.data) for m in later)
         assert wait_until(lambda: 'no /clock has arrived' in filt.output(), 5.0), filt.output()
@@ -453,12 +390,11 @@ def test_teleop_twist_keyboard_i_moves_and_k_stops(arm, env, logs, observer):
         start = len(observer.commands)
 
         def moved():
-            press('i')
-            time.sleep(0.1)
+            press('i')  # once per poll: a key held at 10 Hz
             return any(any(m.data) for _, m in observer.commands[start:])
 
-        assert wait_until(moved, DISCOVERY), f'key i did not move the arm:\n{pane()}'
-        for _ in range(3):  # keep the twist fresh up to the stop
+        assert wait_until(moved, DISCOVERY, 0.1), f'key i did not move the arm:\n{pane()}'
+        for _ in range(3):  # keep the twist fresh up to the stop: the key held, at 10 Hz
             press('i')
             time.sleep(0.1)
         stop = len(observer.states)
@@ -482,36 +418,3 @@ _NOT_FRESH = (
     Status.JOINT_STATE_STALE,
     Status.WAITING_FOR_JOINT_STATE,
 )
-
-
-# ---------------------------------------------------------------------------- Ctrl-C
-
-
-def test_ctrl_c_ends_the_ros2_run_nodes_cleanly_after_param_calls(arm, env, observer):
-    """
-    Ctrl-C on the ros2 run filter and simulator of a moving arm, after ros2 param calls.
-
-    Both exit 0 without a traceback or an 'Exception ignored' message, and the last command
-    is zeros. (Last in this module: it stops the nodes the other tests share.)
-    """
-    filt, sim = arm
-    got = call_service(_param('get', GAIN), env)
-    assert 'Double value is:' in got.output, got
-    observer.twist.msg = Twist()
-    observer.twist.msg.linear.y = 0.05
-    start = len(observer.commands)
-    moving = wait_until(lambda: any(any(m.data) for _, m in observer.commands[start:]), 20.0)
-    assert moving, 'a valid twist did not move the arm'
-    interrupted = time.monotonic()
-    for proc in (filt, sim):
-        proc.send_interrupt()
-    codes = {name: proc.wait(20.0) for name, proc in (('filter', filt), ('simulator', sim))}
-    time.sleep(0.3)  # let the last messages arrive
-    observer.twist.msg = None
-    outputs = {'filter': filt.output(), 'simulator': sim.output()}
-    for name, code in codes.items():
-        assert code == 0, f'{name} exit {code}:\n{outputs[name]}'
-        for bad in ('Traceback', 'Exception ignored'):
-            assert bad not in outputs[name], f'{bad!r} from the {name}:\n{outputs[name]}'
-    after = [m for t, m in observer.commands if t > interrupted]
-    assert after and not any(after[-1].data), [list(m.data) for m in after[-3:]]

@@ -184,6 +184,7 @@ def _no_shared_memory(threads: list[str]) -> bool:
     )
 
 
+@pytest.mark.slow  # starts processes
 def test_two_processes_with_the_profile_find_each_other_without_shared_memory():
     """Two participants on the profile hear each other, and neither runs a shared-memory thread."""
     env, _ = dds_profile.udp_loopback_environment(dict(os.environ))
@@ -193,6 +194,7 @@ def test_two_processes_with_the_profile_find_each_other_without_shared_memory():
 
 
 @pytest.mark.parametrize('discovery_range', ['SUBNET', 'LOCALHOST'])
+@pytest.mark.slow  # starts processes
 def test_auto_has_no_shared_memory_and_talks_with_fast_dds_defaults(discovery_range):
     """
     On ``auto``, no shared-memory thread in either range, and talk with Fast DDS's defaults.
@@ -213,6 +215,7 @@ def test_auto_has_no_shared_memory_and_talks_with_fast_dds_defaults(discovery_ra
     assert not _no_shared_memory(found['b'][1])  # the user's side keeps Fast DDS's defaults
 
 
+@pytest.mark.slow  # starts processes
 def test_without_the_range_switch_rmw_adds_shared_memory_back():
     """Under LOCALHOST the profile alone does not remove shared memory (why the range changes)."""
     env, _ = dds_profile.udp_loopback_environment(dict(os.environ))
@@ -237,6 +240,7 @@ _OWN_CWD_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
 
 
 @_ROS2
+@pytest.mark.slow  # starts processes
 def test_filter_launch_keeps_off_shared_memory_unless_the_user_says_otherwise(
     colcon_overlay, tmp_path
 ):

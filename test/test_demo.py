@@ -16,6 +16,7 @@ from singular_filter.core.models import HOME_POSES  # noqa: E402
 from singular_filter.tools.demo_scenario import get_script  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
+pytestmark = pytest.mark.slow  # the demo's node processes
 
 
 def _demo(tmp_path, *args, timeout=240):

@@ -123,6 +123,7 @@ def start_up_errors(tmp_path_factory):
 
 
 @pytest.mark.parametrize('case', list(START_UP_ERRORS))
+@pytest.mark.slow  # starts processes
 def test_start_up_errors_are_one_fatal_line_naming_the_culprit_and_exit_status_2(
     start_up_errors, case
 ):
@@ -150,6 +151,7 @@ def test_the_signal_handler_only_sets_a_flag():
     [(signal.SIGINT,), (signal.SIGTERM,), (signal.SIGINT, signal.SIGINT)],
     ids=['SIGINT', 'SIGTERM', 'SIGINT twice 20 ms apart'],
 )
+@pytest.mark.slow  # starts processes
 def test_a_signal_while_the_arm_moves_ends_the_filter_cleanly_with_zeros(ros, signals):
     """
     Check that Ctrl-C (SIGINT), kill (SIGTERM) or launch's two SIGINTs end the filter cleanly.

@@ -456,6 +456,7 @@ def test_params_file_with_wildcard_node_name(ros):
     assert replay_matches(rig.events, rig.reference())
 
 
+@pytest.mark.slow  # starts processes
 def test_events_executor_option_runs_the_loop(tmp_path):
     """With executor:=events the filter_node executable publishes commands (it uses spin_once)."""
     # the probe waits for the commands themselves, however long the node takes to start

@@ -21,7 +21,7 @@ from singular_filter.core.models import HOME_POSES
 from std_msgs.msg import Float64MultiArray
 import yaml
 
-pytestmark = ros2_cli.requires('ros2', ros2_cli.MISSING_ROS2)
+pytestmark = [ros2_cli.requires('ros2', ros2_cli.MISSING_ROS2), pytest.mark.slow]
 
 PKG = 'singular_filter'
 DISCOVERY = 30.0  # s; a new participant takes 3-5 s to match on a loaded machine

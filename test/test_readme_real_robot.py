@@ -25,7 +25,7 @@ from singular_filter.core.start_pose import non_singular_start
 from singular_filter.ros import description_topic
 from std_msgs.msg import Float64MultiArray, String
 
-pytestmark = ros2_cli.requires('ros2', ros2_cli.MISSING_ROS2)
+pytestmark = [ros2_cli.requires('ros2', ros2_cli.MISSING_ROS2), pytest.mark.slow]
 
 PKG = 'singular_filter'
 DISCOVERY = 30.0

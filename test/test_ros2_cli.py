@@ -20,7 +20,7 @@ from singular_filter.core.status import field_names, Status
 from std_msgs.msg import Float64MultiArray
 import yaml
 
-pytestmark = ros2_cli.requires('ros2', ros2_cli.MISSING_ROS2)
+pytestmark = [ros2_cli.requires('ros2', ros2_cli.MISSING_ROS2), pytest.mark.slow]
 
 PKG = 'singular_filter'
 FILTER = '/singular_filter'

@@ -107,6 +107,7 @@ def test_launch_file_imports_are_exec_depends(path):
     assert ros_packages <= deps, sorted(ros_packages - deps)
 
 
+@pytest.mark.slow  # starts processes
 def test_a_service_call_that_hangs_is_run_again_and_one_that_always_hangs_fails(tmp_path):
     """call_service runs a hung command again; it fails only when every attempt hung."""
     marker = tmp_path / 'answered_once'
@@ -119,6 +120,7 @@ def test_a_service_call_that_hangs_is_run_again_and_one_that_always_hangs_fails(
         ros2_cli.call_service(['sleep', '30'], dict(os.environ), timeout=0.5)
 
 
+@pytest.mark.slow  # starts processes
 def test_a_node_not_found_yet_is_asked_again_and_one_never_found_fails(tmp_path):
     """call_service retries 'Node not found' (discovery still running); never found: failure."""
     marker = tmp_path / 'discovered'

@@ -87,6 +87,7 @@ class _Node:
 
 
 @pytest.mark.skipif(not _fifo_allowed(), reason='SCHED_FIFO is not permitted to this user')
+@pytest.mark.slow  # starts processes
 def test_every_thread_of_the_node_runs_at_the_given_fifo_priority():
     """thread_priority 7: the log says so and every thread is SCHED_FIFO 7."""
     node = _Node([], 7)
@@ -116,6 +117,7 @@ def _refused_without_sys_nice() -> bool:
     not _refused_without_sys_nice(),
     reason='needs setpriv able to drop CAP_SYS_NICE, after which SCHED_FIFO is refused',
 )
+@pytest.mark.slow  # starts processes
 def test_a_refused_priority_is_one_warning_and_the_node_runs_at_normal_priority():
     """Without CAP_SYS_NICE (and rtprio 0): a warning naming the fix; every thread normal."""
     node = _Node(DROP_SYS_NICE, 7)

@@ -202,9 +202,8 @@ def test_command_is_the_core_output_for_the_inputs_sent(ros):
     rig = Rig(ros)
     rig.twist = ((0.05, -0.02, 0.03), (0.0, 0.1, 0.0))
     assert rig.moving()
-    ros.spin_for(0.3)
+    assert ros.spin_until(lambda: sum(np.any(c[1]) for c in rig.calls) > 10, 5.0)
     moving_calls = [c for c in rig.calls if np.any(c[1])]
-    assert len(moving_calls) > 10
     for q, twist, frame, *_ in moving_calls:
         assert np.array_equal(q, rig.q_expected())
         assert np.array_equal(twist, [0.05, -0.02, 0.03, 0.0, 0.1, 0.0]) and frame == 'base'

@@ -26,7 +26,7 @@ import argparse
 import math
 import sys
 
-from benchmarks import robots
+from benchmarks.harness import test_helper
 import numpy as np
 import pinocchio as pin
 from singular_filter.core.controller import ControllerConfig, TeleopController
@@ -35,6 +35,8 @@ from singular_filter.core.models import HOME_POSES
 from singular_filter.core.presets import derive_arm_defaults, sample_poses, zone_shares
 from singular_filter.core.solver import SolverConfig
 from singular_filter.core.task_space import TaskSpace
+
+robots = test_helper('robots')  # the benchmark arms (test/robots.py)
 
 ARMS = {
     # name: (kinematics loader, task axes, (L [m], qdot_max [rad/m]) shipped before issue 8:

@@ -7,7 +7,7 @@ first on ``PYTHONPATH`` and is the working directory. The observer is a process 
 (``python -m benchmarks.harness --observe FILE``) that records ``joint_states``,
 ``~/filter_state`` and ``commands`` with its arrival times, and may publish a twist, so that
 it can run at a priority of its own. The test helpers the benchmarks use (the frozen
-references, the peer baselines, the real-CLI helpers) are in ``test/``.
+references, the peer baselines, the arms, the real-CLI helpers) are in ``test/``.
 """
 
 from __future__ import annotations

@@ -22,7 +22,7 @@ import random
 import sys
 import time
 
-from benchmarks import robots
+from benchmarks.harness import test_helper
 from geometry_msgs.msg import Twist
 import numpy as np
 import pinocchio as pin
@@ -36,6 +36,8 @@ from singular_filter.core.kinematics import ArmKinematics
 from singular_filter.core.models import HOME_POSES
 from singular_filter.ros.filter_node import FilterNode
 from singular_filter.ros.simulator_node import JointSimulator
+
+robots = test_helper('robots')  # the benchmark arms (test/robots.py)
 
 ARMS = {
     # name: (robot_model, base, tip, task axes, home pose)

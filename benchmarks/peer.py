@@ -45,7 +45,8 @@ from dataclasses import dataclass
 import math
 import time
 
-from benchmarks import robots, tracking
+from benchmarks import tracking
+from benchmarks.harness import test_helper
 import numpy as np
 import pinocchio as pin
 from singular_filter.core.controller import TeleopController
@@ -54,6 +55,8 @@ from singular_filter.core.task_space import TaskSpace
 from singular_filter.ros.filter_config import build_config
 from singular_filter.tools.demo_scenario import get_script
 from singular_filter.tools.reproduction.trajectories import puma_a, puma_b, puma_c, Trajectory
+
+robots = test_helper('robots')  # the benchmark arms (test/robots.py)
 
 KP = 0.5
 RATE_HZ = 250.0

@@ -36,12 +36,15 @@ from dataclasses import dataclass, replace
 import math
 import time
 
-from benchmarks import robots, tracking
+from benchmarks import tracking
+from benchmarks.harness import test_helper
 from benchmarks.peer import _into_limits, _twist, KP
 import numpy as np
 import pinocchio as pin
 from singular_filter.core.controller import TeleopController
 from singular_filter.ros.filter_config import build_config
+
+robots = test_helper('robots')  # the benchmark arms (test/robots.py)
 
 RATE_HZ = 250.0
 SPEED = 0.05  # m/s

@@ -46,7 +46,6 @@ import sys
 import time
 from typing import Callable
 
-from benchmarks import robots
 from benchmarks.harness import median_p99, test_helper
 from benchmarks.numpy_counts import count
 import numpy as np
@@ -57,6 +56,7 @@ from singular_filter.core.presets import derive_arm_defaults
 from singular_filter.core.solver import Solver, SolverConfig
 from singular_filter.core.subspace import ritz_update
 
+robots = test_helper('robots')  # the benchmark arms (test/robots.py)
 
 #: λ_max [m/rad] and α of the paper's PUMA runs; θ̇_max = 1/(2λ_max) (eq. 10).
 LAMBDA_MAX = 0.08

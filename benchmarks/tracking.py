@@ -52,7 +52,6 @@ from dataclasses import dataclass
 import math
 from typing import Callable
 
-from benchmarks import robots
 from benchmarks.harness import test_helper
 import numpy as np
 from singular_filter.core.kinematics import ArmKinematics, pose_error, solve_pose
@@ -67,6 +66,8 @@ from singular_filter.tools.reproduction.trajectories import (
     puma_c,
     Trajectory,
 )
+
+robots = test_helper('robots')  # the benchmark arms (test/robots.py)
 
 METHODS = (
     'pseudoinverse',

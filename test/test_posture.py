@@ -29,7 +29,7 @@ PUMA_HOME = np.array([0.0, -0.6, 2.6, 0.0, 0.5, 0.0])
 
 def _panda():
     try:
-        from benchmarks import robots
+        import robots
 
         return robots.load('panda'), robots.home('panda')
     except (ImportError, ModelError):

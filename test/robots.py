@@ -1,6 +1,9 @@
 """
 The arms the benchmarks run on: the built-in PUMA 560 and example-robot-data's UR5 and Panda.
 
+A test helper the benchmarks share (``benchmarks.harness.test_helper('robots')``), so that no
+test imports ``benchmarks``.
+
 example-robot-data's Python module is not importable here; its URDFs are package data under
 ``<site-packages>/cmeel.prefix/share/example-robot-data/robots/``. The Panda's tip is
 ``panda_link8`` (MoveIt Servo's ``ee_frame_name`` for it); its finger joints do not support

@@ -390,11 +390,12 @@ def test_teleop_twist_keyboard_i_moves_and_k_stops(arm, env, logs, observer):
         start = len(observer.commands)
 
         def moved():
-            press('i')  # once per poll: a key held at 10 Hz
+            press('i')
+            time.sleep(0.1)  # the pace of the presses: a held key, not a synchronisation
             return any(any(m.data) for _, m in observer.commands[start:])
 
-        assert wait_until(moved, DISCOVERY, 0.1), f'key i did not move the arm:\n{pane()}'
-        for _ in range(3):  # keep the twist fresh up to the stop: the key held, at 10 Hz
+        assert wait_until(moved, DISCOVERY), f'key i did not move the arm:\n{pane()}'
+        for _ in range(3):  # keep the twist fresh up to the stop: the key held
             press('i')
             time.sleep(0.1)
         stop = len(observer.states)

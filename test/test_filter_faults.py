@@ -26,7 +26,9 @@ LATENCIES: dict[str, list[float]] = {'joint_state_timeout': [], 'command_timeout
 #: the peer, the filter and the recorder share one executor in one process, so the status also
 #: waits for the callbacks queued before it and, on a loaded machine, for the process to be
 #: scheduled (the watchdog counts only time the node ran). With the node scheduled the
-#: watchdog itself stays within the 2 cycles (docs/node_loop.md, "The new watchdog").
+#: watchdog itself stays within the 2 cycles (docs/node_loop.md, "The new watchdog"); in this
+#: test the first stale status came 100.6-104.8 ms after the last state (two runs, 0.1 s
+#: timeout: bound 158 ms).
 STALE_ALLOWANCE = 0.05  # [s]
 
 

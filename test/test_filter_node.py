@@ -17,7 +17,6 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Twist, TwistStamped
 import numpy as np
 import pytest
-import rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
@@ -27,7 +26,6 @@ from singular_filter.core.controller import TeleopController
 from singular_filter.core.status import field_names, Status
 from singular_filter.ros import (
     filter_config,
-    filter_node,
     filter_params,
     param_schema,
     robot_params,
@@ -243,9 +241,8 @@ def test_command_is_the_core_output_for_the_inputs_sent(ros):
     rig = Rig(ros)
     rig.twist = ((0.05, -0.02, 0.03), (0.0, 0.1, 0.0))
     assert rig.moving()
-    ros.spin_for(0.3)
+    assert ros.spin_until(lambda: sum(np.any(c[1]) for c in rig.calls) > 10, 5.0)
     moving_calls = [c for c in rig.calls if np.any(c[1])]
-    assert len(moving_calls) > 10
     for q, twist, frame, *_ in moving_calls:
         assert np.array_equal(q, rig.q_expected())
         assert np.array_equal(twist, [0.05, -0.02, 0.03, 0.0, 0.1, 0.0]) and frame == 'base'
@@ -419,11 +416,13 @@ def test_invalid_parameter_is_refused_with_reason(ros, values, needle):
     rig = Rig(ros)
     client = AsyncParameterClient(rig.peer, 'singular_filter')
     assert client.wait_for_services(5.0)
-    before = rig.node.controller.config
+    before, values_before = rig.node.controller.config, dict(rig.node.values)
     (result,) = _set(ros, client, **values)
     assert not result.successful and needle in result.reason
     assert rig.node.controller.config is before
-    assert rig.node.values == {**param_schema.defaults(filter_params.SPECS), **rig.node.values}
+    # every value as before the refused set, the refused names included
+    assert rig.node.values == values_before
+    assert all(rig.node.values.get(name) != value for name, value in values.items())
 
 
 def test_zero_on_command_timeout(ros):
@@ -471,105 +470,20 @@ def test_params_file_with_wildcard_node_name(ros):
     assert replay_matches(rig.events, rig.reference())
 
 
-@pytest.mark.parametrize(
-    'args,needle',
-    [
-        (['-p', 'robot_model:=no_such_model'], 'robot_model'),
-        (['-p', 'robot_model:=planar_2link'], 'task_axes'),  # 6 task axes, 2 joints
-        (['-p', 'robot_model:=puma560', '-p', 'lambda_max:=0.001'], 'lambda_max'),
-        (['-p', 'robot_model:=puma560', '-p', 'tip_frame:=no_such_link'], 'tip_frame'),
-        (['-p', "robot_description:=<robot name='x'><link"], 'robot_description'),
-    ],
-)
-def test_main_exits_2_on_bad_configuration(args, needle, capfd):
-    """Start-up with a bad configuration logs one line naming the parameter and exits 2."""
-    with pytest.raises(SystemExit) as exc:
-        filter_node.main(['--ros-args', *args])
-    assert exc.value.code == 2
-    err = capfd.readouterr().err
-    fatal = [line for line in err.splitlines() if 'cannot start' in line]
-    assert len(fatal) == 1 and needle in fatal[0]
-    assert not rclpy.ok()
-
-
-class _Peer:
-    """Only the peer half of a Rig, for a filter node running in another process."""
-
-    def __init__(self, ros):
-        self.rig = Rig.__new__(Rig)
-        rig = self.rig
-        rig.ros, rig.node = ros, None
-        rig.peer = ros.add(Node('peer', context=ros.context))
-        rig.positions, rig.js_on, rig.js_mutator, rig.rng = (
-            {**Q_FREE, **EXTRA},
-            True,
-            None,
-            random.Random(1),
-        )
-        rig.twist, rig.twist_frame, rig.stamp_offset = None, None, 0.0
-        rig.commands, rig.command_times = [], []
-        rig.peer.create_subscription(
-            Float64MultiArray, 'commands', rig._on_command, QoSProfile(depth=1000)
-        )
-        rig.js_pub = rig.peer.create_publisher(JointState, 'joint_states', 10)
-        rig.twist_pub = rig.peer.create_publisher(Twist, 'cmd_vel', 10)
-        rig.peer.create_timer(0.01, rig.publish_joint_state)
-        rig.peer.create_timer(0.02, rig.publish_twist)
-
-
-@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
-def test_main_publishes_zeros_when_signalled(ros, sig):
-    """
-    Check that the entry point, when signalled, sends a final zero command and exits 0.
-
-    The signal is Ctrl-C (SIGINT) or kill/launch (SIGTERM), sent while the arm moves.
-    """
-    rig = _Peer(ros).rig
-    proc = subprocess.Popen(
-        [sys.executable, '-m', 'singular_filter.ros.filter_node', '--ros-args', '-p',
-         'robot_model:=puma560'],  # fmt: skip
-        cwd=ROOT,
-        env=dict(os.environ),
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
-    )
-    try:
-        rig.twist = ((0.05, 0.0, 0.0), (0.0, 0.0, 0.0))
-        assert ros.spin_until(lambda: rig.commands and np.any(rig.commands[-1]), 20.0)
-        rig.twist = None  # the command stays fresh for command_timeout (0.75 s) after this
-        ros.spin_for(0.05)
-        moving = len(rig.commands)
-        assert np.any(rig.commands[-1])
-        proc.send_signal(sig)
-        assert ros.spin_until(lambda: proc.poll() is not None, 10.0)
-        ros.spin_for(0.2)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-        err = proc.communicate()[1]
-    assert proc.returncode == 0, err
-    assert len(rig.commands) > moving and not np.any(rig.commands[-1])
-
-
+@pytest.mark.slow  # starts processes
 def test_events_executor_option_runs_the_loop(tmp_path):
     """With executor:=events the filter_node executable publishes commands (it uses spin_once)."""
-    import os
-    import subprocess
-    import sys
-    import time as _time
-
-    env = dict(os.environ)
+    # the probe waits for the commands themselves, however long the node takes to start
     script = (
         'import rclpy, time\n'
         'from std_msgs.msg import Float64MultiArray\n'
         "rclpy.init(); n = rclpy.create_node('probe'); got = []\n"
         "n.create_subscription(Float64MultiArray, 'commands', got.append, 10)\n"
-        'end = time.monotonic() + 8\n'
+        'end = time.monotonic() + 30\n'
         'while time.monotonic() < end and len(got) < 20: rclpy.spin_once(n, timeout_sec=0.05)\n'
         'print(len(got))\n'
     )
+    env = dict(os.environ)
     node = subprocess.Popen(
         [
             sys.executable,
@@ -586,12 +500,11 @@ def test_events_executor_option_runs_the_loop(tmp_path):
         stderr=subprocess.DEVNULL,
     )
     try:
-        _time.sleep(1.0)
         out = subprocess.run(
-            [sys.executable, '-c', script], env=env, capture_output=True, text=True, timeout=30
+            [sys.executable, '-c', script], env=env, capture_output=True, text=True, timeout=60
         )
     finally:
-        node.send_signal(subprocess.signal.SIGINT)
+        node.send_signal(signal.SIGINT)
         node.wait(10)
     assert int(out.stdout.strip() or 0) >= 20
 

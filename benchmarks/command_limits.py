@@ -29,13 +29,15 @@ import argparse
 import math
 from pathlib import Path
 
-from benchmarks import robots
+from benchmarks.harness import test_helper
 import numpy as np
 from singular_filter.core.command_stream import CommandStream
 from singular_filter.core.joint_limits_file import read_joint_limits
 from singular_filter.core.limits import tightened_velocity_limits
 from singular_filter.ros import filter_config, stream_config
 from singular_filter.tools.demo_scenario import SCRIPTS
+
+robots = test_helper('robots')  # the benchmark arms (test/robots.py)
 
 ROOT = Path(__file__).resolve().parents[1]
 RATE = 250.0

@@ -8,7 +8,7 @@ Closed loop, joints integrated (q += q̇ T), the node's default configuration
 posture objective off and on, run in lock step (cycle k of each runs before cycle k + 1 of
 either, so the costs are measured interleaved, same cache state):
 
-- **drift**: from the arm's home pose (:mod:`benchmarks.robots`), 5 cm/s around a 10 cm
+- **drift**: from the arm's home pose (``test/robots.py``), 5 cm/s around a 10 cm
   square in the base x-y plane (feed-forward twist, zero angular command, as a teleop user
   gives it), ten times at 250 Hz. Drift = ‖q − q_start‖ [rad] after 1 and after all loops, the
   largest single joint's, the tip's distance from its start after the last loop [mm];

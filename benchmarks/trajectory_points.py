@@ -4,7 +4,7 @@ Which trajectory points keep a joint_trajectory_controller within the limits.
 ROS-free. The shaped teleop stream of :mod:`benchmarks.position_source` (six joints along one
 direction: ramp up, cruise, reverse, cruise, stop; within 10 rad/s^2 and 5000 rad/s^3) is
 sent at ``--rate`` (250 Hz) as JointTrajectory points to the controller stand-in of
-:mod:`benchmarks.quintic_controller` (it splines on receipt from its reference state to
+``test/quintic_controller.py`` (it splines on receipt from its reference state to
 points[0], then through the points, then holds), whose reference is sampled at 1 kHz as a
 driver does. Point schemes:
 
@@ -34,11 +34,14 @@ from __future__ import annotations
 
 import argparse
 
+from benchmarks.harness import test_helper
 from benchmarks.position_source import AMAX, DIRECTION, JMAX, shaped_speed
-from benchmarks.quintic_controller import driver_view, QuinticController
 import numpy as np
 from singular_filter.core.braking_tail import braking_tail, Points
 from singular_filter.core.command_output import OutputLimits, OutputSettings, TrajectoryCommand
+
+quintic = test_helper('quintic_controller')  # the stand-in controller (test/)
+driver_view, QuinticController = quintic.driver_view, quintic.QuinticController
 
 SAMPLE = 0.001  # the driver's period [s]
 LIMITS = OutputLimits(AMAX, JMAX)

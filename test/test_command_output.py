@@ -2,10 +2,10 @@
 
 import math
 
-from benchmarks.quintic_controller import driver_view, QuinticController, shaped_stream
 from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
+from quintic_controller import driver_view, QuinticController, shaped_stream
 from singular_filter.core.braking_tail import braking_tail
 from singular_filter.core.command_output import (
     OutputLimits,

@@ -2,9 +2,9 @@
 
 import math
 
-from benchmarks.quintic_controller import QuinticController
 import numpy as np
 import pytest
+from quintic_controller import QuinticController
 
 rclpy = pytest.importorskip('rclpy')
 

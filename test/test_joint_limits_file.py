@@ -139,7 +139,7 @@ def test_the_puma_file_has_the_urdf_velocities_and_the_franka_like_demo_limits()
 
 def _urdf_arm(name: str) -> ArmKinematics:
     try:
-        from benchmarks import robots
+        import robots  # test/robots.py: the benchmark arms
 
         return robots.load(name)
     except (ImportError, ModelError):

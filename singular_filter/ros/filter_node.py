@@ -345,7 +345,13 @@ class FilterNode(Node):
             for line in limits_file.ignored:
                 log.warning(f'{limits_file.source}: {line}')
         effective = self.stream.limits.effective_acceleration()
-        log.info(stream_config.describe(self.joint_names, self._limits_in_force, effective))
+        config = self.controller.config
+        sources = stream_config.velocity_sources(
+            self.kinematics.velocity_limits, config.velocity_limits, limits_file
+        )
+        velocity = settings_velocity(self.kinematics, config)
+        log.info(stream_config.describe(self.joint_names, self._limits_in_force, effective,
+                                        velocity, sources))
 
     def _on_pause(self, request, response):
         """~/pause (std_srvs/SetBool): true brakes to rest and holds; false waits for a command."""

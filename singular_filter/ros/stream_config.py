@@ -110,13 +110,30 @@ def stream_settings(values: Mapping[str, Any], limits: LimitsInForce) -> StreamS
     )
 
 
-def describe(joint_names, limits: LimitsInForce, effective) -> str:
+def velocity_sources(rated, configured, file: FileLimits | None) -> tuple[str, ...]:
+    """Return per joint where its velocity limit in force comes from (the tighter source)."""
+    rated = np.asarray(rated, dtype=float)
+    base = np.asarray(configured if configured else rated, dtype=float)
+    out = []
+    for i in range(rated.shape[0]):
+        if file is not None and not np.isnan(file.velocity[i]) and file.velocity[i] < base[i]:
+            out.append('joint_limits_file')
+        else:
+            out.append('URDF' if base[i] == rated[i] else 'velocity_limits')
+    return tuple(out)
+
+
+def describe(joint_names, limits: LimitsInForce, effective, velocity=None,
+             velocity_source=None) -> str:
     """Return the start-up line: each joint's limits in force, their sources, what is used."""
     parts = []
     for i, name in enumerate(joint_names):
         jerk = 'off' if not np.isfinite(limits.jerk[i]) else f'{limits.jerk[i]:.4g}'
+        speed = ('' if velocity is None else
+                 f'{velocity[i]:.4g} rad/s ({velocity_source[i]}), ')
         parts.append(
-            f'{name} {limits.acceleration[i]:.4g} rad/s^2 ({limits.acceleration_source[i]}), '
-            f'jerk {jerk} ({limits.jerk_source[i]}), stream uses {effective[i]:.3g} rad/s^2'
+            f'{name} {speed}{limits.acceleration[i]:.4g} rad/s^2 '
+            f'({limits.acceleration_source[i]}), jerk {jerk} ({limits.jerk_source[i]}), '
+            f'stream uses {effective[i]:.3g} rad/s^2'
         )
-    return 'acceleration limits in force: ' + '; '.join(parts)
+    return 'limits in force: ' + '; '.join(parts)

@@ -83,13 +83,14 @@ plans = st.lists(st.tuples(st.integers(0, len(KEYS) - 1), st.integers(1, 60)),
                  min_size=1, max_size=4)
 
 
-@pytest.mark.parametrize('interface', ['velocity', 'position', 'trajectory'])
-@pytest.mark.parametrize('driver_rate', [250.0, 1000.0])
+# a position controller must be fed at its own rate: the node refuses a faster driver
+@pytest.mark.parametrize('interface,driver_rate', [
+    ('velocity', 250.0), ('velocity', 1000.0), ('position', 250.0),
+    ('trajectory', 250.0), ('trajectory', 1000.0),
+])
 @settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(pose=st.sampled_from(sorted(POSES)), plan=plans)
 def test_the_strict_driver_never_faults(interface, driver_rate, pose, plan):
-    if interface == 'position' and driver_rate != RATE:
-        pytest.skip('a position controller must be fed at its own rate (refused otherwise)')
     stream, driver = run(interface, driver_rate, pose, plan)
     assert driver.faults == 0
     assert stream.at_rest

@@ -6,8 +6,9 @@ shared-memory transport in two cases: while it opens the port of a participant t
 starting (a ``ros2`` command, ``ros2 topic echo``, a teleop: the simulator went 0.33 s
 without a joint state, and the filter rightly sent zeros), and while a subscriber is frozen
 holding its port's mutex (the filter: no commands, zeros included, while another subscriber
-of ``commands`` was frozen). UDP has neither. ``benchmarks/dds_stalls.py`` and
-``benchmarks/cli_joins.py`` measure them; README, "DDS transport".
+of ``commands`` was frozen). UDP has neither. The removed ``benchmarks/dds_stalls.py``
+(docs/investigations.md) and ``benchmarks/cli_joins.py`` measured them; README, "DDS
+transport".
 
 The choices (`MODES`), used by both launch files' ``dds`` argument, the demo's ``--dds`` and
 the benchmarks:

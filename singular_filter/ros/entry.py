@@ -9,7 +9,8 @@ SIGINT in that time is only recorded, and the runner then stops cleanly (exit 0)
 Once the node is down, SIGINT and SIGTERM are ignored: Python's finalization resets every
 Python-handled signal to the OS default, and tearing down DDS takes tens of milliseconds, so
 the second signal of ``ros2 launch`` (group, then process, 20 ms apart in our stress test)
-would otherwise kill an already clean process (exit -2; ``benchmarks.shutdown_stress``).
+would otherwise kill an already clean process (exit -2; the removed
+``benchmarks/shutdown_stress.py``, docs/investigations.md).
 """
 
 from __future__ import annotations

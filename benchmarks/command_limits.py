@@ -32,9 +32,7 @@ from pathlib import Path
 from benchmarks.harness import test_helper
 import numpy as np
 from singular_filter.core.command_stream import CommandStream
-from singular_filter.core.joint_limits_file import read_joint_limits
-from singular_filter.core.limits import tightened_velocity_limits
-from singular_filter.ros import filter_config, stream_config
+from singular_filter.ros import filter_config
 from singular_filter.tools.demo_scenario import SCRIPTS
 
 robots = test_helper('robots')  # the benchmark arms (test/robots.py)
@@ -60,13 +58,9 @@ def build(arm: str, limits_file: str, driver_rate: float, interface: str):
     path = str(ROOT / 'config' / 'limits' / limits_file)
     values = {'rate_hz': RATE, 'driver_rate_hz': driver_rate, 'command_interface': interface,
               'joint_limits_file': path}
-    file = read_joint_limits(path, kin.joint_names)
-    config = filter_config.build_config(values, kin, file)
-    velocity = tightened_velocity_limits(kin.velocity_limits, config.velocity_limits,
-                                         kin.joint_names)
-    limits = stream_config.limits_in_force(values, kin, velocity, file)
-    settings = stream_config.stream_settings(values, limits)
-    return kin, CommandStream(kin, config, settings, PERIOD), limits.acceleration, limits.jerk
+    c = filter_config.build_configs(values, kin)
+    return (kin, CommandStream(kin, c.controller, c.stream, PERIOD), c.limits.acceleration,
+            c.limits.jerk)
 
 
 def driver_view(commands: np.ndarray, driver_rate: float, interface: str):

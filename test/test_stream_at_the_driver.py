@@ -22,11 +22,9 @@ from singular_filter.core.command_output import (
 from singular_filter.core.command_stream import CommandStream
 from singular_filter.core.driver_limits import resolve_driver_limits
 from singular_filter.core.driver_model import DriverModel
-from singular_filter.core.joint_limits_file import read_joint_limits
 from singular_filter.core.joint_trajectory import TrajectoryPoints
 from singular_filter.core.kinematics import ArmKinematics
-from singular_filter.core.limits import tightened_velocity_limits
-from singular_filter.ros import filter_config, stream_config
+from singular_filter.ros import filter_config
 from test_command_stream import KEYS, POSES
 
 PUMA = ArmKinematics.from_builtin('puma560')
@@ -38,12 +36,9 @@ T = 1.0 / RATE
 def setup(interface: str, driver_rate: float, q0):
     values = {'rate_hz': RATE, 'driver_rate_hz': driver_rate, 'command_interface': interface,
               'joint_limits_file': LIMITS}
-    file = read_joint_limits(LIMITS, PUMA.joint_names)
-    config = filter_config.build_config(values, PUMA, file)
-    velocity = tightened_velocity_limits(PUMA.velocity_limits, config.velocity_limits,
-                                         PUMA.joint_names)
-    limits = stream_config.limits_in_force(values, PUMA, velocity, file)
-    stream = CommandStream(PUMA, config, stream_config.stream_settings(values, limits), T)
+    c = filter_config.build_configs(values, PUMA)
+    stream = CommandStream(PUMA, c.controller, c.stream, T)
+    limits, file = c.limits, c.file
     own = resolve_driver_limits(PUMA.velocity_limits, file).limits  # the driver's own copy
     driver = DriverModel(PUMA.lower, PUMA.upper, q0, own, driver_rate, interface, 'strict',
                          command_timeout=1.0)

@@ -12,8 +12,10 @@ for an arm, after :func:`resolve` has replaced the "derive" zeros of
 from __future__ import annotations
 
 from functools import lru_cache
-from typing import Any, Mapping
+from typing import Any, Mapping, NamedTuple
 
+import numpy as np
+from singular_filter.core.command_stream import StreamSettings
 from singular_filter.core.controller import ControllerConfig
 from singular_filter.core.damping import lambda_max_from_qdot_max
 from singular_filter.core.errors import ConfigError
@@ -23,10 +25,10 @@ from singular_filter.core.limits import tightened_velocity_limits
 from singular_filter.core.presets import ArmDefaults, derive_arm_defaults
 from singular_filter.core.solver import SolverConfig
 from singular_filter.core.task_space import TaskSpace
+from singular_filter.ros import stream_config
 from singular_filter.ros.filter_params import DERIVE, SPECS
 from singular_filter.ros.param_schema import check_fields, defaults
 from singular_filter.ros.robot_params import robot_reasons
-from singular_filter.ros.stream_config import file_velocity_limits
 
 
 def _lambda_reasons(v: Mapping[str, Any]) -> list[str]:
@@ -250,7 +252,7 @@ def build_config(
         raise ConfigError('; '.join(reasons))
     task = TaskSpace.parse(v['task_axes'], float(v['characteristic_length']))
     limits = [float(x) for x in v['velocity_limits']]
-    tightened = file_velocity_limits(kinematics.velocity_limits, limits, file)
+    tightened = stream_config.file_velocity_limits(kinematics.velocity_limits, limits, file)
     if tightened is not None:  # the joint_limits file's velocities tighten the others
         limits = tightened.tolist()
     config = ControllerConfig(
@@ -270,3 +272,30 @@ def build_config(
     )
     config.validate(n)
     return config
+
+
+class Configs(NamedTuple):
+    """Everything a parameter set configures: the filter, the command stream, their sources."""
+
+    controller: ControllerConfig
+    stream: StreamSettings
+    limits: stream_config.LimitsInForce  # the acceleration and jerk limits in force
+    file: FileLimits | None  # the joint_limits file's limits, None without one
+    velocity: np.ndarray  # the velocity limits the default limits derive from (unscaled)
+
+
+def build_configs(values: Mapping[str, Any], kinematics: ArmKinematics) -> Configs:
+    """
+    Build the controller's and the command stream's configuration (ConfigError: every reason).
+
+    The joint_limits file is read once: its velocities tighten the controller's limits, its
+    accelerations and jerks join the parameters' (ros.stream_config).
+    """
+    file = stream_config.read_file(values, kinematics.joint_names)
+    config = build_config(values, kinematics, file)
+    velocity = tightened_velocity_limits(
+        kinematics.velocity_limits, config.velocity_limits, kinematics.joint_names
+    )
+    limits = stream_config.limits_in_force(values, kinematics, velocity, file)
+    settings = stream_config.stream_settings(values, limits)
+    return Configs(config, settings, limits, file, velocity)

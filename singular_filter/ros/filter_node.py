@@ -87,7 +87,7 @@ from singular_filter.core.command_output import OutputLimits
 from singular_filter.core.command_stream import CommandStream
 from singular_filter.core.controller import ControlOutput
 from singular_filter.core.errors import ConfigError, InputError, SingularFilterError
-from singular_filter.core.limits import never_scaled_task_speed, tightened_velocity_limits
+from singular_filter.core.limits import never_scaled_task_speed
 from singular_filter.core.status import (
     describe,
     FILTER_STATE_FIELDS,
@@ -246,13 +246,12 @@ class FilterNode(Node):
         values['velocity_limits'] = declare_derived(
             self, table['velocity_limits'], self.kinematics.velocity_limits.tolist()
         )
-        limits_file = stream_config.read_file(values, self.kinematics.joint_names)
-        config = filter_config.build_config(values, self.kinematics, limits_file)
+        configs = filter_config.build_configs(values, self.kinematics)
+        config, limits_file = configs.controller, configs.file
         # declared with the limits in force, as velocity_limits (a dump then loads back)
-        settings, self._limits_in_force = self._stream_settings(values, config, limits_file)
+        settings, self._limits_in_force = configs.stream, configs.limits
         in_force = stream_config.limits_in_force(
-            {**values, 'jerk_limiting': True}, self.kinematics,
-            settings_velocity(self.kinematics, config), limits_file,
+            {**values, 'jerk_limiting': True}, self.kinematics, configs.velocity, limits_file
         )
         for name, limit in (('acceleration_limits', in_force.acceleration),
                             ('jerk_limits', in_force.jerk)):
@@ -330,15 +329,9 @@ class FilterNode(Node):
             f'{list(self.joint_names)}, {config.solver.formulation} at {values["rate_hz"]:g} Hz'
         )
         self._log_bound(config)
-        self._log_limits(limits_file)
+        self._log_limits(limits_file, configs.velocity)
 
-    def _stream_settings(self, values, config, limits_file):
-        """Return the stream's settings and the limits in force (ConfigError on a bad set)."""
-        velocity = settings_velocity(self.kinematics, config)
-        limits = stream_config.limits_in_force(values, self.kinematics, velocity, limits_file)
-        return stream_config.stream_settings(values, limits), limits
-
-    def _log_limits(self, limits_file) -> None:
+    def _log_limits(self, limits_file, velocity) -> None:
         """Log the acceleration and jerk limits in force, their sources, and what is used."""
         log = self.get_logger()
         if limits_file is not None:
@@ -349,7 +342,6 @@ class FilterNode(Node):
         sources = stream_config.velocity_sources(
             self.kinematics.velocity_limits, config.velocity_limits, limits_file
         )
-        velocity = settings_velocity(self.kinematics, config)
         log.info(stream_config.describe(self.joint_names, self._limits_in_force, effective,
                                         velocity, sources))
 
@@ -454,9 +446,8 @@ class FilterNode(Node):
                     + '; '.join(reasons),
                 )
         try:  # validates the whole set first; its message lists every reason
-            limits_file = stream_config.read_file(prospective, self.kinematics.joint_names)
-            config = filter_config.build_config(prospective, self.kinematics, limits_file)
-            settings = self._stream_settings(prospective, config, limits_file)
+            configs = filter_config.build_configs(prospective, self.kinematics)
+            config, settings = configs.controller, (configs.stream, configs.limits)
         except ConfigError as exc:
             return self._refuse(str(exc))
         self._pending = (prospective, (config, settings))
@@ -937,13 +928,6 @@ class FilterNode(Node):
         except Exception as exc:  # noqa: BLE001 - shutting down: never mask the destroy
             self.get_logger().error(f'could not publish zeros on shutdown: {exc}')
         super().destroy_node()
-
-
-def settings_velocity(kinematics, config):
-    """Return the velocity limits the default acceleration and jerk limits derive from."""
-    return tightened_velocity_limits(
-        kinematics.velocity_limits, config.velocity_limits, kinematics.joint_names
-    )
 
 
 def _braking_text(text) -> str:

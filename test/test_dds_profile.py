@@ -35,8 +35,9 @@ while time.monotonic() < end and len(heard) < 2:
     pub.publish(String(data=sys.argv[1]))
     rclpy.spin_once(node, timeout_sec=0.1)
 # Let the other one hear us too: hearing it says our subscription matched its publisher, not
-# that its subscription matched ours (endpoints match one pair at a time), so stay 3 s.
-for _ in range(30):
+# that its subscription matched ours (endpoints match one pair at a time), so stay 8 s (3 s
+# was short on a loaded 2-core machine: a UDP peer left before the Fast DDS one heard it).
+for _ in range(80):
     pub.publish(String(data=sys.argv[1]))
     rclpy.spin_once(node, timeout_sec=0.1)
 task = f'/proc/{os.getpid()}/task'

@@ -39,7 +39,10 @@ def _demo(tmp_path, *args, timeout=240):
 @pytest.fixture(scope='module')
 def demo_run(tmp_path_factory):
     tmp = tmp_path_factory.mktemp('demo')
-    proc = _demo(tmp, '--speedup', '2')
+    # at the script's own speed: the joint accelerations grow with the square of the speed,
+    # so at 2x the governor slows the tip near theta_5 = 0 for longer than the halved script
+    # lasts, and the arm does not get through (the acceleration limits hold, as they must)
+    proc = _demo(tmp)
     if proc.returncode != 0:
         pytest.fail(
             f'demo exited {proc.returncode}:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}'

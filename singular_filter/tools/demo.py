@@ -115,7 +115,9 @@ def parse_args(argv=None) -> argparse.Namespace:
         type=float,
         default=1.0,
         help='play the script this many times faster along the same path '
-        '(twists scaled up, durations down); default %(default)s',
+        '(twists scaled up, durations down; the joint accelerations grow with its square, so '
+        'near a singularity the filter slows the tip more and a script may end before it '
+        'gets through); default %(default)s',
     )
     p.add_argument(
         '--domain-id',

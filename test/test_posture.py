@@ -13,6 +13,7 @@ from singular_filter.core.errors import ConfigError, InputError, ModelError
 from singular_filter.core.kinematics import ArmKinematics
 from singular_filter.core.limits import joint_box
 from singular_filter.core.posture import (
+    fit_posture,
     limit_push,
     limit_zones,
     project,
@@ -131,6 +132,32 @@ def test_damped_leak_is_within_the_stated_epsilon(seed, small, lam, alpha):
     d = lam * lam + alpha * alpha
     leak_along_u = abs(u @ J @ damped)
     assert leak_along_u <= math.sqrt(d) / 2 * np.linalg.norm(g) * (1 + 1e-9) + roundoff
+
+
+@pytest.mark.parametrize('seed', range(4))
+def test_the_room_shortcut_of_the_fit_changes_nothing(seed):
+    """
+    fit_posture with ``room`` (no limit can bind below it) gives the very speeds without it.
+
+    Boxes wide and tight against the speeds, so that the shortcut is taken and not taken;
+    every answer is inside the box and the bound.
+    """
+    rng = np.random.default_rng(seed)
+    for k in range(300):
+        n = 7
+        scale = rng.choice([0.1, 1.0, 5.0])
+        lo, hi = -rng.uniform(0.05, 1.0, n) * scale, rng.uniform(0.05, 1.0, n) * scale
+        qdot = rng.uniform(lo, hi) * rng.choice([0.0, 0.1, 0.9])
+        qn = rng.normal(size=n) * rng.choice([0.01, 0.3])
+        g_norm = np.linalg.norm(qn) * rng.uniform(1.0, 2.0)
+        bound = np.linalg.norm(qdot) * rng.uniform(1.0, 3.0) + 1e-3
+        room = min(hi.min(), -lo.min())
+        plain = fit_posture(qdot, qn.copy(), g_norm, 0.4, bound, lo, hi)
+        short = fit_posture(qdot, qn.copy(), g_norm, 0.4, bound, lo, hi, room)
+        assert np.array_equal(short.qdot, plain.qdot) and short.scale == plain.scale
+        assert short.speed == plain.speed
+        assert np.all(short.qdot >= lo) and np.all(short.qdot <= hi)
+        assert np.linalg.norm(short.qdot) <= bound * (1 + 1e-12)
 
 
 def test_limit_push_is_the_activation_cost_gradient():

@@ -420,3 +420,53 @@ def test_cholesky_solve_satisfies_eq27_with_its_buffers_reused_across_sizes():
         z_only, none = chol.solve(J @ J.T, x, U, Damping(lam, a, math.nan, bool(a.any())), False)
         assert none is None
         np.testing.assert_allclose(A @ z_only, x, rtol=1e-10, atol=1e-12)
+
+
+def test_system_solves_with_the_factor_of_the_steps_own_system():
+    """
+    `Solver.system` solves A z = b, A = J Jᵀ + λ²I + Σ αᵢ²ûᵢûᵢᵀ of the step just taken.
+
+    λ, αᵢ as the step reports them, Û the estimate it damped (the one before its update; after
+    it where the guard factored again); Jᵀ A⁻¹ ẋ is the step's own θ̇. A rotating Jacobian
+    near a singularity, so that the estimate moves and the filter damps.
+    """
+    rng = np.random.default_rng(17)
+    m = 6
+    U0, V0 = orthogonal(rng, m), orthogonal(rng, 7)
+    solver = Solver(SolverConfig(qdot_max=20.0))
+    damped = 0
+    for t in range(200):
+        s = np.array([3.0, 2.0, 1.5, 1.0, 0.6, 0.002 + 0.03 * abs(math.sin(0.05 * t))])
+        b = rotating_jacobian(t, 0.02, s, U0, V0)
+        J = b.J
+        x = rng.normal(size=m) * 0.1
+        before = solver.subspace
+        r = solver.step(J, x)
+        system = solver.system
+        assert system is not None and system.factored
+        if before is None:
+            continue  # the first step's estimate comes from the SVD it takes
+        U = solver.subspace if r.guarded else before
+        A = J @ J.T + r.lam**2 * np.eye(m) + (U * r.alphas**2) @ U.T
+        rhs = rng.normal(size=m)
+        z = system.again(rhs)
+        # a backward-stable solve: the residual is round-off of ‖A‖‖z‖, whatever cond(A)
+        assert np.linalg.norm(A @ z - rhs) <= 1e-13 * np.linalg.norm(A, 2) * np.linalg.norm(z)
+        same = J.T @ system.again(x)
+        assert np.linalg.norm(same - r.qdot) <= 1e-12 * np.linalg.norm(r.qdot)
+        damped += bool(np.count_nonzero(r.alphas))
+    assert damped > 20
+
+
+def test_system_is_none_where_nothing_was_factored_and_the_fallbacks():
+    """The pseudoinverse factors nothing; a factorisation that fell back keeps its λ."""
+    pinv = Solver(SolverConfig(formulation='pseudoinverse'))
+    pinv.step(np.eye(2), np.ones(2))
+    assert pinv.system is None
+    J = np.diag([1.0, 0.0])
+    solver = Solver(SolverConfig(formulation='variable', qdot_max=0.5, lambda_max=0.0))
+    assert solver.system is None  # no step yet
+    r = solver.step(J, np.array([1.0, 1.0]))
+    assert r.fallback
+    A = J @ J.T + r.lam**2 * np.eye(2)
+    np.testing.assert_allclose(A @ solver.system.again(np.array([0.3, -2.0])), [0.3, -2.0])

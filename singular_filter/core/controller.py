@@ -443,6 +443,7 @@ class TeleopController:
         self._no_block = np.zeros(kin.n, dtype=bool)
         self._no_block.flags.writeable = False  # shared by every cycle's output
         self._velocity_box = (-limits, limits)
+        self._velocity_room = float(limits.min())  # every joint may move this fast (posture)
         task = config.task
         # x = S W [a v; b w] (task_space) as one gather: the twist scales a, b per twist
         # component first, exactly as the step-by-step form multiplies them
@@ -729,8 +730,9 @@ class TeleopController:
         The box is the one the task was fitted into: the velocity limits when no joint can
         reach its margin band, else the margin box at ``q_lim``; blocked joints keep 0.
         """
+        room = 0.0
         if blocked is self._no_block:
-            box = self._velocity_box
+            box, room = self._velocity_box, self._velocity_room
             solver, J_used, held = self._solver, J, None
         else:
             box = joint_box(self._limits, q_lim, self._lower, self._upper,
@@ -743,8 +745,8 @@ class TeleopController:
                 solver, J_used = self._reduced, self._reduced_J
         bound = self._config.solver.qdot_max * x_norm
         term = self._posture.apply(
-            q, J6, J, self._solver.subspace, main.sigma_hat, qdot, J_used, solver, step,
-            box, held, bound, self._solver,
+            q, J6, J, self._solver, main.sigma_hat, qdot, J_used, solver, step, box, held,
+            bound, room,
         )
         return term.qdot, term.speed
 

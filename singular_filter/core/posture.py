@@ -178,6 +178,11 @@ def project(J: np.ndarray, M: np.ndarray, g: np.ndarray) -> np.ndarray:
     return g - J.T.dot(z)
 
 
+def project_with(J: np.ndarray, system, g: np.ndarray) -> np.ndarray:
+    """Return :func:`project` with the filter's own factor of M (`Solver.system`) for J."""
+    return g - J.T.dot(system.again(J.dot(g)))
+
+
 def without_directions(qn: np.ndarray, J: np.ndarray, U: np.ndarray) -> np.ndarray:
     """
     Remove from q̇ₙ its component along vᵢ = Jᵀûᵢ for each column ûᵢ of U: ûᵢᵀ J q̇ₙ = 0.
@@ -209,7 +214,13 @@ def _box_share(t: float, qdot, qn, lo, hi) -> float:
     return max(t, 0.0)
 
 
-def fit_posture(qdot, qn, g_norm: float, max_speed: float, bound: float, lo, hi) -> PostureTerm:
+#: relative margin of the test that no limit of the box can bind (round-off of ‖·‖)
+_ROOM_SLACK = 1e-12
+
+
+def fit_posture(
+    qdot, qn, g_norm: float, max_speed: float, bound: float, lo, hi, room: float = 0.0
+) -> PostureTerm:
     """
     θ̇_t + t q̇ₙ with the largest t ∈ [0, 1] inside the cap, the bound and the box.
 
@@ -217,20 +228,27 @@ def fit_posture(qdot, qn, g_norm: float, max_speed: float, bound: float, lo, hi)
     ``g_norm`` = ‖g‖, the step before projection (‖q̇ₙ‖ ≤ ‖g‖: the projector is a
     contraction). t fits ‖t g‖ ≤ min(max_speed, bound), ‖θ̇_t + t q̇ₙ‖ ≤ bound (the larger root
     of a quadratic; 0 when θ̇_t alone is already at the bound) and lo ≤ θ̇_t + t q̇ₙ ≤ hi.
+    ``room``: a speed every limit of the box leaves (min over j of hi_j and −lo_j, or less;
+    0 when unknown). Where ‖θ̇_t‖ + t‖q̇ₙ‖ stays below it no limit can bind (every
+    |θ̇_t,j + t q̇ₙ,j| is at most that sum) and the box is not visited: the same t and speeds.
     """
     a = qn.dot(qn)
     if not (a > 0.0 and math.isfinite(a) and bound > 0.0):  # nothing to add, or not finite
         return PostureTerm(qdot, 0.0, 0.0)
     t = min(1.0, min(max_speed, bound) / g_norm)
     b = qdot.dot(qn)
-    c = qdot.dot(qdot) - bound * bound
+    task_sq = qdot.dot(qdot)
+    c = task_sq - bound * bound
     if c >= 0.0:
         return PostureTerm(qdot, 0.0, 0.0)
     t = min(t, (-b + math.sqrt(b * b - a * c)) / a)
-    # a limit binds: the posture gives way (t shrinks), the task's qdot stays as it is
-    t = _box_share(t, qdot, qn, lo, hi)
-    out = qdot + t * qn
-    np.minimum(np.maximum(out, lo, out=out), hi, out=out)  # the ratios' round-off
+    if math.sqrt(task_sq) + t * math.sqrt(a) < room * (1.0 - _ROOM_SLACK):
+        out = qdot + t * qn  # inside the box by the triangle inequality
+    else:
+        # a limit binds: the posture gives way (t shrinks), the task's qdot stays as it is
+        t = _box_share(t, qdot, qn, lo, hi)
+        out = qdot + t * qn
+        np.minimum(np.maximum(out, lo, out=out), hi, out=out)  # the ratios' round-off
     if out.dot(out) > bound * bound:  # the root's round-off: keep the task alone
         return PostureTerm(qdot, 0.0, 0.0)
     return PostureTerm(out, t * math.sqrt(a), t)
@@ -266,8 +284,13 @@ class PostureObjective:
         """Motion stopped: the next cycle with a command captures the nominal posture again."""
         self.nominal = self._configured
 
-    def step(self, q, J6, J, U, sigma_hat) -> np.ndarray:
-        """Return g (n,) [rad/s], the gradient step of the three costs (module docstring)."""
+    def step(self, q, J6, J, solver, sigma_hat) -> np.ndarray:
+        """
+        Return g (n,) [rad/s], the gradient step of the three costs (module docstring).
+
+        ``solver``: the solver whose estimate ``sigma_hat`` is (its Û is read only when σ̂_min
+        is in the singularity term's zone).
+        """
         if self.nominal is None:
             self.nominal = q.copy()
         if self._wraps:
@@ -277,9 +300,10 @@ class PostureObjective:
         g *= self.gain
         if self.limit_gain > 0.0:
             g += limit_push(q, self._zones, self._push_gain)
-        if self.singularity_gain > 0.0 and U is not None and sigma_hat is not None:
+        if self.singularity_gain > 0.0 and sigma_hat is not None:
             sigma = float(sigma_hat[0])
-            if sigma < self.sigma_zone:
+            U = solver.subspace if sigma < self.sigma_zone else None
+            if U is not None:
                 u = U[:, 0]
                 v = J.T.dot(u)
                 norm_v = math.sqrt(v.dot(v))
@@ -294,24 +318,25 @@ class PostureObjective:
         return g
 
     def apply(
-        self, q, J6, J, U_arm, sigma_arm, qdot, J_used, solver, step, box, blocked, bound,
-        main_solver=None,
+        self, q, J6, J, main_solver, sigma_arm, qdot, J_used, solver, step, box, blocked, bound,
+        room=0.0,
     ) -> PostureTerm:
         """
         Add the posture term to the task's output ``qdot`` (inside ``box`` and the bound).
 
-        ``J``, ``U_arm``, ``sigma_arm``: the arm's task Jacobian and the main solver's estimate
-        (for σ_min's gradient). ``J_used``, ``solver``, ``step``: the solve whose speeds
-        ``qdot`` are, whose system projects g with every ``blocked`` joint's column zeroed
-        (their g is 0 too, so their q̇ₙ is exactly 0).
-        ``bound`` = θ̇_max‖ẋ‖; no command, no posture motion (the bound is 0).
-        ``main_solver``: the solver whose estimate ``U_arm`` is (its subspace is not copied
-        again when ``solver`` is that one).
+        ``J``, ``main_solver``, ``sigma_arm``: the arm's task Jacobian, the solver of the
+        cycle's main step and that step's σ̂ (for σ_min's gradient). ``J_used``, ``solver``,
+        ``step``: the solve whose speeds ``qdot`` are. Where no αᵢ damps, g is projected with
+        that solve's own factor (`Solver.system`: no second factorisation); else, or with
+        joints ``blocked`` (their g is 0), with its system rebuilt from J_used (their
+        columns zeroed, so that their q̇ₙ is exactly 0) and the updated estimate (module
+        docstring). ``bound`` = θ̇_max‖ẋ‖; no command, no posture motion (the bound is 0).
+        ``room``: see :func:`fit_posture`.
         """
         if not bound > 0.0:
             self.forget()
             return PostureTerm(qdot, 0.0, 0.0)
-        g = self.step(q, J6, J, U_arm, sigma_arm)
+        g = self.step(q, J6, J, main_solver, sigma_arm)
         if blocked is not None:
             g[blocked] = 0.0
             # Every held joint's column must be zero in the projecting Jacobian for its q̇ₙ to
@@ -322,16 +347,24 @@ class PostureObjective:
         g_norm = math.sqrt(g.dot(g))
         if not g_norm > 0.0:
             return PostureTerm(qdot, 0.0, 0.0)
-        U = U_arm if solver is main_solver else solver.subspace  # a copy less
+        alphas = step.alphas
+        damped = alphas is not None and bool(np.count_nonzero(alphas))
+        system = solver.system
+        if system is not None and blocked is None and not damped:
+            # M = J Jᵀ + λ²I whichever Û the solver built it with: its own factor serves
+            qn = project_with(J_used, system, g)
+            return fit_posture(qdot, qn, g_norm, self.max_speed, bound, box[0], box[1], room)
+        # M rebuilt with the estimate as this step updated it: the Ritz vectors of this J Jᵀ,
+        # whose damped directions the filter's own factor (built with the estimate before
+        # the update) would let the posture move the tip along (the module docstring)
+        U = solver.subspace
         try:
-            qn = project(J_used, filtered_system(J_used, step.lam, step.alphas, U), g)
+            qn = project(J_used, filtered_system(J_used, step.lam, alphas, U), g)
         except np.linalg.LinAlgError:
             # J Jᵀ singular with nothing damped (the pseudoinverse baseline): no projector
             # to trust, so no posture motion this cycle; the task's output stands
             return PostureTerm(qdot, 0.0, 0.0)
-        alphas = step.alphas
-        if not self.use_damped and U is not None and alphas is not None:
-            if np.count_nonzero(alphas):
-                qn = without_directions(qn, J_used, U[:, alphas > 0.0])
+        if damped and not self.use_damped and U is not None:
+            qn = without_directions(qn, J_used, U[:, alphas > 0.0])
         # a non-finite q̇ₙ (a broken model) adds nothing: fit_posture checks ‖q̇ₙ‖²
-        return fit_posture(qdot, qn, g_norm, self.max_speed, bound, box[0], box[1])
+        return fit_posture(qdot, qn, g_norm, self.max_speed, bound, box[0], box[1], room)

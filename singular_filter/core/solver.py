@@ -270,6 +270,7 @@ class Solver:
         """Validate and keep the settings, and compose the step they select."""
         self._config = config.validate()
         self._step = compose(config, self._estimate)
+        self._system = getattr(self._step, 'system', None)  # the pseudoinverse factors nothing
 
     @property
     def config(self) -> SolverConfig:
@@ -286,6 +287,19 @@ class Solver:
         """Return the estimate Û (m×k, orthonormal, column i for σ̂_i ascending), or None."""
         U = self._estimate.U
         return None if U is None else U.copy()
+
+    @property
+    def system(self) -> Optional['CholeskySolve']:
+        """
+        Return the last step's factored system A = J Jᵀ + Σ αᵢ²ûᵢûᵢᵀ + λ²I, or None.
+
+        ``again(b)`` solves A z = b with its factor (`CholeskySolve`), A with the step's λ and
+        αᵢ and the estimate Û the step damped: the one before the step's update (after it
+        where the guard factored again), not `subspace`. None for the pseudoinverse, which
+        factors nothing, and after a factorisation that failed. Valid until the next step.
+        """
+        system = self._system
+        return system if system is not None and system.factored else None
 
     def reset(self) -> None:
         """Forget the estimate; the next step re-initialises it from an exact SVD."""
@@ -435,6 +449,11 @@ class FilteredStep:
         # an SVD every step (exact estimate or diagnostics), else only to start the estimate
         self._svd_always = not estimator.refines or estimator.reference
 
+    @property
+    def system(self) -> 'CholeskySolve':
+        """Return the factored system of the last step (`Solver.system`)."""
+        return self._chol
+
     def __call__(self, J, xdot, x_norm) -> StepResult:
         est, estimator = self._est, self._estimator
         svd = estimator.begin(est, J, xdot) if (self._svd_always or est.U is None) else None
@@ -545,12 +564,23 @@ class CholeskySolve:
     right-hand sides live in Fortran-ordered buffers kept from cycle to cycle, so LAPACK
     works in place and no copy is made; what `solve` returns are views of them, valid until
     the next `solve` (the step consumes them before that).
+
+    The factor of the last successful `solve` stays in its buffer until the next one: `again`
+    solves A z = b with it (the posture objective's projection, core.posture, takes no second
+    factorisation); `factored` says whether there is one (not before the first `solve`, nor
+    after one that failed).
     """
 
-    __slots__ = ('_A', '_diag', '_rhs')
+    __slots__ = ('_A', '_diag', '_rhs', '_factor')
 
     def __init__(self) -> None:
         self._A = self._diag = self._rhs = np.empty((0, 0))
+        self._factor = None
+
+    @property
+    def factored(self) -> bool:
+        """Return True if the last `solve` succeeded: `again` solves with its A."""
+        return self._factor is not None
 
     def _allocate(self, m: int, k: int) -> None:
         self._A = np.empty((m, m), order='F')
@@ -565,6 +595,7 @@ class CholeskySolve:
         overflow, which more damping also cures) is reported the same way.
         """
         m, k = U.shape
+        self._factor = None  # A is overwritten below: no factor is kept unless this succeeds
         A, rhs = self._A, self._rhs
         if A.shape[0] != m or rhs.shape[1] != 1 + k:
             self._allocate(m, k)
@@ -588,7 +619,12 @@ class CholeskySolve:
         # a sum that is not finite: a NaN or Inf in Z (or an overflow, which damping also cures)
         if info != 0 or not math.isfinite(float(Z.sum())):
             return None
+        self._factor = c
         return Z[:, 0], (Z[:, 1:] if with_u else None)
+
+    def again(self, b: np.ndarray) -> np.ndarray:
+        """Return A⁻¹b (m,) with the factor of the last `solve` (`factored` must be True)."""
+        return dpotrs(self._factor, b, lower=0)[0]
 
 
 def fallback_lambda(lambda_cap: float, JJt) -> float:

@@ -135,12 +135,13 @@ def test_damped_leak_is_within_the_stated_epsilon(seed, small, lam, alpha):
 
 
 @pytest.mark.parametrize('seed', range(4))
-def test_the_room_shortcut_of_the_fit_changes_nothing(seed):
+def test_the_shortcut_of_the_fit_changes_nothing(seed):
     """
     fit_posture with ``room`` (no limit can bind below it) gives the very speeds without it.
 
-    Boxes wide and tight against the speeds, so that the shortcut is taken and not taken;
-    every answer is inside the box and the bound.
+    Without it every cycle takes the full fit; with it, the cycles that neither the bound nor
+    the box can bind skip them. Boxes and bounds wide and tight against the speeds, so that
+    the shortcut is taken and not taken; every answer is inside the box and the bound.
     """
     rng = np.random.default_rng(seed)
     for k in range(300):

@@ -214,8 +214,8 @@ def _box_share(t: float, qdot, qn, lo, hi) -> float:
     return max(t, 0.0)
 
 
-#: relative margin of the test that no limit of the box can bind (round-off of ‖·‖)
-_ROOM_SLACK = 1e-12
+#: relative margin of the test that neither the bound nor a limit of the box can bind
+_REACH_SLACK = 1e-12
 
 
 def fit_posture(
@@ -229,29 +229,31 @@ def fit_posture(
     contraction). t fits ‖t g‖ ≤ min(max_speed, bound), ‖θ̇_t + t q̇ₙ‖ ≤ bound (the larger root
     of a quadratic; 0 when θ̇_t alone is already at the bound) and lo ≤ θ̇_t + t q̇ₙ ≤ hi.
     ``room``: a speed every limit of the box leaves (min over j of hi_j and −lo_j, or less;
-    0 when unknown). Where ‖θ̇_t‖ + t‖q̇ₙ‖ stays below it no limit can bind (every
-    |θ̇_t,j + t q̇ₙ,j| is at most that sum) and the box is not visited: the same t and speeds.
+    0 when unknown). ‖θ̇_t‖ + t‖q̇ₙ‖ bounds ‖θ̇_t + t q̇ₙ‖ and every |θ̇_t,j + t q̇ₙ,j|: where
+    it stays below the bound and the room, neither can bind and neither is visited (the t of
+    the cap, as the full fit would find it).
     """
     a = qn.dot(qn)
     if not (a > 0.0 and math.isfinite(a) and bound > 0.0):  # nothing to add, or not finite
         return PostureTerm(qdot, 0.0, 0.0)
     t = min(1.0, min(max_speed, bound) / g_norm)
-    b = qdot.dot(qn)
     task_sq = qdot.dot(qdot)
     c = task_sq - bound * bound
     if c >= 0.0:
         return PostureTerm(qdot, 0.0, 0.0)
+    size = math.sqrt(a)
+    reach = math.sqrt(task_sq) + t * size
+    if reach < min(bound, room) * (1.0 - _REACH_SLACK):
+        return PostureTerm(qdot + t * qn, t * size, t)
+    b = qdot.dot(qn)
     t = min(t, (-b + math.sqrt(b * b - a * c)) / a)
-    if math.sqrt(task_sq) + t * math.sqrt(a) < room * (1.0 - _ROOM_SLACK):
-        out = qdot + t * qn  # inside the box by the triangle inequality
-    else:
-        # a limit binds: the posture gives way (t shrinks), the task's qdot stays as it is
-        t = _box_share(t, qdot, qn, lo, hi)
-        out = qdot + t * qn
-        np.minimum(np.maximum(out, lo, out=out), hi, out=out)  # the ratios' round-off
+    # a limit binds: the posture gives way (t shrinks), the task's qdot stays as it is
+    t = _box_share(t, qdot, qn, lo, hi)
+    out = qdot + t * qn
+    np.minimum(np.maximum(out, lo, out=out), hi, out=out)  # the ratios' round-off
     if out.dot(out) > bound * bound:  # the root's round-off: keep the task alone
         return PostureTerm(qdot, 0.0, 0.0)
-    return PostureTerm(out, t * math.sqrt(a), t)
+    return PostureTerm(out, t * size, t)
 
 
 class PostureObjective:

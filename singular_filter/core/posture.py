@@ -180,7 +180,7 @@ def project(J: np.ndarray, M: np.ndarray, g: np.ndarray) -> np.ndarray:
 
 def project_with(J: np.ndarray, system, g: np.ndarray) -> np.ndarray:
     """Return :func:`project` with the filter's own factor of M (`Solver.system`) for J."""
-    return g - J.T.dot(system.again(J.dot(g)))
+    return g - system.again(J.dot(g)).dot(J)  # Jᵀz as zᵀJ: the same BLAS call, no view of Jᵀ
 
 
 def without_directions(qn: np.ndarray, J: np.ndarray, U: np.ndarray) -> np.ndarray:

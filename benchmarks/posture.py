@@ -1,7 +1,7 @@
 """
 The posture objective in the null space (issue 18): drift, task motion added, speed, cost.
 
-    python -m benchmarks.posture [--loops 10] [--rate 250] [--gains 2] [--walk]
+    python -m benchmarks.posture [--loops 10] [--rate 250] [--gains 2] [--walk] [--profile]
 
 Closed loop, joints integrated (q += q̇ T), the node's default configuration
 (:func:`singular_filter.ros.filter_config.build_config` with only ``task_axes`` set) with the
@@ -17,6 +17,10 @@ either, so the costs are measured interleaved, same cache state):
   objective's leak into the task, peak and median; and the peak ‖q̇ₙ‖ [rad/s] it sent, with
   the peak ‖q̇‖/(θ̇_max‖x‖) and max_j |q̇_j|/limit_j of the sum;
 - **cost**: median µs of ``TeleopController.update`` (kinematics included) off and on, ratio.
+
+``--profile``: only the cost of one steady-state cycle (Panda, 6 axes, round the square), off
+and on in rounds, the two alternating cycle by cycle (who goes first alternates per round),
+and what the posture term's pieces cost in place (:func:`profile`).
 
 ``--walk``: a minute of seeded mean-reverting random twists (Ornstein-Uhlenbeck on the tip
 velocity, pulled back to the start so that the tip stays in the workspace) on each arm, with
@@ -41,6 +45,7 @@ from benchmarks.harness import test_helper
 from benchmarks.peer import _into_limits, _twist, KP
 import numpy as np
 import pinocchio as pin
+from singular_filter.core import posture as posture_module
 from singular_filter.core.controller import TeleopController
 from singular_filter.ros.filter_config import build_config
 
@@ -331,6 +336,67 @@ def report_section(loops: int = 10, rate: float = RATE_HZ) -> str:
     ])
 
 
+#: what :func:`profile` times in place: (owner, attribute, label)
+PIECES = ((posture_module.PostureObjective, 'step', 'gradient step g'),
+          (posture_module, 'project_with', "projection (the filter's factor)"),
+          (posture_module, 'fit_posture', 'fit into cap, bound and box'))
+
+
+def profile(rounds: int = 4, cycles: int = 2000, rate: float = RATE_HZ) -> str:
+    """
+    Return the steady-state cost off and on per round, and the posture pieces' median µs.
+
+    Panda, 6 axes, round the square from home. Totals: two controllers (off, on), one cycle
+    of each in turn. Pieces: a third run with :data:`PIECES` wrapped in a timer (two clock
+    reads each, some 0.1 µs); what the pieces leave of on − off is the glue (arguments,
+    the box, the branch choice).
+    """
+    kin = robots.load('panda')
+    off, on = configs(kin, 'vx,vy,vz,wx,wy,wz')
+    q0, twists, period = robots.home('panda'), square_twists(1, rate)[:cycles], 1.0 / rate
+    lines, ratios = [], []
+    for r in range(rounds):
+        ctrls = [TeleopController(kin, off), TeleopController(kin, on)]
+        if r % 2:
+            ctrls.reverse()  # who goes first alternates
+        qs, times = [q0.copy(), q0.copy()], [[], []]
+        for twist in twists:
+            for i, ctrl in enumerate(ctrls):
+                t0 = time.perf_counter()
+                out = ctrl.update(qs[i], twist, period=period)
+                times[i].append(time.perf_counter() - t0)
+                qs[i] = qs[i] + out.qdot * period
+        us = {c.config.posture: 1e6 * float(np.median(t[100:])) for c, t in zip(ctrls, times)}
+        ratios.append(us[True] / us[False])
+        lines.append(f'round {r}: {us[False]:.1f} µs off, {us[True]:.1f} µs on, '
+                     f'ratio {ratios[-1]:.3f}')
+    spent = {label: [] for _owner, _name, label in PIECES}
+
+    def timed(fn, label):
+        def run(*args, **kwargs):
+            t0 = time.perf_counter()
+            result = fn(*args, **kwargs)
+            spent[label].append(time.perf_counter() - t0)
+            return result
+        return run
+
+    saved = [(owner, name, getattr(owner, name)) for owner, name, _label in PIECES]
+    try:
+        for (owner, name, fn), (_o, _n, label) in zip(saved, PIECES):
+            setattr(owner, name, timed(fn, label))
+        ctrl, q = TeleopController(kin, on), q0.copy()
+        for twist in twists:
+            q = q + ctrl.update(q, twist, period=period).qdot * period
+    finally:
+        for owner, name, fn in saved:
+            setattr(owner, name, fn)
+    lines.append(f'median over rounds: ratio {float(np.median(ratios)):.3f} '
+                 f'({min(ratios):.3f}-{max(ratios):.3f})')
+    lines += [f'{label}: {1e6 * float(np.median(t[100:])):.1f} µs'
+              for label, t in spent.items() if t]
+    return '\n'.join(lines)
+
+
 def main(argv=None) -> int:
     """Print the drift tables (one per gain), the costs and, with --walk, the walk table."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[1])
@@ -338,7 +404,12 @@ def main(argv=None) -> int:
     ap.add_argument('--rate', type=float, default=RATE_HZ)
     ap.add_argument('--gains', default='', help='comma-separated posture gains [1/s] to sweep')
     ap.add_argument('--walk', action='store_true', help='also the minute of random teleop')
+    ap.add_argument('--profile', action='store_true',
+                    help='only the steady-state cost off and on, and the posture pieces')
     args = ap.parse_args(argv)
+    if args.profile:
+        print(profile(rate=args.rate))
+        return 0
     gains = [float(g) for g in args.gains.split(',')] if args.gains else [None]
     for gain in gains:
         rows = []

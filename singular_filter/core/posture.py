@@ -8,9 +8,15 @@ little as the filter's own system allows:
 
     q̇ₙ = (I − Jᵀ M⁻¹ J) g,      M = J Jᵀ + λ² I + Σᵢ αᵢ² ûᵢ ûᵢᵀ,
 
-M rebuilt from the step's λ, αᵢ and the solver's estimate Û, as the limit fit does: one
-Cholesky of an m×m matrix, no SVD. g [rad/s] is a gradient step of three costs, each a gain
-[1/s] times a displacement [rad], or a speed [rad/s] times a share, so they add up:
+with the step's λ and αᵢ, and no SVD. Where no αᵢ damps (the usual cycle) M = J Jᵀ + λ²I is
+the very system the filter factored this cycle, whatever Û it was built with: its factor is
+reused (`Solver.system`) and the posture takes no factorisation. Where an αᵢ damps, M is
+rebuilt with the solver's estimate Û as this step updated it (one m×m Cholesky, as the limit
+fit does): the filter factored it with the estimate before the update, whose directions are
+an inverse iteration further from this J's, and removing those (below) lets the posture move
+the tip far more (up to 3.4 ‖ẋ‖ against 2.3e-4 ‖ẋ‖ in test_posture's closed-loop PUMA run,
+where the filter damps 81 of 1080 cycles). g [rad/s] is a gradient step of three costs, each
+a gain [1/s] times a displacement [rad], or a speed [rad/s] times a share, so they add up:
 
 - **nominal posture**: g_p = k_p (q_nom − q), the cost ½‖q − q_nom‖² (continuous joints by the
   wrapped difference). q_nom is the posture captured when motion starts (the q of the first

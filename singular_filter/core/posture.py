@@ -8,9 +8,15 @@ little as the filter's own system allows:
 
     q̇ₙ = (I − Jᵀ M⁻¹ J) g,      M = J Jᵀ + λ² I + Σᵢ αᵢ² ûᵢ ûᵢᵀ,
 
-M rebuilt from the step's λ, αᵢ and the solver's estimate Û, as the limit fit does: one
-Cholesky of an m×m matrix, no SVD. g [rad/s] is a gradient step of three costs, each a gain
-[1/s] times a displacement [rad], or a speed [rad/s] times a share, so they add up:
+with the step's λ and αᵢ, and no SVD. Where no αᵢ damps (the usual cycle) M = J Jᵀ + λ²I is
+the very system the filter factored this cycle, whatever Û it was built with: its factor is
+reused (`Solver.system`) and the posture takes no factorisation. Where an αᵢ damps, M is
+rebuilt with the solver's estimate Û as this step updated it (one m×m Cholesky, as the limit
+fit does): the filter factored it with the estimate before the update, whose directions are
+an inverse iteration further from this J's, and removing those (below) lets the posture move
+the tip far more (up to 3.4 ‖ẋ‖ against 2.3e-4 ‖ẋ‖ in test_posture's closed-loop PUMA run,
+where the filter damps 81 of 1080 cycles). g [rad/s] is a gradient step of three costs, each
+a gain [1/s] times a displacement [rad], or a speed [rad/s] times a share, so they add up:
 
 - **nominal posture**: g_p = k_p (q_nom − q), the cost ½‖q − q_nom‖² (continuous joints by the
   wrapped difference). q_nom is the posture captured when motion starts (the q of the first
@@ -178,6 +184,11 @@ def project(J: np.ndarray, M: np.ndarray, g: np.ndarray) -> np.ndarray:
     return g - J.T.dot(z)
 
 
+def project_with(J: np.ndarray, system, g: np.ndarray) -> np.ndarray:
+    """Return :func:`project` with the filter's own factor of M (`Solver.system`) for J."""
+    return g - system.again(J.dot(g)).dot(J)  # Jᵀz as zᵀJ: the same BLAS call, no view of Jᵀ
+
+
 def without_directions(qn: np.ndarray, J: np.ndarray, U: np.ndarray) -> np.ndarray:
     """
     Remove from q̇ₙ its component along vᵢ = Jᵀûᵢ for each column ûᵢ of U: ûᵢᵀ J q̇ₙ = 0.
@@ -209,7 +220,13 @@ def _box_share(t: float, qdot, qn, lo, hi) -> float:
     return max(t, 0.0)
 
 
-def fit_posture(qdot, qn, g_norm: float, max_speed: float, bound: float, lo, hi) -> PostureTerm:
+#: relative margin of the test that neither the bound nor a limit of the box can bind
+_REACH_SLACK = 1e-12
+
+
+def fit_posture(
+    qdot, qn, g_norm: float, max_speed: float, bound: float, lo, hi, room: float = 0.0
+) -> PostureTerm:
     """
     θ̇_t + t q̇ₙ with the largest t ∈ [0, 1] inside the cap, the bound and the box.
 
@@ -217,15 +234,24 @@ def fit_posture(qdot, qn, g_norm: float, max_speed: float, bound: float, lo, hi)
     ``g_norm`` = ‖g‖, the step before projection (‖q̇ₙ‖ ≤ ‖g‖: the projector is a
     contraction). t fits ‖t g‖ ≤ min(max_speed, bound), ‖θ̇_t + t q̇ₙ‖ ≤ bound (the larger root
     of a quadratic; 0 when θ̇_t alone is already at the bound) and lo ≤ θ̇_t + t q̇ₙ ≤ hi.
+    ``room``: a speed every limit of the box leaves (min over j of hi_j and −lo_j, or less;
+    0 when unknown). ‖θ̇_t‖ + t‖q̇ₙ‖ bounds ‖θ̇_t + t q̇ₙ‖ and every |θ̇_t,j + t q̇ₙ,j|: where
+    it stays below the bound and the room, neither can bind and neither is visited (the t of
+    the cap, as the full fit would find it).
     """
     a = qn.dot(qn)
     if not (a > 0.0 and math.isfinite(a) and bound > 0.0):  # nothing to add, or not finite
         return PostureTerm(qdot, 0.0, 0.0)
     t = min(1.0, min(max_speed, bound) / g_norm)
-    b = qdot.dot(qn)
-    c = qdot.dot(qdot) - bound * bound
+    task_sq = qdot.dot(qdot)
+    c = task_sq - bound * bound
     if c >= 0.0:
         return PostureTerm(qdot, 0.0, 0.0)
+    size = math.sqrt(a)
+    reach = math.sqrt(task_sq) + t * size
+    if reach < min(bound, room) * (1.0 - _REACH_SLACK):
+        return PostureTerm(qdot + t * qn, t * size, t)
+    b = qdot.dot(qn)
     t = min(t, (-b + math.sqrt(b * b - a * c)) / a)
     # a limit binds: the posture gives way (t shrinks), the task's qdot stays as it is
     t = _box_share(t, qdot, qn, lo, hi)
@@ -233,7 +259,7 @@ def fit_posture(qdot, qn, g_norm: float, max_speed: float, bound: float, lo, hi)
     np.minimum(np.maximum(out, lo, out=out), hi, out=out)  # the ratios' round-off
     if out.dot(out) > bound * bound:  # the root's round-off: keep the task alone
         return PostureTerm(qdot, 0.0, 0.0)
-    return PostureTerm(out, t * math.sqrt(a), t)
+    return PostureTerm(out, t * size, t)
 
 
 class PostureObjective:
@@ -266,8 +292,13 @@ class PostureObjective:
         """Motion stopped: the next cycle with a command captures the nominal posture again."""
         self.nominal = self._configured
 
-    def step(self, q, J6, J, U, sigma_hat) -> np.ndarray:
-        """Return g (n,) [rad/s], the gradient step of the three costs (module docstring)."""
+    def step(self, q, J6, J, solver, sigma_hat) -> np.ndarray:
+        """
+        Return g (n,) [rad/s], the gradient step of the three costs (module docstring).
+
+        ``solver``: the solver whose estimate ``sigma_hat`` is (its Û is read only when σ̂_min
+        is in the singularity term's zone).
+        """
         if self.nominal is None:
             self.nominal = q.copy()
         if self._wraps:
@@ -277,9 +308,10 @@ class PostureObjective:
         g *= self.gain
         if self.limit_gain > 0.0:
             g += limit_push(q, self._zones, self._push_gain)
-        if self.singularity_gain > 0.0 and U is not None and sigma_hat is not None:
+        if self.singularity_gain > 0.0 and sigma_hat is not None:
             sigma = float(sigma_hat[0])
-            if sigma < self.sigma_zone:
+            U = solver.subspace if sigma < self.sigma_zone else None
+            if U is not None:
                 u = U[:, 0]
                 v = J.T.dot(u)
                 norm_v = math.sqrt(v.dot(v))
@@ -294,24 +326,25 @@ class PostureObjective:
         return g
 
     def apply(
-        self, q, J6, J, U_arm, sigma_arm, qdot, J_used, solver, step, box, blocked, bound,
-        main_solver=None,
+        self, q, J6, J, main_solver, sigma_arm, qdot, J_used, solver, step, box, blocked, bound,
+        room=0.0,
     ) -> PostureTerm:
         """
         Add the posture term to the task's output ``qdot`` (inside ``box`` and the bound).
 
-        ``J``, ``U_arm``, ``sigma_arm``: the arm's task Jacobian and the main solver's estimate
-        (for σ_min's gradient). ``J_used``, ``solver``, ``step``: the solve whose speeds
-        ``qdot`` are, whose system projects g with every ``blocked`` joint's column zeroed
-        (their g is 0 too, so their q̇ₙ is exactly 0).
-        ``bound`` = θ̇_max‖ẋ‖; no command, no posture motion (the bound is 0).
-        ``main_solver``: the solver whose estimate ``U_arm`` is (its subspace is not copied
-        again when ``solver`` is that one).
+        ``J``, ``main_solver``, ``sigma_arm``: the arm's task Jacobian, the solver of the
+        cycle's main step and that step's σ̂ (for σ_min's gradient). ``J_used``, ``solver``,
+        ``step``: the solve whose speeds ``qdot`` are. Where no αᵢ damps, g is projected with
+        that solve's own factor (`Solver.system`: no second factorisation); else, or with
+        joints ``blocked`` (their g is 0), with its system rebuilt from J_used (their
+        columns zeroed, so that their q̇ₙ is exactly 0) and the updated estimate (module
+        docstring). ``bound`` = θ̇_max‖ẋ‖; no command, no posture motion (the bound is 0).
+        ``room``: see :func:`fit_posture`.
         """
         if not bound > 0.0:
             self.forget()
             return PostureTerm(qdot, 0.0, 0.0)
-        g = self.step(q, J6, J, U_arm, sigma_arm)
+        g = self.step(q, J6, J, main_solver, sigma_arm)
         if blocked is not None:
             g[blocked] = 0.0
             # Every held joint's column must be zero in the projecting Jacobian for its q̇ₙ to
@@ -322,16 +355,24 @@ class PostureObjective:
         g_norm = math.sqrt(g.dot(g))
         if not g_norm > 0.0:
             return PostureTerm(qdot, 0.0, 0.0)
-        U = U_arm if solver is main_solver else solver.subspace  # a copy less
+        alphas = step.alphas
+        damped = alphas is not None and bool(np.count_nonzero(alphas))
+        system = solver.system
+        if system is not None and blocked is None and not damped:
+            # M = J Jᵀ + λ²I whichever Û the solver built it with: its own factor serves
+            qn = project_with(J_used, system, g)
+            return fit_posture(qdot, qn, g_norm, self.max_speed, bound, box[0], box[1], room)
+        # M rebuilt with the estimate as this step updated it: the Ritz vectors of this J Jᵀ,
+        # whose damped directions the filter's own factor (built with the estimate before
+        # the update) would let the posture move the tip along (the module docstring)
+        U = solver.subspace
         try:
-            qn = project(J_used, filtered_system(J_used, step.lam, step.alphas, U), g)
+            qn = project(J_used, filtered_system(J_used, step.lam, alphas, U), g)
         except np.linalg.LinAlgError:
             # J Jᵀ singular with nothing damped (the pseudoinverse baseline): no projector
             # to trust, so no posture motion this cycle; the task's output stands
             return PostureTerm(qdot, 0.0, 0.0)
-        alphas = step.alphas
-        if not self.use_damped and U is not None and alphas is not None:
-            if np.count_nonzero(alphas):
-                qn = without_directions(qn, J_used, U[:, alphas > 0.0])
+        if damped and not self.use_damped and U is not None:
+            qn = without_directions(qn, J_used, U[:, alphas > 0.0])
         # a non-finite q̇ₙ (a broken model) adds nothing: fit_posture checks ‖q̇ₙ‖²
-        return fit_posture(qdot, qn, g_norm, self.max_speed, bound, box[0], box[1])
+        return fit_posture(qdot, qn, g_norm, self.max_speed, bound, box[0], box[1], room)

@@ -35,9 +35,10 @@ while time.monotonic() < end and len(heard) < 2:
     pub.publish(String(data=sys.argv[1]))
     rclpy.spin_once(node, timeout_sec=0.1)
 # Let the other one hear us too: hearing it says our subscription matched its publisher, not
-# that its subscription matched ours (endpoints match one pair at a time), so stay 8 s (3 s
-# was short on a loaded 2-core machine: a UDP peer left before the Fast DDS one heard it).
-for _ in range(80):
+# that its subscription matched ours (endpoints match one pair at a time), so stay 3 s, by
+# the clock: spin_once returns at the other's every message, so 30 spins could last 30 ms.
+linger = time.monotonic() + 3.0
+while time.monotonic() < linger:
     pub.publish(String(data=sys.argv[1]))
     rclpy.spin_once(node, timeout_sec=0.1)
 task = f'/proc/{os.getpid()}/task'

@@ -85,12 +85,14 @@ STATUS_TABLE: dict[Status, tuple[str, str]] = {
     Status.WAITING_FOR_JOINT_STATE: ('WARN', 'no joint state received yet: zero output'),
     Status.ACCELERATION_LIMITED: (
         'OK', "the command is ramping towards the filter's solution within the acceleration "
-        '(and jerk) limits: starting, stopping or changing speed, direction kept',
+        '(and jerk) limits: starting, stopping or changing speed, direction kept; or, away '
+        'from a singularity, the tip is slowed uniformly because the solution turns faster '
+        'than the limits allow (speed_scale on ~/filter_state)',
     ),
     Status.SLOWED_FOR_SINGULARITY: (
-        'WARN', 'near a singularity the filtered joint speeds turn faster than the '
-        'acceleration limits allow: the tip is slowed uniformly (speed_scale on '
-        '~/filter_state), path and direction kept',
+        'WARN', 'near a singularity (the filter damps) the filtered joint speeds turn '
+        'faster than the acceleration limits allow: the tip is slowed uniformly (speed_scale '
+        'on ~/filter_state), path and direction kept',
     ),
     Status.PAUSED: ('OK', 'paused by ~/pause: braking to rest, then zeros until resumed'),
 }

@@ -773,16 +773,20 @@ class FilterNode(Node):
         ramping towards the filter's solution, then the core's velocity scaling.
         """
         status = out.status
-        if res.speed_scale < 1.0:
+        near = out.step is not None and (out.step.lam > 0.0 or out.step.alpha > 0.0)
+        if res.speed_scale < 1.0 and (near or status in SINGULARITY_STATUSES):
             status = Status.SLOWED_FOR_SINGULARITY
+        elif res.speed_scale < 1.0:  # e.g. the posture term turning: not a singularity
+            status = Status.ACCELERATION_LIMITED
         elif (res.ramp < 1.0 or not res.on_target) and res.qdot.any() and status not in (
             Status.JOINT_BOUND, *SINGULARITY_STATUSES
         ):  # ramping: at rest under a zero command nothing is limited
             status = Status.ACCELERATION_LIMITED
         if status is out.status:
             return status, partial(getattr, out, 'message')
-        extra = (f'speed scale {res.speed_scale:.3g}' if status is Status.SLOWED_FOR_SINGULARITY
-                 else f'acceleration {res.acceleration_ratio:.0%} of the limits')
+        extra = f'acceleration {res.acceleration_ratio:.0%} of the limits'
+        if res.speed_scale < 1.0:
+            extra = f'speed scale {res.speed_scale:.3g}, ' + extra
         return status, partial(describe, status, out.step, sigma_min=out.sigma_min,
                                detail=extra)
 

@@ -79,11 +79,12 @@ class LaunchRun:
         Assert the Ctrl-C ended everything cleanly.
 
         ``ros2 launch`` exited 0, every process finished cleanly, nothing printed a
-        traceback, and the last command sent was zeros.
+        traceback, the strict simulator never faulted (it logs ``driver fault``), and the last
+        command sent was zeros.
         """
         output = self.launch.output()
         assert self.returncode == 0, f'ros2 launch exit {self.returncode}:\n{output}'
-        for bad in ('Traceback', 'Exception ignored', 'process has died'):
+        for bad in ('Traceback', 'Exception ignored', 'process has died', 'driver fault'):
             assert bad not in output, f'{bad!r} in the output:\n{output}'
         finished = [line for line in output.splitlines() if 'process has finished cleanly' in line]
         for name in processes:

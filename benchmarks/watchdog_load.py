@@ -30,6 +30,9 @@ status it receives is reported for each (target: ``joint_state_timeout`` + two c
 Phase *load_rt_filter* raises the filter too (SCHED_FIFO 19, through its own
 ``thread_priority`` parameter), which tells the watchdog's own delay from the filter's
 scheduling; the idle phase ends with the same five stops.
+Phase *load_nice* is the arrangement of issue 15 item 3: the simulator and the prioritised
+observer at nice -10 (no SCHED_FIFO), the filter at nice 0, two *unpinned* busy processes at
+nice 0; it ends with the five real stops too.
 Phase *paused* freezes the filter itself for 0.15 s once a second
 (SIGSTOP/SIGCONT) on an idle machine: the stream stays continuous and only the filter is
 not scheduled, the case the watchdog must not call a stale joint state. ``--busy-nice``
@@ -81,7 +84,8 @@ TIMEOUT = 0.1  # the filter's joint_state_timeout default [s]
 STALE = 12  # Status.JOINT_STATE_STALE
 RT_PRIORITY = 20
 STOPS = 5  # real stops of the source at the end of the load_rt phase
-PHASES = ('idle', 'load', 'load_rt', 'load_rt_filter', 'paused')
+PHASES = ('idle', 'load', 'load_rt', 'load_rt_filter', 'load_nice', 'paused')
+RAISED_NICE = -10  # phase load_nice: the simulator and the prioritised observer
 PAUSE = 0.15  # [s] the filter is frozen this long once a second in the paused phase
 BUSY_NICE = 0  # niceness of the busy processes (negative: they outrank the nodes)
 
@@ -148,9 +152,17 @@ def _in(a: np.ndarray, t0: float, t1: float, col: int | None = 0) -> np.ndarray:
     return a[(t >= t0) & (t <= t1)]
 
 
-def _busy(cpu: int, nice: int) -> subprocess.Popen:
+def _busy(cpu: int | None, nice: int) -> subprocess.Popen:
+    """Start a busy loop, pinned to ``cpu`` (None: unpinned, the scheduler moves it)."""
     loop = f'import os; os.nice({nice}) if {nice} else None\nwhile True: pass'
-    return subprocess.Popen(['taskset', '-c', str(cpu), sys.executable, '-c', loop])
+    pin = [] if cpu is None else ['taskset', '-c', str(cpu)]
+    return subprocess.Popen([*pin, sys.executable, '-c', loop])
+
+
+def _renice(pid: int, nice: int) -> None:
+    """Set the niceness of every thread of ``pid`` (Linux: niceness is per thread)."""
+    for tid in os.listdir(f'/proc/{pid}/task'):
+        os.setpriority(os.PRIO_PROCESS, int(tid), nice)
 
 
 def _pause_filter(filt: subprocess.Popen, window: float) -> None:
@@ -179,8 +191,9 @@ def run_phase(
     process's transport (`dds_profile.MODES`).
     """
     logdir.mkdir(parents=True, exist_ok=True)
-    loaded = name in ('load', 'load_rt', 'load_rt_filter')
+    loaded = name in ('load', 'load_rt', 'load_rt_filter', 'load_nice')
     rt = name in ('load_rt', 'load_rt_filter')
+    raised = name == 'load_nice'  # a driver usually runs raised; the filter at normal
     procs = []
     try:
         sim = _node(
@@ -210,15 +223,19 @@ def run_phase(
         for kind, path in files.items():
             path.unlink(missing_ok=True)
             prioritised = kind == 'rt'
-            args = observer_command(path, RT_PRIORITY if prioritised else 0, twist=prioritised)
+            fifo = RT_PRIORITY if prioritised and not raised else 0
+            args = observer_command(path, fifo, twist=prioritised)
             observers[kind] = _spawn(args, logdir / f'obs_{kind}_{name}.log', dds=dds)
             procs.append(observers[kind])
         time.sleep(6.0)  # start-up and discovery
         if rt:
             set_realtime(sim.pid, RT_PRIORITY)
+        if raised:
+            _renice(sim.pid, RAISED_NICE)
+            _renice(observers['rt'].pid, RAISED_NICE)
         busy = []
         if loaded:
-            busy = [_busy(cpu, busy_nice) for cpu in range(2)]
+            busy = [_busy(None if raised else cpu, busy_nice) for cpu in range(2)]
             procs += busy
         t0, cpu0 = time.monotonic(), cpu_seconds(filt.pid)
         if name == 'paused':
@@ -227,7 +244,7 @@ def run_phase(
             time.sleep(window)
         t1, cpu1 = time.monotonic(), cpu_seconds(filt.pid)
         stops = []
-        for _ in range(STOPS if rt or name == 'idle' else 0):  # real stops of the source
+        for _ in range(STOPS if rt or raised or name == 'idle' else 0):  # real stops
             sim.send_signal(signal.SIGSTOP)
             stops.append(time.monotonic())
             time.sleep(0.6)

@@ -69,30 +69,19 @@ def wait_zeros(ros, rig, timeout=5.0):
     assert ros.spin_until(lambda: rig.commands and not np.any(rig.commands[-1]), timeout)
 
 
-def test_key_k_stops_in_a_ramp(ros):
+@pytest.mark.parametrize('twist, status', [
+    (((0.0, 0.0, 0.0), (0.0, 0.0, 0.0)), None),  # teleop_twist_keyboard's k
+    (None, Status.COMMAND_STALE),  # the operator's node is gone: the command timeout
+    (((50.0, 0.0, 0.0), (0.0, 0.0, 0.0)), Status.INPUT_REJECTED),  # over the threshold
+], ids=['key_k', 'command_timeout', 'rejected_input'])
+def test_an_operator_stop_is_a_ramp(ros, twist, status):
     rig = start(ros)
     first = last_moving(rig)
-    rig.twist = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))  # teleop_twist_keyboard's k
+    rig.twist = twist
     wait_zeros(ros, rig)
     judge_stop(rig, first)
-
-
-def test_command_timeout_stops_in_a_ramp(ros):
-    rig = start(ros)
-    first = last_moving(rig)
-    rig.twist = None  # the operator's node is gone
-    wait_zeros(ros, rig)
-    judge_stop(rig, first)
-    assert rig.states[-1].data[-1] == float(Status.COMMAND_STALE)
-
-
-def test_rejected_input_stops_in_a_ramp(ros):
-    rig = start(ros)
-    first = last_moving(rig)
-    rig.twist = ((50.0, 0.0, 0.0), (0.0, 0.0, 0.0))  # above linear_speed_reject_threshold
-    wait_zeros(ros, rig)
-    judge_stop(rig, first)
-    assert rig.states[-1].data[-1] == float(Status.INPUT_REJECTED)
+    if status is not None:
+        assert rig.states[-1].data[-1] == float(status)
 
 
 def test_parameter_change_that_stops_the_arm_ramps(ros):

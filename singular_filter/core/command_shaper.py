@@ -41,9 +41,9 @@ HOLD = 'hold'  # zero-order hold of each message (JointGroupVelocity/PositionCon
 INTERPOLATE = 'interpolate'  # splines between points (joint_trajectory_controller)
 
 #: INTERPOLATE: the stream keeps 1/this of the limits, since the controller's quintic between
-#: two states overshoots the stream's acceleration (random key sequences on the PUMA into the
-#: strict driver at 1 kHz, the loop of test/test_stream_at_the_driver.py: faults at 1.0 and
-#: 1.05, up to 1.027x the limit; none at 1.1-1.2 in 12 sequences each)
+#: two states overshoots the stream's acceleration (12 random key sequences on the PUMA into
+#: the strict driver at 1 kHz, python -m benchmarks.trajectory_margin: faults in 12 at 1.0
+#: and 2 at 1.05, up to 1.043x the limit; none at 1.1-1.2)
 INTERPOLATION_MARGIN = 1.2
 
 

@@ -18,10 +18,9 @@ G = max_i |d_i| / (share · B_i) / s_k² (the s² law). A peak hold H = max(G, (
 remembers the largest recent demand, and the next scale is 1/√H, at once when that is lower
 and by at most a factor ``1 + recovery`` per cycle when higher. ``share`` leaves the rest of
 B to the shaper's own ramps; the hold stops the scale from recovering between two cycles of
-a passage whose demand comes and goes (measured on the PUMA's wrist crossing with 10 rad/s²
-on every joint: the largest angle between the command's tip motion and the filter's solution
-35° against 57° without the hold, cycles more than 1° off 3.7 % against 12.8 %;
-``python -m benchmarks.command_limits``).
+a passage whose demand comes and goes. On the PUMA's wrist crossing with 10 rad/s² on every
+joint the largest angle between the command's tip motion and the filter's solution is 33.8°
+(``python -m benchmarks.command_limits``), for about 0.3 s where the damping ends.
 """
 
 from __future__ import annotations

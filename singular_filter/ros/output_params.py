@@ -74,9 +74,11 @@ OUTPUT_SPECS: tuple[ParamSpec, ...] = (
         'least 2 periods, and needs the controller on the same clock (one machine, '
         'synchronised clocks, or both on /clock). zero (as MoveIt Servo): the controller times '
         'the points from the receipt, so a late receipt warps the motion in time (up to 40x '
-        'the acceleration limit for 1 ms of jitter at 250 Hz, benchmarks.trajectory_points; '
-        'the strict simulator faulted in 6 of 6 in-process runs at 1.02-1.48x its limit, 0 of '
-        '12 with schedule). Use zero only across machines whose clocks disagree.',
+        'the acceleration limit for 1 ms of jitter at 250 Hz, benchmarks.trajectory_points). '
+        'In process with the strict simulator (benchmarks.trajectory_margin): zero faulted it '
+        'in 1 of 12 runs on a quiet machine and 4 of 6 beside two busy loops, schedule in 0 '
+        'of 12 and 2 of 6 (cycles later than the horizon). Use zero only across machines '
+        'whose clocks disagree.',
         read_only=True,
         choices=STAMPS,
     ),

@@ -6,12 +6,27 @@ test can start, stop and inspect nodes directly, and teardown never leaks into o
 """
 
 from contextlib import contextmanager
+import os
 import time
 from typing import Callable, Iterator
 
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
+from singular_filter.ros.filter_params import SPEC_BY_NAME
+
+# The executor the tests spin: the filter node's default, or SINGULAR_FILTER_TEST_EXECUTOR
+# (events | single_threaded), so the whole suite can be run under either.
+TEST_EXECUTOR = os.environ.get('SINGULAR_FILTER_TEST_EXECUTOR') or SPEC_BY_NAME['executor'].default
+
+
+def make_test_executor(context: Context):
+    """Return the executor TEST_EXECUTOR names, on `context`."""
+    if TEST_EXECUTOR == 'events':
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor(context=context)
+    return SingleThreadedExecutor(context=context)
 
 
 class RosHarness:
@@ -20,7 +35,7 @@ class RosHarness:
     def __init__(self) -> None:
         self.context = Context()
         rclpy.init(context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor = make_test_executor(self.context)
         self._nodes = []
 
     def add(self, node):

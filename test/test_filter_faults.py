@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
-from rclpy.qos import QoSProfile
+from rclpy.qos import qos_profile_parameters, QoSProfile
 from singular_filter.core.status import Status
 from singular_filter.ros import filter_config, filter_params, param_schema
 from std_msgs.msg import Float64MultiArray
@@ -118,8 +118,8 @@ def test_command_burst_at_ten_times_loop_rate(ros):
     Check that a burst of ten twists per loop period is handled safely.
 
     The core only ever sees twists between those that were sent (the stream blends a change
-    of command in task space, core.command_stream), the latest wins, the node keeps its
-    cycle, and every output is safe.
+    of command in task space, core.command_stream), at most slowed uniformly, the latest
+    wins, the node keeps its cycle, and every output is safe.
     """
     rig = Rig(ros)
     assert ros.spin_until(
@@ -145,7 +145,12 @@ def test_command_burst_at_ten_times_loop_rate(ros):
     assert ros.spin_until(lambda: np.array_equal(rig.calls[-1][1], sent[-1]), 2.0)
     seen = [c[1] for c in rig.calls if np.any(c[1])]
     lo, hi = np.min(sent, axis=0), np.max(sent, axis=0)
-    assert seen and all(((s >= lo - 1e-12) & (s <= hi + 1e-12)).all() for s in seen)
+    # A blend of sent twists, possibly slowed uniformly (the contract's last resort, status
+    # ACCELERATION_LIMITED): s = r b with b in the box of the sent twists and 0 < r <= 1.
+    # Every sent twist has vy = 0.02, so r = s_y / 0.02.
+    scales = [s[1] / 0.02 for s in seen]
+    assert seen and all(0.0 < r <= 1.0 + 1e-12 for r in scales)
+    assert all(((s / r >= lo - 1e-12) & (s / r <= hi + 1e-12)).all() for s, r in zip(seen, scales))
     assert rig.node.counters.cycles > cycles_before and rig.node.counters.twist_rejected == 0
     assert replay_matches(rig.events, rig.reference())
     assert_safe(rig)
@@ -201,7 +206,10 @@ def test_parameter_storm_while_moving(ros):
     the final configuration is the one those decisions imply, and every output stays safe.
     """
     rig = Rig(ros)
-    client = AsyncParameterClient(rig.peer, 'singular_filter')
+    # The client's response history must hold the whole storm: with the default depth (10)
+    # and the EventsExecutor, a client whose 40 answers arrive before it takes them keeps the
+    # last 10 (the node answered all 40: measured with the client on its own executor).
+    client = AsyncParameterClient(rig.peer, 'singular_filter', qos_profile=qos_profile_parameters)
     assert client.wait_for_services(5.0)
     rig.twist = MOVE
     assert rig.moving()

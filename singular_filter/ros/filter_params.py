@@ -199,14 +199,15 @@ SPECS: tuple[ParamSpec, ...] = ROBOT_SPECS + (
     ParamSpec(
         'executor',
         STRING,
-        'single_threaded',
+        'events',
         'rclpy executor that runs the node (read at start-up by the filter_node '
-        "executable): single_threaded = rclpy's SingleThreadedExecutor; events = "
-        'rclpy.experimental.EventsExecutor, which halves the CPU per cycle (docs/'
-        'node_loop.md) but is experimental in Jazzy: its spin() takes no timeout and spins '
-        'holding the GIL, firing no timers (rclpy 7.1.6), so the node drives it with '
-        'spin_once. Default single_threaded, the well-trodden path for a node that commands '
-        'motors.',
+        'executable): events = rclpy.experimental.EventsExecutor (default: half the CPU '
+        'per cycle of the other, 0.6 against 1.1-1.3 ms for a bare node at 250 Hz, and a '
+        'lower twist-to-command latency, README Benchmarks; the in-process tests run under '
+        "both, CI's second pass); single_threaded = rclpy's SingleThreadedExecutor, the "
+        'long-standing one, for a Jazzy install where the experimental executor misbehaves. '
+        "The node drives either with spin_once: the EventsExecutor's spin() fires no timers "
+        'in rclpy 7.1.6.',
         read_only=True,
         choices=EXECUTORS,
     ),

@@ -17,6 +17,8 @@
     # characteristic_length and max_joint_speed_ratio left at 0: derived from the arm at
     # start-up (about 1.03 m and 127 rad/m; logged), so only 10 % of its poses are damped
     formulation: filtered
-    rate_hz: 250.0                 # the UR driver's controller manager runs at 500 Hz
+    # = the UR driver's controller manager rate: a velocity controller holds each message,
+    # so at a lower rate every step would land within one of its 2 ms samples
+    rate_hz: 500.0
     velocity_limit_scale: 0.5      # half the URDF limits (3.15-3.2 rad/s) for first trials
     position_margin: 0.02          # rad

@@ -447,7 +447,9 @@ SPECS: tuple[ParamSpec, ...] = ROBOT_SPECS + (
         "rate_hz every message's change is seen within one driver sample: the stream then "
         'changes by at most what one driver sample allows, a slower start. Feed such a '
         'controller at its own rate, or use command_interface trajectory. Must be >= '
-        'rate_hz.',
+        'rate_hz. Default 0, not the fastest common driver (1 kHz): assumed at 250 Hz, that '
+        'would make every stop up to 16 times longer, motion after the operator let go; a '
+        'faster driver is named here (the start-up line gives the rate the stream assumes).',
         ParamRange(0.0, 10000.0),
     ),
     ParamSpec(

@@ -83,7 +83,7 @@ FILTER_HZ = 250.0
 TIMEOUT = 0.1  # the filter's joint_state_timeout default [s]
 STALE = 12  # Status.JOINT_STATE_STALE
 RT_PRIORITY = 20
-STOPS = 5  # real stops of the source at the end of the load_rt phase
+STOPS = 5  # real stops of the source at the end of the phases that have them (--stops)
 PHASES = ('idle', 'load', 'load_rt', 'load_rt_filter', 'load_nice', 'paused')
 RAISED_NICE = -10  # phase load_nice: the simulator and the prioritised observer
 PAUSE = 0.15  # [s] the filter is frozen this long once a second in the paused phase
@@ -183,12 +183,14 @@ def run_phase(
     busy_nice: int = BUSY_NICE,
     tree: Path = REPO,
     dds: str = dds_profile.FASTDDS_DEFAULTS,
+    stops: int = STOPS,
 ) -> Phase:
     """
     Start everything, run one phase, stop everything, return its figures.
 
     ``tree``: the source tree the filter node runs from (default this one); ``dds``: every
-    process's transport (`dds_profile.MODES`).
+    process's transport (`dds_profile.MODES`); ``stops``: how many real stops end the
+    phases that have them.
     """
     logdir.mkdir(parents=True, exist_ok=True)
     loaded = name in ('load', 'load_rt', 'load_rt_filter', 'load_nice')
@@ -243,10 +245,10 @@ def run_phase(
         else:
             time.sleep(window)
         t1, cpu1 = time.monotonic(), cpu_seconds(filt.pid)
-        stops = []
-        for _ in range(STOPS if rt or raised or name == 'idle' else 0):  # real stops
+        stopped = []
+        for _ in range(stops if rt or raised or name == 'idle' else 0):  # real stops
             sim.send_signal(signal.SIGSTOP)
-            stops.append(time.monotonic())
+            stopped.append(time.monotonic())
             time.sleep(0.6)
             sim.send_signal(signal.SIGCONT)
             time.sleep(1.0)
@@ -265,7 +267,7 @@ def run_phase(
     stale, false = false_stale(statuses, rt_obs['states'][:, 0])
     transport = (states[:, 1] - states[:, 2]) * 1e3 if len(states) else np.array([math.nan])
     delays = []
-    for t_stop in stops:
+    for t_stop in stopped:
         before = rt_obs['states'][rt_obs['states'][:, 0] <= t_stop + 0.05, 0]
         last = before.max() if len(before) else math.nan
         after = rt_obs['statuses']
@@ -311,10 +313,14 @@ def report(phases: list[Phase]) -> str:
         ]
         if p.stop_to_zero_ms:
             d = sorted(p.stop_to_zero_ms)
+            target, latest = (TIMEOUT + 2 / FILTER_HZ) * 1e3, (TIMEOUT + 0.05) * 1e3
+            within = sum(x <= target for x in d)
             out.append(
                 f'- real stop (simulator frozen): last state heard -> first stale status '
                 f'{", ".join(f"{x:.1f}" for x in d)} ms over {len(d)} stops, median '
-                f'{d[len(d) // 2]:.1f} (target <= {(TIMEOUT + 2 / FILTER_HZ) * 1e3:.0f} ms)'
+                f'{d[len(d) // 2]:.1f}; {within} of {len(d)} ({100 * within / len(d):.0f} %) '
+                f'within timeout + 2 cycles = {target:.0f} ms (target >= 95 %), '
+                f'{sum(x > latest for x in d)} later than timeout + 50 ms = {latest:.0f} ms'
             )
         out.append('')
     return '\n'.join(out)
@@ -332,6 +338,9 @@ def main(argv=None) -> int:
         default=BUSY_NICE,
         help='niceness of the busy processes (negative: they outrank the nodes)',
     )
+    ap.add_argument(
+        '--stops', type=int, default=STOPS, help='real stops at the end of the phases with them'
+    )
     add_trees_argument(ap, 'the filter')
     ap.add_argument(
         '--dds',
@@ -348,7 +357,9 @@ def main(argv=None) -> int:
         for label, tree in trees:
             for dds in args.dds:
                 logs = args.logs / f'{label.replace(" ", "_")}_{dds}'
-                phase = run_phase(name, args.window, logs, args.busy_nice, tree, dds)
+                phase = run_phase(
+                    name, args.window, logs, args.busy_nice, tree, dds, args.stops
+                )
                 phase.name = f'{name}, filter of {label}' + (
                     f', dds {dds}' if len(args.dds) > 1 else ''
                 )

@@ -287,15 +287,9 @@ def _direction_error(x: np.ndarray, J: np.ndarray, qdot: np.ndarray, scale: floa
     Eq. 37 of ``qdot`` against the command scaled as the speeds were, ``‖s x − J θ̇‖/‖s x‖``.
 
     Uniform scaling keeps the direction and so does not count (velocity_scale reports it); a
-    zero command, or one scaled to nothing, has no direction to miss: 0.
+    zero command, or one scaled to nothing, has no direction to miss: 0. Dot products, not
+    np.linalg.norm: a third of its cost on vectors this small.
     """
-    target = scale * x
-    norm = float(np.linalg.norm(target))
-    return float(np.linalg.norm(target - J @ qdot)) / norm if norm > 0.0 else 0.0
-
-
-def _direction_error_dots(x: np.ndarray, J: np.ndarray, qdot: np.ndarray, scale: float) -> float:
-    """Compute :func:`_direction_error` with dot products (a third of np.linalg.norm's cost)."""
     target = scale * x
     norm2 = target.dot(target)
     if not norm2 > 0.0:
@@ -449,6 +443,11 @@ class TeleopController:
         # component first, exactly as the step-by-step form multiplies them
         self._twist_scales = np.repeat([config.twist_scale_linear, config.twist_scale_angular], 3)
         self._rows = task.rows
+        # the same rows as a slice when they are consecutive (all six, the linear or the
+        # angular three): a view instead of a gathered copy
+        first, last = int(self._rows[0]), int(self._rows[-1])
+        consecutive = last - first + 1 == len(self._rows)
+        self._gather = slice(first, last + 1) if consecutive else self._rows
         self._row_scale = task.twist_to_task(np.ones(3), np.ones(3))  # W's diagonal on S's rows
         self._row_scale_col = self._row_scale[:, None]
         old, self._posture = self._posture, None
@@ -607,8 +606,8 @@ class TeleopController:
             w = cfg.twist_scale_angular * twist[3:]
             x = cfg.task.twist_to_task(R @ v, R @ w)
         else:
-            x = (twist * self._twist_scales)[self._rows] * self._row_scale
-        J = J6[self._rows] * self._row_scale_col  # = task.select(J6), without its checks
+            x = (twist * self._twist_scales)[self._gather] * self._row_scale
+        J = J6[self._gather] * self._row_scale_col  # = task.select(J6), without its checks
         try:
             with np.errstate(all='ignore'):  # non-finite results are caught below, by value
                 return self._solve(q, J6, J, x, period, self._in_flight(period, age))
@@ -663,16 +662,17 @@ class TeleopController:
             # no joint can block or be capped (limits.Headroom): velocity scaling only
             self._reduced_mask = None
             blocked = self._no_block
-            untouched, removed = bool((np.abs(qdot) <= self._limits).all()), 0.0
-            if untouched:
-                scaling = VelocityScaling(qdot.copy(), 1.0)  # s = 1 exactly: nothing to scale
+            lo, hi = self._velocity_box
+            scale = uniform_scale(qdot, lo, hi)  # 1 exactly when no joint is over its limit
+            kept, removed = scale == 1.0, 0.0
+            if kept:
+                scaling = VelocityScaling(qdot.copy(), 1.0)  # nothing to scale
             elif split is not None:
-                scaling = fit_split(split, -self._limits, self._limits)
+                scaling = fit_split(split, lo, hi)
             else:
-                lim = self._limits
-                scaling, removed = self._fit(self._solver, main, qdot, J, x, -lim, lim)
+                scaling, removed, kept = self._fit(self._solver, main, qdot, J, x, lo, hi, scale)
         else:
-            blocked, step, scaling, untouched, removed = self._limit(
+            blocked, step, scaling, kept, removed = self._limit(
                 q_lim, J, x, main, period, split
             )
             if scaling is None:
@@ -682,14 +682,14 @@ class TeleopController:
         if self._posture is not None:
             qdot, posture_speed = self._add_posture(q, q_lim, J6, J, x_norm, qdot, main, step,
                                                     blocked, period)
-        if step is main and untouched and split is None and (
+        if step is main and kept and split is None and (
             posture_speed == 0.0 or (main.lam == 0.0 and not np.count_nonzero(main.alphas))
         ):
-            # the solver's own answer; a posture term adds J q̇ₙ = D M⁻¹ J g, D = λ²I + Σ αᵢ²ûᵢûᵢᵀ
-            # (core.posture), exactly 0 where nothing is damped: the error is the task's
+            # the solver's own answer, scaled uniformly: s x − J s θ̇ = s (x − J θ̇), the
+            # solver's error (to round-off; the clip moves a joint at its limit by an ulp at
+            # most); a posture term adds J q̇ₙ = D M⁻¹ J g, D = λ²I + Σ αᵢ²ûᵢûᵢᵀ (core.posture),
+            # exactly 0 where nothing is damped: the error is still the task's
             error = main.tracking_error
-        elif posture_speed > 0.0:
-            error = _direction_error_dots(x, J, qdot, scaling.scale)
         else:
             error = _direction_error(x, J, qdot, scaling.scale)
         # qdot is finite here by construction (checked above, scaled by s ≤ 1 and clipped);
@@ -758,7 +758,8 @@ class TeleopController:
         re-solve is a priority solve too and its second task gives way first in the box.
 
         Returns (blocked mask, the step whose speeds are used, VelocityScaling or None when the
-        re-solve gave non-finite speeds, whether the speeds are that step's own).
+        re-solve gave non-finite speeds, whether the speeds are that step's own, scaled
+        uniformly, the largest share of a singular direction's component removed).
         """
         lo, hi, cont = self._lower, self._upper, self._continuous
         margin = self._config.position_margin
@@ -788,10 +789,10 @@ class TeleopController:
             return blocked, step, fit_split(split, box_lo, box_hi), False, 0.0
         solver, J_used = (self._solver, J) if step is main else (self._reduced, self._reduced_J)
         # a joint the re-solve pushed into its limit was zeroed above: its box holds it at 0
-        scaling, removed = self._fit(solver, step, qdot, J_used, x, box_lo, box_hi)
-        return blocked, step, scaling, False, removed
+        scaling, removed, kept = self._fit(solver, step, qdot, J_used, x, box_lo, box_hi)
+        return blocked, step, scaling, kept, removed
 
-    def _fit(self, solver: Solver, step: StepResult, qdot, J, x, box_lo, box_hi):
+    def _fit(self, solver: Solver, step: StepResult, qdot, J, x, box_lo, box_hi, scale=None):
         """
         Fit the speeds into the box, the singular directions' damping first (core.limit_fit).
 
@@ -802,23 +803,36 @@ class TeleopController:
         joint-speed bound is checked again on the result, as the solver checks its own: a
         uniform factor restores it should the fit have raised ‖θ̇‖.
 
-        Returns (VelocityScaling, the largest share of a direction's component removed).
+        ``scale``: uniform_scale(qdot, box_lo, box_hi) when the caller has it already.
+
+        Returns (VelocityScaling, the largest share of a direction's component removed,
+        whether the speeds are ``qdot`` scaled uniformly).
         """
-        U = solver.subspace
-        singular = None
-        if U is not None and step.alphas is not None and step.sigma_hat is not None:
-            singular = step.sigma_hat * solver.config.qdot_max < 1.0
-        if singular is None or not singular.any():
-            s = uniform_scale(qdot, box_lo, box_hi)
-            return VelocityScaling(np.clip(qdot * s, box_lo, box_hi), s), 0.0
+        qdot_max = solver.config.qdot_max
+        sig = step.sigma_hat
+        # the estimate (a copy) is taken only when some direction lies in the damping zone
+        U = None
+        if step.alphas is not None and sig is not None and any(
+            v * qdot_max < 1.0 for v in sig.tolist()
+        ):
+            U = solver.subspace
+        if U is None:
+            s = uniform_scale(qdot, box_lo, box_hi) if scale is None else scale
+            # in-place maximum/minimum: np.clip's result, without its Python wrapper's cost
+            out = qdot * s
+            np.maximum(out, box_lo, out=out)
+            np.minimum(out, box_hi, out=out)
+            return VelocityScaling(out, s), 0.0, True
+        singular = sig * qdot_max < 1.0
         M = filtered_system(J, step.lam, step.alphas, U)
         fit = fit_to_box(J, x, M, U[:, singular], box_lo, box_hi, qdot)
         removed = float(fit.removed.max())
         bound = solver.config.qdot_max * math.sqrt(x.dot(x))
         norm = math.sqrt(fit.qdot.dot(fit.qdot))
         if norm > bound:
-            return VelocityScaling(fit.qdot * (bound / norm), fit.scale * (bound / norm)), removed
-        return VelocityScaling(fit.qdot, fit.scale), removed
+            scaling = VelocityScaling(fit.qdot * (bound / norm), fit.scale * (bound / norm))
+            return scaling, removed, False
+        return VelocityScaling(fit.qdot, fit.scale), removed, False
 
     def _resolve_without(self, J: np.ndarray, x: np.ndarray, blocked: np.ndarray):
         """Solve again with the blocked joints' columns of J zeroed (they get exactly 0)."""

@@ -17,7 +17,7 @@ The ROS-free teleoperation cycle: twist in, safe joint speeds out.
    joints make up for them as well as they can (:func:`~singular_filter.core.limits.
    guard_position_limits`). A joint that the re-solve itself pushes into a limit is stopped
    outright (last resort, reported as blocked as well). When no joint can reach its margin
-   band within the period (:class:`~singular_filter.core.limits.Headroom`, one vectorised
+   band within the period (:class:`~singular_filter.core.limits.Headroom`, one cheap
    test) neither this step nor the travel caps can change anything, and both are skipped;
 6. uniform velocity scaling to the joint velocity limits (direction kept);
 6b. where the task leaves spare joints, the posture objective's null-space term
@@ -213,10 +213,13 @@ class ControllerConfig:
                 )
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class ControlOutput:
     """
     Result of one cycle.
+
+    A record to read, not to change: not frozen, because a frozen dataclass of these twelve
+    fields costs about 0.8 µs more to build each cycle (as for the solver's StepResult).
 
     qdot: joint speeds to send (n,) [rad/s or m/s], always finite and within the limits.
     step: the solver result whose speeds were used (the re-solve when joints were blocked);

@@ -16,7 +16,7 @@ Position limits are handled *before* the velocity scaling, by blocking joints: s
 :func:`guard_position_limits`.
 
 Most cycles no joint is anywhere near a position limit, and then neither the blocking nor the
-travel caps can change anything: :class:`Headroom` tells so with one vectorised test on q,
+travel caps can change anything: :class:`Headroom` tells so with one cheap test on q,
 and the cycle goes straight to the velocity scaling.
 """
 
@@ -195,7 +195,7 @@ class Headroom:
     Whether every joint is far enough from its position limits for the limits to be inert.
 
     Built once per configuration (and per control period) from the limits, the margin and
-    the velocity limits; :meth:`clear` is one vectorised comparison per cycle. A joint i is
+    the velocity limits; :meth:`clear` is two comparisons per joint per cycle. A joint i is
     clear when
 
         lower_i + margin + T·v_i  <  q_i  <  upper_i − margin − T·v_i,
@@ -212,7 +212,7 @@ class Headroom:
     work runs; it says nothing about whether that work will change the command.
     """
 
-    __slots__ = ('_upper', '_lower', '_reach', '_period', '_hi', '_lo', '_braking')
+    __slots__ = ('_upper', '_lower', '_reach', '_period', '_bounds', '_braking')
 
     def __init__(self, lower, upper, margin: float, continuous, velocity_limits,
                  braking=None) -> None:
@@ -224,7 +224,7 @@ class Headroom:
         self._reach = np.asarray(velocity_limits, dtype=float) * (1.0 + 1e-6)
         self._braking = braking
         self._period = None
-        self._hi = self._lo = self._upper
+        self._bounds = []
 
     def clear(self, q: np.ndarray, period: float) -> bool:
         """Return True when no joint at ``q`` [rad or m] can meet a limit within ``period`` [s]."""
@@ -233,9 +233,15 @@ class Headroom:
             if self._braking is not None:  # and what it takes to brake from the limit
                 decel, lag = self._braking
                 travel = travel + braking_reach(self._reach, decel, max(lag, period))
-            self._hi, self._lo = self._upper - travel, self._lower + travel
+            lo, hi = self._lower + travel, self._upper - travel
+            self._bounds = list(zip(lo.tolist(), hi.tolist()))
             self._period = period
-        return not ((q >= self._hi) | (q <= self._lo)).any()
+        # a loop over n Python floats costs a third of what the three ufuncs and the any() of
+        # (q >= hi) | (q <= lo) do on a vector this short; the test is the same
+        for value, (lo, hi) in zip(q.tolist(), self._bounds):
+            if value >= hi or value <= lo:
+                return False
+        return True
 
 
 def guard_position_limits(q, qdot, lower, upper, margin: float, continuous=None) -> PositionGuard:

@@ -813,11 +813,10 @@ class TeleopController:
         """
         qdot_max = solver.config.qdot_max
         sig = step.sigma_hat
-        # the estimate (a copy) is taken only when some direction lies in the damping zone
+        # the estimate (a copy) is taken only when some direction lies in the damping zone:
+        # σ̂ ascends, so when the smallest does
         U = None
-        if step.alphas is not None and sig is not None and any(
-            v * qdot_max < 1.0 for v in sig.tolist()
-        ):
+        if step.alphas is not None and sig is not None and sig[0] * qdot_max < 1.0:
             U = solver.subspace
         if U is None:
             s = uniform_scale(qdot, box_lo, box_hi) if scale is None else scale

@@ -205,12 +205,15 @@ class BudgetGains:
             for j in open_:
                 rest += sizes[j] * sizes[j]
             beta = math.sqrt(max(budget_sq, 0.0) / rest)
-            fits = [j for j in open_ if beta * sigmas[j] >= 1.0]
-            if not fits:
-                break
-            for j in fits:  # undamped speed p/σ within p·β: no damping needed
-                budget_sq -= (sizes[j] / sigmas[j]) ** 2
-                open_.remove(j)
+            damped = []
+            for j in open_:
+                if beta * sigmas[j] >= 1.0:  # undamped speed p/σ within p·β: no damping needed
+                    budget_sq -= (sizes[j] / sigmas[j]) ** 2
+                else:
+                    damped.append(j)
+            if len(damped) == len(open_):
+                break  # none fits: these keep the common gain β
+            open_ = damped
         if not open_ and lam_law is None:
             return Damping(0.0, np.zeros(k), sigmas[k], False)  # every part fits undamped
         damp = [0.0] * (k + 1)

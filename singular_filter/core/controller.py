@@ -637,7 +637,9 @@ class TeleopController:
 
     def _in_flight(self, period: float, age: float) -> np.ndarray | None:
         """Joint travel commanded since the joint state was measured (``age`` ago), or None."""
-        n = int(math.ceil(max(age, 0.0) / period - 1e-9))
+        if age <= 0.0:
+            return None  # the usual case: nothing in flight
+        n = int(math.ceil(age / period - 1e-9))
         if n <= 0 or not len(self._sent):
             return None  # a fresh joint state: nothing in flight
         return period * self._sent.last(n)

@@ -600,7 +600,7 @@ class CholeskySolve:
         if A.shape[0] != m or rhs.shape[1] != 1 + k:
             self._allocate(m, k)
             A, rhs = self._A, self._rhs
-        np.copyto(A, JJt)
+        A[...] = JJt
         lam = d.lam
         if lam > 0.0:  # λ = 0 is the budget law's usual case away from singularities
             self._diag += lam * lam
@@ -616,8 +616,9 @@ class CholeskySolve:
         else:
             rhs = rhs[:, :1]
         Z, info = dpotrs(c, rhs, lower=0, overwrite_b=1)
-        # a sum that is not finite: a NaN or Inf in Z (or an overflow, which damping also cures)
-        if info != 0 or not math.isfinite(float(Z.sum())):
+        # a sum that is not finite: a NaN or Inf in Z (or an overflow, which damping also cures);
+        # summed as a list of Z's entries (Zᵀ is C-ordered: a view), half of what Z.sum() costs
+        if info != 0 or not math.isfinite(sum(Z.T.reshape(-1).tolist())):
             return None
         self._factor = c
         return Z[:, 0], (Z[:, 1:] if with_u else None)

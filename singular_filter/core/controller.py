@@ -443,8 +443,10 @@ class TeleopController:
         self._velocity_room = float(limits.min())  # every joint may move this fast (posture)
         task = config.task
         # x = S W [a v; b w] (task_space) as one gather: the twist scales a, b per twist
-        # component first, exactly as the step-by-step form multiplies them
-        self._twist_scales = np.repeat([config.twist_scale_linear, config.twist_scale_angular], 3)
+        # component first, exactly as the step-by-step form multiplies them; None when both
+        # are 1 (the default), a product that changes nothing
+        scales = (config.twist_scale_linear, config.twist_scale_angular)
+        self._twist_scales = None if scales == (1.0, 1.0) else np.repeat(scales, 3)
         self._rows = task.rows
         # the same rows as a slice when they are consecutive (all six, the linear or the
         # angular three): a view instead of a gathered copy
@@ -609,7 +611,8 @@ class TeleopController:
             w = cfg.twist_scale_angular * twist[3:]
             x = cfg.task.twist_to_task(R @ v, R @ w)
         else:
-            x = (twist * self._twist_scales)[self._gather] * self._row_scale
+            scaled = twist if self._twist_scales is None else twist * self._twist_scales
+            x = scaled[self._gather] * self._row_scale
         J = J6[self._gather] * self._row_scale_col  # = task.select(J6), without its checks
         try:
             with np.errstate(all='ignore'):  # non-finite results are caught below, by value

@@ -289,6 +289,10 @@ class _BrokenKinematics:
         R, p, J = self._kin.forward_and_jacobian(q, expressed_in)
         return R, p, np.full_like(J, math.nan)
 
+    def jacobian(self, q, expressed_in='base'):
+        # the cycle asks for the Jacobian alone when the twist is in base axes
+        return self.forward_and_jacobian(q, expressed_in)[2]
+
 
 def test_numerical_failure_gives_zeros_and_says_so():
     """A non-finite intermediate yields all-zero speeds and status NON_FINITE_OUTPUT."""

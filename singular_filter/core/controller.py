@@ -4,9 +4,10 @@ The ROS-free teleoperation cycle: twist in, safe joint speeds out.
 :class:`TeleopController` composes the core once per control tick:
 
 1. check the twist (finite, below the absurd-magnitude thresholds) and apply the twist scales;
-2. forward kinematics and the base-axes Jacobian at ``q``; a twist given in the tip frame is
-   rotated into base axes, ``v_b = R v_t``, ``w_b = R w_t`` (both are vectors of the tip
-   origin's motion, so only their axes change);
+2. forward kinematics and the base-axes Jacobian at ``q`` (the kinematics' ``jacobian``, or
+   ``forward_and_jacobian`` when the tip's rotation R is needed): a twist given in the tip
+   frame is rotated into base axes, ``v_b = R v_t``, ``w_b = R w_t`` (both are vectors of the
+   tip origin's motion, so only their axes change);
 3. task selection ``x = S W [v; w]``, ``J_task = S W J6`` (:mod:`singular_filter.core.task_space`);
 4. one solver step (Maciejewski & Klein filtering, :mod:`singular_filter.core.solver`);
 4b. with a task priority (``task_priority``), the strict-priority solve of
@@ -605,12 +606,14 @@ class TeleopController:
         if not (math.isfinite(period) and period > 0.0):
             raise ConfigError(f'period must be a finite time > 0 s, got {period}')
         q = np.asarray(q, dtype=float)
-        R, _p, J6 = self._kin.forward_and_jacobian(q, 'base')  # checks q: ShapeError/InputError
+        # one forward pass either way; both check q (ShapeError/InputError)
         if frame == 'tip':
+            R, _p, J6 = self._kin.forward_and_jacobian(q, 'base')
             v = cfg.twist_scale_linear * twist[:3]
             w = cfg.twist_scale_angular * twist[3:]
             x = cfg.task.twist_to_task(R @ v, R @ w)
         else:
+            J6 = self._kin.jacobian(q, 'base')  # a base-frame twist needs no tip pose
             scaled = twist if self._twist_scales is None else twist * self._twist_scales
             x = scaled[self._gather] * self._row_scale
         J = J6[self._gather] * self._row_scale_col  # = task.select(J6), without its checks

@@ -501,8 +501,16 @@ class ArmKinematics:
         return self._pose_from_data()
 
     def jacobian(self, q, expressed_in: str = 'base') -> np.ndarray:
-        """Twist Jacobian (6, n), rows [vx vy vz wx wy wz], of the tip origin."""
-        return self.forward_and_jacobian(q, expressed_in)[2]
+        """
+        Twist Jacobian (6, n), rows [vx vy vz wx wy wz], of the tip origin.
+
+        The single forward pass of :meth:`forward_and_jacobian` without copying the tip pose
+        out of Pinocchio's buffers (the controller's cycle for a base-frame twist needs none).
+        """
+        ref = self._reference(expressed_in)
+        qp = self._pin_q(q)
+        J = pin.computeFrameJacobian(self._model, self._data, qp, self._tip_id, ref)
+        return self._express(J, expressed_in)
 
     def forward_and_jacobian(
         self, q, expressed_in: str = 'base'
@@ -513,11 +521,9 @@ class ArmKinematics:
         One ``computeFrameJacobian`` call (it runs the forward pass and updates the tip
         placement), then at most one column reorder and one rotation into base axes.
         """
-        ref = self._reference(expressed_in)
-        qp = self._pin_q(q)
-        J = pin.computeFrameJacobian(self._model, self._data, qp, self._tip_id, ref)
+        J = self.jacobian(q, expressed_in)  # its forward pass leaves the tip pose in the data
         R, p = self._pose_from_data()
-        return R, p, self._express(J, expressed_in)
+        return R, p, J
 
     def frame_positions(self, q) -> np.ndarray:
         """Origins (n+1, 3) [m, base axes] of the chain's joint frames in chain order, then tip."""

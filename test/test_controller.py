@@ -103,6 +103,31 @@ def test_velocity_scaling_keeps_the_solver_direction():
     )
 
 
+
+@pytest.mark.parametrize('frame', ['base', 'tip'])
+def test_uniformly_scaled_speeds_report_eq_37_of_what_is_sent(frame):
+    """
+    tracking_error is ‖s x − J q̇‖/‖s x‖ of the speeds sent, also when they were scaled.
+
+    Constant damping (λ = λ_max everywhere) makes the error non-zero at a generic pose, a
+    bound θ̇_max high enough puts no estimated direction in the damping zone, and tight
+    velocity limits then scale the speeds uniformly; the figure is recomputed from the
+    output and an independent Jacobian.
+    """
+    twist = np.array([0.4, -0.3, 0.2, 0.5, 0.0, 0.3])
+    config = ControllerConfig(
+        solver=SolverConfig(formulation='constant', qdot_max=20.0, lambda_max=0.08),
+        velocity_limits=(0.05,) * 6,
+    )
+    out = fresh(config).update(Q_GENERIC, twist, frame)
+    assert 0.0 < out.velocity_scale < 1.0 and not out.blocked.any()
+    assert out.step.sigma_hat[0] * 20.0 >= 1.0 and out.limit_damping == 0.0  # uniform scaling
+    J = config.task.select(PUMA.jacobian(Q_GENERIC))
+    target = out.velocity_scale * out.task_command
+    expected = np.linalg.norm(target - J @ out.qdot) / np.linalg.norm(target)
+    assert expected > 1e-3  # damping costs something here: the figure can be wrong
+    assert out.tracking_error == pytest.approx(expected, rel=1e-9)
+
 def test_inside_the_zone_the_singular_part_gives_way_before_uniform_scaling():
     """
     Near the wrist singularity a command with a small singular part keeps the rest at speed.

@@ -238,8 +238,8 @@ class Headroom:
             self._period = period
         # a loop over n Python floats costs a third of what the three ufuncs and the any() of
         # (q >= hi) | (q <= lo) do on a vector this short; the test is the same
-        for value, (lo, hi) in zip(q.tolist(), self._bounds):
-            if value >= hi or value <= lo:
+        for value, (low, high) in zip(q.tolist(), self._bounds):
+            if value >= high or value <= low:
                 return False
         return True
 

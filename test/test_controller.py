@@ -103,7 +103,6 @@ def test_velocity_scaling_keeps_the_solver_direction():
     )
 
 
-
 @pytest.mark.parametrize('frame', ['base', 'tip'])
 def test_uniformly_scaled_speeds_report_eq_37_of_what_is_sent(frame):
     """
@@ -127,6 +126,7 @@ def test_uniformly_scaled_speeds_report_eq_37_of_what_is_sent(frame):
     expected = np.linalg.norm(target - J @ out.qdot) / np.linalg.norm(target)
     assert expected > 1e-3  # damping costs something here: the figure can be wrong
     assert out.tracking_error == pytest.approx(expected, rel=1e-9)
+
 
 def test_inside_the_zone_the_singular_part_gives_way_before_uniform_scaling():
     """

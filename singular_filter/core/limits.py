@@ -236,7 +236,7 @@ class Headroom:
             lo, hi = self._lower + travel, self._upper - travel
             self._bounds = list(zip(lo.tolist(), hi.tolist()))
             self._period = period
-        # a loop over n Python floats costs a third of what the three ufuncs and the any() of
+        # a loop over n Python floats costs a quarter of what the three ufuncs and the any() of
         # (q >= hi) | (q <= lo) do on a vector this short; the test is the same
         for value, (low, high) in zip(q.tolist(), self._bounds):
             if value >= high or value <= low:

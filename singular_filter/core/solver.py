@@ -617,7 +617,7 @@ class CholeskySolve:
             rhs = rhs[:, :1]
         Z, info = dpotrs(c, rhs, lower=0, overwrite_b=1)
         # a sum that is not finite: a NaN or Inf in Z (or an overflow, which damping also cures);
-        # summed as a list of Z's entries (Zᵀ is C-ordered: a view), half of what Z.sum() costs
+        # summed as a list of Z's entries (Zᵀ is C-ordered: a view), about half of Z.sum()'s cost
         if info != 0 or not math.isfinite(sum(Z.T.reshape(-1).tolist())):
             return None
         self._factor = c

@@ -26,10 +26,13 @@ from dataclasses import replace
 import math
 import time
 
-from benchmarks import peer, robots
+from benchmarks import peer
+from benchmarks.harness import test_helper
 import numpy as np
 from singular_filter.core.controller import TeleopController
 from singular_filter.ros.filter_config import build_config
+
+robots = test_helper('robots')  # the benchmark arms (test/robots.py)
 
 PATHS = ('puma_demo', 'ur5_wrist', 'panda_wrist')
 PRIORITIES = ('none', 'position', 'orientation')

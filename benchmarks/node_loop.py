@@ -21,7 +21,10 @@ Protocol per rate: wait until commands flow; 1 s of a constant twist (+v along b
 every twist flips the sign of v. The joint speeds of a damped least-squares step are odd in
 ẋ at a given configuration, so the first command after twist k whose projection on d has
 the sign of twist k is the first one that reflects it (the arm moves < 0.4 mrad between
-twists, so d stays valid). Figures over the window:
+twists, so d stays valid). The filter runs with acceleration and jerk limits far above what
+a reversal needs (``REVERSAL_ACCELERATION``, ``REVERSAL_JERK``): with the defaults its
+command stream would ramp through zero over several cycles, and the latency would measure
+the ramp. Figures over the window:
 
 - achieved rate: commands received / window length [Hz];
 - late cycles: share of inter-arrival gaps above 2T (a cycle more than one period late);
@@ -71,12 +74,18 @@ from benchmarks.harness import (
     stop,
 )
 import numpy as np
+from singular_filter.ros.filter_params import SPEC_BY_NAME
 
 DOMAIN_ID = int(os.environ.get('SINGULAR_FILTER_BENCH_DOMAIN', '63'))
 FLOOR_MODULE = 'benchmarks.floor_node'
 TWIST_HZ = 50.0
 SPEED = 0.02  # m/s
 SIM_HZ = 250.0
+# The filter's stream limits for the protocol [rad/s^2, rad/s^3]: a reversal of the 0.02 m/s
+# twist changes a PUMA joint by < 0.1 rad/s, which one step allows at 1 kHz (min(a t,
+# j t^2)/2 = 0.5 rad/s at t = 1 ms) as at 250 Hz.
+REVERSAL_ACCELERATION = 1000.0
+REVERSAL_JERK = 1.0e7
 
 
 @dataclass(frozen=True)
@@ -190,6 +199,10 @@ def _spin_until(executor, deadline: float, predicate=lambda: False) -> bool:
 TREES: dict[str, Path] = {}
 
 
+def _per_joint(value: float) -> str:
+    return '[' + ','.join(f'{value:g}' for _ in PUMA_JOINTS) + ']'
+
+
 def _node_under_test(node: str, rate_hz: float, executor: str, logdir: Path):
     """Start the node under test: the filter (of this tree or another), or the floor."""
     tree = REPO
@@ -216,6 +229,10 @@ def _node_under_test(node: str, rate_hz: float, executor: str, logdir: Path):
             'rate_hz': float(rate_hz),
             'joint_names': '[' + ','.join(PUMA_JOINTS) + ']',
             'executor': executor,
+            # limits far above the reversals' needs, so a reversal fits one step of the
+            # command stream and the latency is the pipeline's, not the ramp's (the protocol)
+            'acceleration_limits': _per_joint(REVERSAL_ACCELERATION),
+            'jerk_limits': _per_joint(REVERSAL_JERK),
         },
         logdir / f'{node}_{rate_hz:g}_{executor}.log',
         tree,
@@ -226,7 +243,7 @@ def measure_rate(
     rate_hz: float,
     window: float,
     logdir: Path,
-    executor: str = 'single_threaded',
+    executor: str = SPEC_BY_NAME['executor'].default,
     node: str = 'filter',
 ) -> LoopRow:
     """
@@ -334,7 +351,7 @@ def run_all(
     window: float = 15.0,
     repeats: int = 2,
     logdir: Path = Path('results/bench/node_logs'),
-    executors=('single_threaded',),
+    executors=(SPEC_BY_NAME['executor'].default,),
     nodes=NODES,
 ) -> list[LoopRow]:
     """
@@ -413,7 +430,7 @@ def main(argv=None) -> int:
     ap.add_argument('--repeats', type=int, default=2)
     ap.add_argument('--rates', type=float, nargs='+', default=[250.0, 1000.0])
     ap.add_argument('--logs', type=Path, default=Path('results/bench/node_logs'))
-    ap.add_argument('--executors', nargs='+', default=['single_threaded'])
+    ap.add_argument('--executors', nargs='+', default=[SPEC_BY_NAME['executor'].default])
     ap.add_argument(
         '--nodes',
         nargs='+',

@@ -233,10 +233,10 @@ SPECS: tuple[ParamSpec, ...] = ROBOT_SPECS + (
         'Default 250: about ten times the teleop input rate (key repeat 11-33 Hz, '
         'teleop_twist_joy 20 Hz), so motion is smooth and a timeout is acted on within 4 '
         'ms; at or below common ros2_control update rates (100-1000 Hz; the velocity '
-        'controller holds the last value in between); about 0.4 of a core in Python (a '
-        'cycle costs about 0.2 ms, mostly the core). At 1000 Hz it measured 92-96 % of '
-        'the rate at about 0.9 of a core on a 2-core machine shared with the simulator '
-        '(README, Benchmarks).',
+        'controller holds the last value in between: feed a velocity controller at its own '
+        'rate, see driver_rate_hz). Measured with the default executor on a quiet 2-core '
+        'machine beside the simulator: 0.10-0.11 of a core at 250 Hz (0.40-0.43 ms of CPU '
+        'a cycle), and 1000 Hz held at 0.32-0.34 of a core (README, Benchmarks, Node loop).',
         ParamRange(1.0, 1000.0),
     ),
     ParamSpec(

@@ -99,6 +99,16 @@ class _Blend:
         """Return the twist the blend has reached towards ``goal``."""
         return self.start + self.p * (goal - self.start)
 
+    def begin(self, B: np.ndarray, C: np.ndarray) -> bool:
+        """
+        Take the first step of p from the start gain, before the first solve; True if p = 1.
+
+        So the cycle that receives the new command already moves towards it: solving c₀
+        first would add one cycle of latency to every change (benchmarks.node_loop measured
+        it). The finite differences start from this cycle's solution, at the new p.
+        """
+        return self._step(B, C)
+
     def advance(self, full: np.ndarray, B: np.ndarray, C: np.ndarray) -> bool:
         """Take this cycle's solution; advance p for the next cycle; True once p = 1."""
         if self._last is not None:
@@ -106,6 +116,10 @@ class _Blend:
             if self.p > last_p:
                 self.gain = np.abs(full - last_full) / (self.p - last_p)
         self._last = (full, self.p)
+        return self._step(B, C)
+
+    def _step(self, B: np.ndarray, C: np.ndarray) -> bool:
+        """Advance p by the approach law within B and C over the gain; True once p = 1."""
         big = self.gain > 0.0
         if not big.any():
             self.p = 1.0
@@ -223,6 +237,8 @@ class CommandStream:
         elif moving and not (np.array_equal(twist, self._goal) and frame == self._frame):
             if frame == self._frame:  # from the command in force to the new one
                 self._blend = _Blend(self._effective(), self.shaper.qdot, twist)
+                if self._blend.begin(*self.shaper.boxes):
+                    self._blend = None  # within one step: the new command at once
             else:  # twists in different frames do not blend: the shaper blends the joints
                 self._blend = None
             self._goal, self._frame = twist, frame

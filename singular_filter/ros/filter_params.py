@@ -235,8 +235,8 @@ SPECS: tuple[ParamSpec, ...] = ROBOT_SPECS + (
         'ms; at or below common ros2_control update rates (100-1000 Hz; the velocity '
         'controller holds the last value in between: feed a velocity controller at its own '
         'rate, see driver_rate_hz). Measured with the default executor on a quiet 2-core '
-        'machine beside the simulator: 0.10-0.11 of a core at 250 Hz (0.40-0.43 ms of CPU '
-        'a cycle), and 1000 Hz held at 0.32-0.34 of a core (README, Benchmarks, Node loop).',
+        'machine beside the simulator: 0.10-0.11 of a core at 250 Hz (0.41-0.46 ms of CPU '
+        'a cycle), and 1000 Hz held at 0.31-0.33 of a core (README, Benchmarks, Node loop).',
         ParamRange(1.0, 1000.0),
     ),
     ParamSpec(

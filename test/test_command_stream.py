@@ -167,3 +167,31 @@ def test_a_change_of_command_keeps_the_tip_in_the_span_of_the_two(sampling, old,
             assert cos >= math.cos(math.radians(1.0))
         q = q + out.qdot * T
     assert out.on_target and out.ramp == 1.0, 'and it reaches the new command'
+
+
+@pytest.mark.parametrize('old,new', [(1, 3), (3, 2), (5, 6)])
+def test_the_cycle_a_new_command_arrives_in_already_moves_towards_it(old, new):
+    """A change is not a cycle late: the first command after it gains along the new twist."""
+    stream = make()
+    q = POSES['home'].copy()
+    for _ in range(200):
+        last = stream.update(q, KEYS[old], 'base', 0.0)
+        q = q + last.qdot * T
+    assert last.on_target
+    J = PUMA.jacobian(q)
+    first = stream.update(q, KEYS[new], 'base', 0.0)
+    gain = KEYS[new] @ (J @ (first.qdot - last.qdot))
+    assert gain > 0.0
+
+
+def test_a_change_within_one_step_of_the_limits_lands_in_that_cycle():
+    """With limits far above the change, the first command after it makes the new twist."""
+    settings_ = StreamSettings((1e4,) * 6, (1e9,) * 6)
+    stream = CommandStream(PUMA, build_config({}, PUMA), settings_, T)
+    q = POSES['home'].copy()
+    for _ in range(5):
+        stream.update(q, KEYS[1], 'base', 0.0)
+    first = stream.update(q, KEYS[2], 'base', 0.0)  # the reversal
+    assert first.on_target
+    # at home nothing is damped: the tip moves exactly as the new twist says
+    np.testing.assert_allclose(PUMA.jacobian(q) @ first.qdot, KEYS[2], atol=1e-12)

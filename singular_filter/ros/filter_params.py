@@ -201,9 +201,10 @@ SPECS: tuple[ParamSpec, ...] = ROBOT_SPECS + (
         STRING,
         'events',
         'rclpy executor that runs the node (read at start-up by the filter_node '
-        'executable): events = rclpy.experimental.EventsExecutor (default: half the CPU '
-        'per cycle of the other, 0.6 against 1.1-1.3 ms for a bare node at 250 Hz, and a '
-        'lower twist-to-command latency, README Benchmarks; the in-process tests run under '
+        'executable): events = rclpy.experimental.EventsExecutor (default: about half the '
+        'CPU per cycle of the other, 0.20-0.23 against 0.53-0.58 ms for a bare node at '
+        '250 Hz and 0.41-0.46 against 0.80-0.92 ms for this one, README Benchmarks, Node '
+        'loop; the in-process tests run under '
         "both, CI's second pass); single_threaded = rclpy's SingleThreadedExecutor, the "
         'long-standing one, for a Jazzy install where the experimental executor misbehaves. '
         "The node drives either with spin_once: the EventsExecutor's spin() fires no timers "

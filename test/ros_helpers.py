@@ -18,6 +18,11 @@ from singular_filter.ros.filter_params import SPEC_BY_NAME
 # The executor the tests spin: the filter node's default, or SINGULAR_FILTER_TEST_EXECUTOR
 # (events | single_threaded), so the whole suite can be run under either.
 TEST_EXECUTOR = os.environ.get('SINGULAR_FILTER_TEST_EXECUTOR') or SPEC_BY_NAME['executor'].default
+if TEST_EXECUTOR not in SPEC_BY_NAME['executor'].choices:  # a misspelling must not run the other
+    raise ValueError(
+        f'SINGULAR_FILTER_TEST_EXECUTOR={TEST_EXECUTOR!r}: expected one of '
+        f"{', '.join(SPEC_BY_NAME['executor'].choices)}"
+    )
 
 
 def make_test_executor(context: Context):

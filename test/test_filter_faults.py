@@ -208,9 +208,8 @@ def test_parameter_storm_while_moving(ros):
     rig = Rig(ros)
     # The client's response history must hold the whole storm: the EventsExecutor answers
     # queued requests in bursts, and a client with the default history (10) that has not
-    # taken its answers yet keeps only the last 10 (30 or 10 of 40 arrived, the client on
-    # its own executor or on the node's). With a history that holds them all, every one of
-    # the 40 is answered, as this test checks.
+    # taken its answers yet keeps only the last 10 and loses the rest. With a history that
+    # holds them all, every one of the 40 is answered, as this test checks.
     client = AsyncParameterClient(rig.peer, 'singular_filter', qos_profile=qos_profile_parameters)
     assert client.wait_for_services(5.0)
     rig.twist = MOVE

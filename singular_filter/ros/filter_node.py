@@ -250,11 +250,8 @@ class FilterNode(Node):
         config, limits_file = configs.controller, configs.file
         # declared with the limits in force, as velocity_limits (a dump then loads back)
         settings, self._limits_in_force = configs.stream, configs.limits
-        in_force = stream_config.limits_in_force(
-            {**values, 'jerk_limiting': True}, self.kinematics, configs.velocity, limits_file
-        )
-        for name, limit in (('acceleration_limits', in_force.acceleration),
-                            ('jerk_limits', in_force.jerk)):
+        for name, limit in (('acceleration_limits', configs.limits.acceleration),
+                            ('jerk_limits', configs.limits.jerk_given)):
             values[name] = declare_derived(self, table[name], limit.tolist())
         self.stream = CommandStream(self.kinematics, config, settings, 1.0 / values['rate_hz'])
         self.controller = self.stream.controller

@@ -28,6 +28,9 @@ class LimitsInForce:
     jerk: np.ndarray  # inf where jerk limiting is off
     acceleration_source: tuple[str, ...]
     jerk_source: tuple[str, ...]
+    # the jerk limits from their sources, also where limiting is off: what jerk_limits
+    # declares, so a dump loads back the same limits whichever jerk_limiting it holds
+    jerk_given: np.ndarray
 
 
 def read_file(values: Mapping[str, Any], joint_names) -> FileLimits | None:
@@ -79,11 +82,12 @@ def limits_in_force(values: Mapping[str, Any], kinematics, velocity_limits,
     name = 'joint_limits_file'
     acc, acc_src = _tighter(_array('acceleration_limits', values, n),
                             None if file is None else file.acceleration, acc_default, name)
-    jerk, jerk_src = _tighter(_array('jerk_limits', values, n),
-                              None if file is None else file.jerk, jerk_default, name)
+    given, jerk_src = _tighter(_array('jerk_limits', values, n),
+                               None if file is None else file.jerk, jerk_default, name)
+    jerk = given
     if not values.get('jerk_limiting', True):
         jerk, jerk_src = np.full(n, np.inf), ('off',) * n
-    return LimitsInForce(acc, jerk, acc_src, jerk_src)
+    return LimitsInForce(acc, jerk, acc_src, jerk_src, given)
 
 
 def sampling_of(interface: str) -> str:

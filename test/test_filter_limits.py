@@ -42,6 +42,9 @@ def test_the_tighter_of_the_file_and_the_parameter_holds(ros):
 def test_jerk_limiting_off_leaves_the_acceleration_box_only(ros):
     node = _node(ros, jerk_limiting=False)
     assert np.isinf(node.stream.limits.jerk).all()
+    # jerk_limits still declares the limits from their sources, so a dump loads back
+    np.testing.assert_array_equal(node.values['jerk_limits'],
+                                  JERK_PER_VELOCITY * node.kinematics.velocity_limits)
     B, C = node.stream.limits.step_bounds()
     np.testing.assert_allclose(B, node.stream.limits.acceleration * 0.004 / 2.0)
     assert np.isinf(C).all()

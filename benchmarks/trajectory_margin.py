@@ -9,8 +9,9 @@ The trajectory stream's margin for the controller's spline, and its header stamp
    unit of its limit (why core.command_shaper keeps 1/1.2 of the limits).
 2. Stamps (in process, one executor): the filter on the trajectory interface and the strict
    simulator, 2 s of a turning twist, ``trajectory_stamp`` zero against schedule; prints
-   per run the simulator's faults and the filter's schedule restarts, on a quiet machine
-   and with ``--busy`` unpinned busy loops beside it (why schedule is the default).
+   per run the simulator's faults, the filter's schedule restarts and its resyncs (messages
+   that went on from where the controller was after a late cycle), on a quiet machine and
+   with ``--busy`` unpinned busy loops beside it (why schedule is the default).
 """
 
 from __future__ import annotations
@@ -71,8 +72,8 @@ def margins(sequences: int) -> str:
     return '\n'.join(lines)
 
 
-def stamp_run(stamp: str) -> tuple[int, int]:
-    """Return (simulator faults, filter schedule restarts) of one in-process run."""
+def stamp_run(stamp: str) -> tuple[int, int, int]:
+    """Return (simulator faults, schedule restarts, resyncs) of one in-process run."""
     from geometry_msgs.msg import Twist
     from rclpy.node import Node
     from rclpy.parameter import Parameter
@@ -101,20 +102,22 @@ def stamp_run(stamp: str) -> tuple[int, int]:
             ros.spin_for(0.02)
             k += 1
         ros.spin_for(0.5)
-        return sim.driver.faults, filt._output.schedule.restarts
+        return (sim.driver.faults, filt._output.schedule.restarts,
+                filt.counters.trajectory_resyncs)
 
 
 def stamps(runs: int, busy: int) -> str:
     lines = ['| trajectory_stamp | busy loops | runs with a simulator fault | schedule restarts '
-             'per run |', '|---|---|---|---|']
+             'per run | resyncs per run |', '|---|---|---|---|---|']
     for loops in sorted({0, busy}):
         procs = [subprocess.Popen([sys.executable, '-c', 'while True: pass'])
                  for _ in range(loops)]
         try:
             for stamp in ('zero', 'schedule'):
                 results = [stamp_run(stamp) for _ in range(runs)]
-                lines.append(f'| {stamp} | {loops} | {sum(f > 0 for f, _ in results)} of '
-                             f'{runs} | {", ".join(str(r) for _, r in results)} |')
+                lines.append(f'| {stamp} | {loops} | {sum(r[0] > 0 for r in results)} of '
+                             f'{runs} | {", ".join(str(r[1]) for r in results)} | '
+                             f'{", ".join(str(r[2]) for r in results)} |')
         finally:
             for p in procs:
                 p.kill()

@@ -291,14 +291,20 @@ def test_stamp_schedule_is_one_period_apart_while_on_time_and_restarts_when_not(
     schedule = StampSchedule()
     start = 1_700_000_000_123_456_789
     rng = np.random.default_rng(5)
-    # each cycle up to a fifth of a period early or late: never half a period off the first
-    stamps = [
-        schedule.stamp(start + k * period + int(rng.uniform(-0.2, 0.2) * period), dt)
-        for k in range(100)
-    ]
-    assert abs(stamps[0] - start) <= 0.2 * period  # the first is the clock's time
+    # each cycle up to a fifth of a period late, as a timer fires: on the grid of the first
+    # once it starts at the earliest phase (a cycle earlier than the schedule restarts it)
+    times = [start + k * period + int(rng.uniform(0.0, 0.2) * period) for k in range(100)]
+    times[0] = start
+    stamps = [schedule.stamp(t, dt) for t in times]
+    assert stamps[0] == start  # the first is the clock's time
     assert set(np.diff(stamps)) == {period}
     assert schedule.restarts == 0
+    early = StampSchedule()
+    early.stamp(start, dt)
+    assert early.stamp(start + period - 2000, dt) == start + period - 2000
+    assert early.restarts == 1  # 2 us early: a restart at the clock's time
+    assert early.stamp(start + 2 * period - 2000 + 500, dt) == start + 2 * period - 2000
+    assert early.restarts == 1  # then late by 0.5 us: on the new grid
     late = start + 100 * period + period  # a cycle a whole period late
     assert schedule.stamp(late, dt) == late and schedule.restarts == 1
     schedule.reset()

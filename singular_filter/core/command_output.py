@@ -47,12 +47,22 @@ lost or late without the reference leaving the curve (it runs on through the old
 message's states); if the stream stops, the reference runs to S_k and follows the tail to
 rest. What it costs: m periods of delay.
 
-Stamps (``trajectory_stamp``): ``zero`` (default, as MoveIt Servo) makes the controller time
-each message from its receipt, so a message received late (transport jitter, or a
-controller that takes it at its next update tick) warps the curve in time, and the spline
-corrects that within one period: measured up to 40x the acceleration limit for 1 ms of
-jitter at 250 Hz, whatever the points (``benchmarks/trajectory_points.py``). ``schedule``
-stamps message k with t_0 + k dt (:class:`StampSchedule`), so the curve has one time line
+Later than that (a cycle the scheduler held back, a skipped one, a stop that sent nothing)
+the controller has left the curve for the last message's tail, and a message that went on
+along the curve would pull it back: a step of acceleration no arm accepts (the in-process
+end-to-end test, beside two busy loops, faulted the strict simulator after one skipped
+cycle).
+:meth:`TrajectoryCommand.resync` resamples the curve from the last message at the times the
+new one's states will have, and the stream goes on from the newest of them (the caller puts
+its shaper there): the new message continues what the controller does, within the limits.
+
+Stamps (``trajectory_stamp``): ``zero`` (as MoveIt Servo) makes the controller time each
+message from its receipt. The node's own late cycles are resynced (above) on its send
+times, but a message received late against them (transport jitter, or a controller that
+takes it at its next update tick) warps the curve in time, and the spline corrects that
+within one period: measured up to 40x the acceleration limit for 1 ms of jitter at 250 Hz,
+whatever the points (``benchmarks/trajectory_points.py``). ``schedule`` (default) stamps
+message k with t_0 + k dt (:class:`StampSchedule`), so the curve has one time line
 and a late receipt lands on it: within the limits under the same jitter. It takes m >= 2
 (a receipt after message k-1's last state would otherwise find the controller in its
 tail), and needs the controller on the node's ROS clock (one machine, synchronised clocks,
@@ -66,8 +76,9 @@ from dataclasses import dataclass
 import math
 
 import numpy as np
-from singular_filter.core.braking_tail import braking_tail, Points
+from singular_filter.core.braking_tail import braking_tail, MIN_PIECE, Points
 from singular_filter.core.errors import ConfigError, InputError
+from singular_filter.core.joint_trajectory import state_at
 
 INTERFACES = ('velocity', 'position', 'trajectory')
 POSITION_SOURCES = ('command', 'measured', 'bounded')
@@ -80,6 +91,10 @@ DEFAULT_TOLERANCE = 0.1
 
 #: the default horizon [s]: two periods at 250 Hz, so that one lost message changes nothing
 DEFAULT_HORIZON = 0.008
+
+#: how far [s] a message's origin may lie from one period after the last one's and still be
+#: on the curve's time line: stamps are whole nanoseconds, and a schedule's are exact
+RESYNC_TOLERANCE = 1e-6
 
 
 @dataclass(frozen=True)
@@ -219,6 +234,9 @@ class TrajectoryCommand(_Source):
         #: the newest curve states (P, V, A), oldest first; empty before the first message
         self.knots: deque[tuple[np.ndarray, np.ndarray, np.ndarray]] = deque()
         self._stopped = True  # the last velocity given was zero
+        self.sent: Points | None = None  # the last message's points, which the controller follows
+        self.resyncs = 0  # messages whose curve was taken up where the controller was
+        self._inserts: Points | None = None  # the resync's points of the last message
 
     @property
     def knot(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
@@ -229,6 +247,46 @@ class TrajectoryCommand(_Source):
         """Forget the curve: the next message starts at rest at the measured positions."""
         self.knots.clear()
         self._stopped = True
+        self.sent = self._inserts = None
+
+    def resync(self, elapsed: float, dt: float) -> tuple[np.ndarray, np.ndarray] | None:
+        """
+        Take the curve up where the controller is when this cycle's message is not one period on.
+
+        ``elapsed`` [s]: this message's origin less the last one's, on the controller's time
+        line (``schedule``: the stamps; ``zero``: the send times). Exactly ``dt``: nothing to
+        do, None. Otherwise (a late or skipped cycle, a schedule restart, a stop that sent
+        nothing) the controller has followed the last message for ``elapsed``, into its
+        tail if that is longer than its states: the curve's states are resampled from that
+        message at this message's times (:func:`~.joint_trajectory.state_at`), and the
+        stream must go on from the newest one. Return its (v, Δv) as the shaper holds them
+        (v = V + A dt / 2, Δv = A dt), or None when there is no last message.
+        """
+        if self.sent is None or abs(elapsed - dt) <= RESYNC_TOLERANCE:
+            return None
+        m = self._states(dt)
+        elapsed = max(elapsed, 0.0)
+        taus = elapsed + dt * np.arange(1 if m > 1 else 0, m)
+        self.knots = deque(state_at(self.sent, float(tau)) for tau in taus)
+        # the last message's own points between now and the newest resampled state go too:
+        # the controller's quintic between two points is then one of its cubic pieces, where
+        # a quintic across a change of jerk would exceed the jerk (up to 1.75x the limit)
+        # (and the next messages keep those still ahead: _add)
+        sent = self.sent
+        inside = (sent.times > elapsed + MIN_PIECE) & (sent.times < taus[-1] - MIN_PIECE)
+        inside &= np.min(np.abs(sent.times[:, None] - taus[None, :]), axis=1) > MIN_PIECE
+        self._inserts = Points(sent.times[inside] - elapsed, sent.positions[inside],
+                               sent.velocities[inside], sent.accelerations[inside])
+        self.resyncs += 1
+        _, velocity, a = self.knots[-1]
+        v = velocity + a * (dt / 2.0)
+        self._stopped = not v.any()
+        return v, a * dt
+
+    def _states(self, dt: float) -> int:
+        """Return m, the number of curve states in a message (module docstring)."""
+        least = 2 if self.settings.stamp == 'schedule' else 1
+        return max(least, round(self.settings.horizon / dt))
 
     def update(self, v, a, q_meas, dt: float, limits: OutputLimits) -> Points:
         """Return the points of one message (times are time_from_start [s])."""
@@ -265,7 +323,7 @@ class TrajectoryCommand(_Source):
 
     def _add(self, knot, dt: float, limits: OutputLimits) -> Points:
         """Keep ``knot`` as the newest of the m states, and return the message's points."""
-        m = max(2 if self.settings.stamp == 'schedule' else 1, round(self.settings.horizon / dt))
+        m = self._states(dt)
         oldest = self.knots[0]
         while len(self.knots) < m:  # the curve was at rest before it started
             self.knots.appendleft((oldest[0], np.zeros(self.n), np.zeros(self.n)))
@@ -274,12 +332,24 @@ class TrajectoryCommand(_Source):
             self.knots.popleft()
         p, v, a = knot
         tail = braking_tail(p, v, a, limits.acceleration, limits.jerk_in_force(dt))
-        return Points(
+        sent = Points(
             np.concatenate((dt * np.arange(1, m + 1), m * dt + tail.times)),
             np.vstack([k[0] for k in self.knots] + [tail.positions]),
             np.vstack([k[1] for k in self.knots] + [tail.velocities]),
             np.vstack([k[2] for k in self.knots] + [tail.accelerations]),
         )
+        inserts = self._inserts
+        if inserts is not None:  # after a resync: the old message's points in between
+            merged = [np.concatenate((x, y)) for x, y in zip(inserts, sent)]
+            order = np.argsort(merged[0], kind='stable')
+            sent = Points(*(x[order] for x in merged))
+            ahead = inserts.times > dt + MIN_PIECE  # still ahead one period on
+            self._inserts = None
+            if ahead.any():
+                self._inserts = Points(inserts.times[ahead] - dt,
+                                       *(x[ahead] for x in inserts[1:]))
+        self.sent = sent
+        return sent
 
 
 class StampSchedule:
@@ -287,12 +357,16 @@ class StampSchedule:
     Header stamps one period apart, for ``trajectory_stamp`` ``schedule`` (module docstring).
 
     The first stamp is the clock's time; each next one is one period later, as long as the
-    clock agrees: no more than half a period early, and no later than ``late`` [s] (default
-    half a period; the publisher passes the horizon less one period, since a message that
-    late still has all its points ahead of the controller, so the curve is kept as it is).
-    Otherwise, and after :meth:`reset`, the schedule restarts at the clock's time (counted in
-    ``restarts``): once, the warp that stamp 0 gives on every late receipt. Integer
-    nanoseconds, as stamps are.
+    clock agrees: not early (by more than :data:`RESYNC_TOLERANCE`), and no later than
+    ``late`` [s] (default half a period; the publisher passes the horizon less one period,
+    since a message that late still has all its points ahead of the controller, so the curve
+    is kept as it is). Otherwise, and after :meth:`reset`, the schedule restarts at the
+    clock's time (counted in ``restarts``), and the publisher resyncs the curve
+    (:meth:`TrajectoryCommand.resync`). Why not early: the controller has not yet reached the
+    curve state at an early message's stamp, which is not among its points (they start one
+    period later), so its quintic from the receipt would span a change of jerk: up to 1.75x
+    the jerk limit. A timer fires at or after its time, so after a restart the schedule
+    settles on the earliest phase the cycles start at. Integer nanoseconds, as stamps are.
     """
 
     def __init__(self) -> None:
@@ -305,13 +379,28 @@ class StampSchedule:
         self.origin = None
 
     def stamp(self, now_ns: int, dt: float, late: float | None = None) -> int:
-        """Return the stamp [ns] of the message sent at clock time ``now_ns`` [ns]."""
+        """Return the stamp [ns] of the message sent at clock time ``now_ns`` [ns], and take it."""
+        stamp = self.propose(now_ns, dt, late)
+        self.take(stamp, dt)
+        return stamp
+
+    def propose(self, now_ns: int, dt: float, late: float | None = None) -> int:
+        """Return the stamp [ns] a message sent at ``now_ns`` [ns] would have; record nothing."""
         if self.origin is not None:
-            self.count += 1
-            due = self.origin + round(self.count * dt * 1e9)
+            due = self._due(dt)
             slack = 0.5 * dt if late is None else max(0.5 * dt, late)
-            if -dt * 0.5e9 <= now_ns - due <= slack * 1e9:
+            if -RESYNC_TOLERANCE * 1e9 <= now_ns - due <= slack * 1e9:
                 return due
-            self.restarts += 1
-        self.origin, self.count = now_ns, 0
         return now_ns
+
+    def take(self, stamp_ns: int, dt: float) -> None:
+        """Record that a message went out with ``stamp_ns`` (from :meth:`propose`)."""
+        if self.origin is not None and stamp_ns == self._due(dt):
+            self.count += 1
+            return
+        if self.origin is not None:
+            self.restarts += 1
+        self.origin, self.count = stamp_ns, 0
+
+    def _due(self, dt: float) -> int:
+        return self.origin + round((self.count + 1) * dt * 1e9)

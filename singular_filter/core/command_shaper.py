@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import math
 
 import numpy as np
-from singular_filter.core.errors import ConfigError, ShapeError
+from singular_filter.core.errors import ConfigError, InputError, ShapeError
 
 #: how the driver samples the stream
 HOLD = 'hold'  # zero-order hold of each message (JointGroupVelocity/PositionController)
@@ -248,6 +248,21 @@ class CommandShaper:
         """Forget the motion: the next step starts from rest (an immediate stop)."""
         self._v = np.zeros(self.limits.n)
         self._dv = np.zeros(self.limits.n)
+
+    def resume(self, v, dv) -> None:
+        """
+        Go on from the command ``v`` whose last step was ``dv`` (n,) [rad/s], both finite.
+
+        For a driver that did not follow the stream as sent (a trajectory controller in the
+        braking tail of a late message): the next step is within the boxes of its motion.
+        """
+        v, dv = (np.array(x, dtype=float).reshape(-1) for x in (v, dv))
+        if v.shape != (self.limits.n,) or dv.shape != v.shape:
+            raise ShapeError(f'resume needs two arrays of {self.limits.n}, got {v.shape}, '
+                             f'{dv.shape}')
+        if not (np.isfinite(v).all() and np.isfinite(dv).all()):
+            raise InputError(f'resume needs finite values, got {v.tolist()}, {dv.tolist()}')
+        self._v, self._dv = v, dv
 
     def step(self, target, box=None) -> ShapedStep:
         """

@@ -309,6 +309,14 @@ class CommandStream:
         self._forget_command()
         self.shaper.stop_now()
 
+    def resume(self, qdot, step) -> None:
+        """
+        Go on from the command ``qdot`` after a last step ``step`` (n,), not the one sent.
+
+        The command in force and its ramp are kept: the shaper approaches them from there.
+        """
+        self.shaper.resume(qdot, step)
+
     def _forget_command(self) -> None:
         self._goal, self._frame, self._ramp, self._rate = None, 'base', 0.0, 0.0
         self._blend = None

@@ -97,6 +97,13 @@ def _segment(duration: float, start, end, order: int) -> np.ndarray:
     return c
 
 
+def _evaluate(c: np.ndarray, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Return (position, velocity, acceleration) of the polynomial ``c`` (6, n) at ``tau``."""
+    powers = tau ** np.arange(6)
+    return (powers @ c, (np.arange(1, 6) * powers[:5]) @ c[1:],
+            (np.arange(2, 6) * np.arange(1, 5) * powers[:4]) @ c[2:])  # fmt: skip
+
+
 class SplineReference:
     """
     The controller's reference after a trajectory is received.
@@ -142,9 +149,27 @@ class SplineReference:
             zero = np.zeros_like(self._end)
             return self._end.copy(), zero, zero.copy()
         i = max(0, int(np.searchsorted(self._starts, t, side='right')) - 1)
-        c, tau = self._coeffs[i], t - self._starts[i]
-        powers = tau ** np.arange(6)
-        p = powers @ c
-        v = (np.arange(1, 6) * powers[:5]) @ c[1:]
-        a = (np.arange(2, 6) * np.arange(1, 5) * powers[:4]) @ c[2:]
-        return p, v, a
+        return _evaluate(self._coeffs[i], t - self._starts[i])
+
+
+def state_at(points, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """
+    Return (position, velocity, acceleration) (n,) of a controller following ``points``.
+
+    ``points`` has ``times`` (m,) (time_from_start, increasing), ``positions``,
+    ``velocities`` and ``accelerations`` (m, n); ``tau`` [s] counts from the message's
+    origin. From the first point on the reference is the quintic between the two points
+    around ``tau``; before it, the first point (where the controller came from is not in the
+    message); after the last, the last position at rest.
+    """
+    times = points.times
+    if tau >= times[-1]:
+        rest = np.zeros(points.positions.shape[1])
+        return points.positions[-1].copy(), rest, rest.copy()
+    i = int(np.searchsorted(times, tau, side='right')) - 1
+    if i < 0:
+        return (points.positions[0].copy(), points.velocities[0].copy(),
+                points.accelerations[0].copy())  # fmt: skip
+    ends = [(points.positions[j], points.velocities[j], points.accelerations[j])
+            for j in (i, i + 1)]  # fmt: skip
+    return _evaluate(_segment(times[i + 1] - times[i], *ends, 5), tau - times[i])

@@ -30,6 +30,7 @@ when a trajectory sends nothing.
 from __future__ import annotations
 
 import array
+import time
 
 from builtin_interfaces.msg import Duration, Time
 import numpy as np
@@ -69,6 +70,10 @@ class CommandOutput:
         self.topic = TOPICS[interface]
         self._clock = node.get_clock()
         self.schedule = StampSchedule()
+        #: this cycle's and the last message's origin [ns] on the controller's time line
+        #: (begin_cycle): the stamp (``schedule``) or the steady send time (``zero``)
+        self._origin: int | None = None
+        self._sent_origin: int | None = None
         if interface == 'trajectory':
             self.publisher = node.create_publisher(JointTrajectory, self.topic, depth)
             self.builder = TrajectoryCommand(settings, n)
@@ -111,6 +116,33 @@ class CommandOutput:
         if self.builder is not None:
             self.builder.reset()
         self.schedule.reset()
+        self._origin = self._sent_origin = None
+
+    def begin_cycle(self, now: float, dt: float) -> tuple[np.ndarray, np.ndarray] | None:
+        """
+        Time this cycle's trajectory message before the stream is stepped.
+
+        ``now`` [s]: the cycle's steady time; ``dt``: the period [s]. The message's origin
+        is its stamp (``schedule``) or ``now`` (``zero``: the controller times it from the
+        receipt). Return the (v, Δv) the stream must go on from when that origin is not one
+        period after the last message's (:meth:`~singular_filter.core.command_output.
+        TrajectoryCommand.resync`), else None; always None for the other interfaces.
+        """
+        if self.interface != 'trajectory':
+            return None
+        self._origin = self._cycle_origin(now, dt)
+        if self._sent_origin is None:
+            return None
+        return self.builder.resync((self._origin - self._sent_origin) * 1e-9, dt)
+
+    def _cycle_origin(self, now: float, dt: float) -> int:
+        """Return the origin [ns] of a message sent now (begin_cycle)."""
+        settings = self.builder.settings
+        if settings.stamp == 'schedule':
+            # a message up to the horizon less one period late still lies ahead: keep the curve
+            late = settings.horizon - dt
+            return self.schedule.propose(self._clock.now().nanoseconds, dt, late)
+        return round(now * 1e9)
 
     def publish(self, v, a, q_meas, dt: float, limits: OutputLimits) -> None:
         """
@@ -151,11 +183,13 @@ class CommandOutput:
 
     def _send_points(self, points: Points, dt: float) -> None:
         msg = self._msg
+        if self._origin is None:  # sent outside a cycle (begin_cycle not called): now
+            self._origin = self._cycle_origin(time.monotonic(), dt)
         if self.builder.settings.stamp == 'schedule':
-            # a message up to the horizon less one period late still lies ahead: keep the curve
-            late = self.builder.settings.horizon - dt
-            ns = self.schedule.stamp(self._clock.now().nanoseconds, dt, late)
+            ns = self._origin
+            self.schedule.take(ns, dt)
             msg.header.stamp = Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+        self._sent_origin, self._origin = self._origin, None
         msg.points = [
             JointTrajectoryPoint(
                 positions=array.array('d', points.positions[k].tobytes()),

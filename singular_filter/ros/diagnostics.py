@@ -42,6 +42,9 @@ class Counters:
     stale_command_cycles: int = 0
     stale_joint_state_cycles: int = 0
     deferred_cycles: int = 0  # ticks that waited for a queued joint state (node paused)
+    # trajectory messages that went on from the last one's tail: a cycle too late to be on
+    # the curve, or a stop that sent nothing (core.command_output.TrajectoryCommand.resync)
+    trajectory_resyncs: int = 0
     core_errors: int = 0
     parameter_updates: int = 0
     parameter_rejections: int = 0
@@ -52,7 +55,7 @@ class Counters:
 
 
 #: counters that describe the loop, reported with its rate on the loop's own status entry
-LOOP_COUNTERS = ('cycles', 'late_cycles', 'deferred_cycles')
+LOOP_COUNTERS = ('cycles', 'late_cycles', 'deferred_cycles', 'trajectory_resyncs')
 
 
 def diagnostic_statuses(

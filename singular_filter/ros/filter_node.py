@@ -837,6 +837,7 @@ class FilterNode(Node):
 
     def _run_cycle(self, now: float) -> None:
         """Compute and publish one cycle, or mark it deferred to the next joint state."""
+        self._resync_output(now)
         tick = self.compute(now)
         if tick is None:
             self._deferred = True
@@ -866,6 +867,19 @@ class FilterNode(Node):
             accel = (qdot - self._sent) / period
             self._output.publish(qdot, accel, q, period, self._output_limits())
         self._sent = np.array(qdot, dtype=float)
+
+    def _resync_output(self, now: float) -> None:
+        """
+        Go on from where a trajectory controller is, if it did not get this cycle on time.
+
+        A late or skipped cycle, or a stop that sent nothing, leaves the controller in the
+        last message's braking tail: the stream continues from there (core.command_output).
+        """
+        resumed = self._output.begin_cycle(now, 1.0 / self.values['rate_hz'])
+        if resumed is not None:
+            self.stream.resume(*resumed)
+            self._sent = resumed[0]
+            self.counters.trajectory_resyncs += 1
 
     def _output_limits(self) -> OutputLimits:
         limits = self._limits_in_force
@@ -914,6 +928,7 @@ class FilterNode(Node):
             period = 1.0 / self.values['rate_hz']
             deadline = time.monotonic() + self.stream.stopping_time()
             while not self.stream.at_rest and time.monotonic() < deadline:
+                self._resync_output(time.monotonic())
                 self._publish_command(self.stream.brake().qdot)
                 time.sleep(period)
             self.stream.stop_now()

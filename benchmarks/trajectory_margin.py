@@ -2,6 +2,7 @@
 The trajectory stream's margin for the controller's spline, and its header stamps (issue 17).
 
     python -m benchmarks.trajectory_margin [--sequences 12] [--stamp-runs 6] [--busy 2]
+        [--stamps zero schedule] [--sequences-only | --stamps-only]
 
 1. Margin (core, no transport): random key sequences on the PUMA with its limits file, the
    stream at 250 Hz through the trajectory encoder into the strict driver model at 1 kHz, for
@@ -72,8 +73,13 @@ def margins(sequences: int) -> str:
     return '\n'.join(lines)
 
 
-def stamp_run(stamp: str) -> tuple[int, int, int]:
-    """Return (simulator faults, schedule restarts, resyncs) of one in-process run."""
+def stamp_run(stamp: str) -> tuple[int, int, int, int]:
+    """
+    Return (simulator faults, schedule restarts, resyncs, late receipts) of one run.
+
+    Late receipts (``schedule`` only): messages the simulator received more than the horizon
+    less one period after their stamp, when its reference had left their curve.
+    """
     from geometry_msgs.msg import Twist
     from rclpy.node import Node
     from rclpy.parameter import Parameter
@@ -94,6 +100,16 @@ def stamp_run(stamp: str) -> tuple[int, int, int]:
         pub = ros.add(Node('operator', context=ros.context)).create_publisher(
             Twist, 'cmd_vel', 10)
         ros.spin_until(lambda: filt.last_tick is not None, 10.0)
+        horizon, period = filt.values['command_horizon'], 1.0 / filt.values['rate_hz']
+        late = []
+        receive = sim.driver.set_trajectory
+
+        def set_trajectory(points, t, origin=None):
+            if origin is not None and t - origin > horizon - period:
+                late.append(t - origin)
+            receive(points, t, origin)
+
+        sim.driver.set_trajectory = set_trajectory
         end, k = time.monotonic() + 2.0, 0
         while time.monotonic() < end:
             msg = Twist()
@@ -103,21 +119,24 @@ def stamp_run(stamp: str) -> tuple[int, int, int]:
             k += 1
         ros.spin_for(0.5)
         return (sim.driver.faults, filt._output.schedule.restarts,
-                filt.counters.trajectory_resyncs)
+                filt.counters.trajectory_resyncs, len(late))
 
 
-def stamps(runs: int, busy: int) -> str:
+def stamps(runs: int, busy: int, kinds=('zero', 'schedule')) -> str:
     lines = ['| trajectory_stamp | busy loops | runs with a simulator fault | schedule restarts '
-             'per run | resyncs per run |', '|---|---|---|---|---|']
+             'per run | resyncs per run | receipts later than the horizon per run (faulted '
+             'runs in bold) |', '|---|---|---|---|---|---|']
     for loops in sorted({0, busy}):
         procs = [subprocess.Popen([sys.executable, '-c', 'while True: pass'])
                  for _ in range(loops)]
         try:
-            for stamp in ('zero', 'schedule'):
+            for stamp in kinds:
                 results = [stamp_run(stamp) for _ in range(runs)]
+                late = ', '.join(f'**{r[3]}**' if r[0] else str(r[3]) for r in results)
                 lines.append(f'| {stamp} | {loops} | {sum(r[0] > 0 for r in results)} of '
                              f'{runs} | {", ".join(str(r[1]) for r in results)} | '
-                             f'{", ".join(str(r[2]) for r in results)} |')
+                             f'{", ".join(str(r[2]) for r in results)} | '
+                             f'{late if stamp == "schedule" else "-"} |')
         finally:
             for p in procs:
                 p.kill()
@@ -130,10 +149,16 @@ def main(argv=None) -> int:
     ap.add_argument('--sequences', type=int, default=12)
     ap.add_argument('--stamp-runs', type=int, default=6)
     ap.add_argument('--busy', type=int, default=2, help='busy loops beside the loaded runs')
+    ap.add_argument('--stamps', nargs='+', default=['zero', 'schedule'],
+                    choices=['zero', 'schedule'])
+    ap.add_argument('--sequences-only', action='store_true', help='the margin table alone')
+    ap.add_argument('--stamps-only', action='store_true', help='the stamp table alone')
     args = ap.parse_args(argv)
-    print(margins(args.sequences))
-    print()
-    print(stamps(args.stamp_runs, args.busy))
+    if not args.stamps_only:
+        print(margins(args.sequences))
+        print()
+    if not args.sequences_only:
+        print(stamps(args.stamp_runs, args.busy, args.stamps))
     return 0
 
 

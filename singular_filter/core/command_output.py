@@ -249,7 +249,8 @@ class TrajectoryCommand(_Source):
         self._stopped = True
         self.sent = self._inserts = None
 
-    def resync(self, elapsed: float, dt: float) -> tuple[np.ndarray, np.ndarray] | None:
+    def resync(self, elapsed: float, dt: float,
+               tolerance: float = RESYNC_TOLERANCE) -> tuple[np.ndarray, np.ndarray] | None:
         """
         Take the curve up where the controller is when this cycle's message is not one period on.
 
@@ -262,7 +263,7 @@ class TrajectoryCommand(_Source):
         stream must go on from the newest one. Return its (v, Δv) as the shaper holds them
         (v = V + A dt / 2, Δv = A dt), or None when there is no last message.
         """
-        if self.sent is None or abs(elapsed - dt) <= RESYNC_TOLERANCE:
+        if self.sent is None or abs(elapsed - dt) <= tolerance:
             return None
         m = self._states(dt)
         elapsed = max(elapsed, 0.0)

@@ -42,8 +42,8 @@ INTERPOLATE = 'interpolate'  # splines between points (joint_trajectory_controll
 
 #: INTERPOLATE: the stream keeps 1/this of the limits, since the controller's quintic between
 #: two states overshoots the stream's acceleration (12 random key sequences on the PUMA into
-#: the strict driver at 1 kHz, python -m benchmarks.trajectory_margin: faults in 12 at 1.0
-#: and 2 at 1.05, up to 1.043x the limit; none at 1.1-1.2)
+#: the strict driver at 1 kHz, python -m benchmarks.trajectory_margin --sequences-only:
+#: faults in 12 at 1.0 and 3 at 1.05, up to 1.045x the limit; none at 1.1-1.2)
 INTERPOLATION_MARGIN = 1.2
 
 

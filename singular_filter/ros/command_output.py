@@ -48,6 +48,12 @@ from singular_filter.ros.output_params import TOPICS
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+#: ``zero`` stamps: the share of a period a cycle's start may be off one period after the
+#: last one's before the curve is resynced. The controller times a message from its receipt,
+#: which the cycle's start predicts only within the cycle's own compute time and the
+#: transport's jitter; below that the resync would add the error it removes
+ZERO_STAMP_RESYNC = 0.5
+
 
 class CommandOutput:
     """
@@ -133,7 +139,10 @@ class CommandOutput:
         self._origin = self._cycle_origin(now, dt)
         if self._sent_origin is None:
             return None
-        return self.builder.resync((self._origin - self._sent_origin) * 1e-9, dt)
+        elapsed = (self._origin - self._sent_origin) * 1e-9
+        if self.builder.settings.stamp == 'schedule':
+            return self.builder.resync(elapsed, dt)
+        return self.builder.resync(elapsed, dt, ZERO_STAMP_RESYNC * dt)
 
     def _cycle_origin(self, now: float, dt: float) -> int:
         """Return the origin [ns] of a message sent now (begin_cycle)."""

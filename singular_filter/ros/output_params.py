@@ -70,15 +70,19 @@ OUTPUT_SPECS: tuple[ParamSpec, ...] = (
         _DEFAULT.stamp,
         'trajectory only: header.stamp of each message. schedule (default): one period '
         'apart on the ROS clock of this node, so a message received late lands on the same '
-        'motion (up to command_horizon less a period late); it uses a command_horizon of at '
-        'least 2 periods, and needs the controller on the same clock (one machine, '
-        'synchronised clocks, or both on /clock). zero (as MoveIt Servo): the controller times '
-        'the points from the receipt, so a late receipt warps the motion in time (up to 40x '
-        'the acceleration limit for 1 ms of jitter at 250 Hz, benchmarks.trajectory_points). '
-        'In process with the strict simulator (benchmarks.trajectory_margin): zero faulted it '
-        'in 1 of 12 runs on a quiet machine and 4 of 6 beside two busy loops, schedule in 0 '
-        'of 12 and 2 of 6 (cycles later than the horizon). Use zero only across machines '
-        'whose clocks disagree.',
+        'motion (up to command_horizon less a period late); a cycle later than that, or '
+        'early, restarts the schedule, and that message goes on from where the controller is '
+        'in the last one (counted in trajectory_resyncs on /diagnostics). It uses a '
+        'command_horizon of at least 2 periods, and needs the controller on the same clock '
+        '(one machine, synchronised clocks, or both on /clock). zero (as MoveIt Servo): the '
+        'controller times the points from the receipt, so a late receipt warps the motion in '
+        'time (up to 40x the acceleration limit for 1 ms of jitter at 250 Hz, '
+        'benchmarks.trajectory_points); only cycles over half a period off are resynced. In '
+        'process with the strict simulator (benchmarks.trajectory_margin --stamps-only '
+        '--stamp-runs 12): zero faulted it in 5 of 12 runs on a quiet machine and 12 of 12 '
+        'beside two busy loops, schedule in 0 and 1 of 12 (a run where the simulator received '
+        'messages later than the horizon). Use zero only across machines whose clocks '
+        'disagree.',
         read_only=True,
         choices=STAMPS,
     ),

@@ -15,11 +15,13 @@ command_output` does the arithmetic):
 Topics are relative: remap them to the controller's (``/<controller>/commands``,
 ``/<controller>/joint_trajectory``). The Float64MultiArray messages are preallocated: the
 message keeps one ``array.array('d')``, which rosidl takes without checking each element (a
-list is type- and range-checked entry by entry). A JointTrajectory has header.stamp 0 (the
-controller starts it on receipt; ``trajectory_stamp`` ``schedule``: one period apart on the
-node's ROS clock, :class:`~singular_filter.core.command_output.StampSchedule`), the joint
-names, and points with positions, velocities and accelerations (so the controller fits
-quintics); time_from_start in whole nanoseconds.
+list is type- and range-checked entry by entry). A JointTrajectory has a header stamp
+(``trajectory_stamp`` ``schedule``: one period apart on the node's ROS clock,
+:class:`~singular_filter.core.command_output.StampSchedule`; ``zero``: 0, the controller
+starts it on receipt), the joint names, and points with positions, velocities and
+accelerations (so the controller fits quintics); time_from_start in whole nanoseconds.
+:meth:`CommandOutput.begin_cycle` times each cycle's message before the stream is stepped,
+so that a cycle that is not one period on can be resynced.
 
 :meth:`CommandOutput.publish_rest` sends what leaves the arm at rest: zeros (a velocity
 controller holds its last command forever), the last positions again, or a trajectory's

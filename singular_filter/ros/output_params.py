@@ -42,8 +42,8 @@ OUTPUT_SPECS: tuple[ParamSpec, ...] = (
         'velocities on commands, for a JointGroupVelocityController; position: the same '
         'type with joint positions (the shaped velocities integrated, see position_source), '
         'for a JointGroupPositionController; trajectory: trajectory_msgs/JointTrajectory on '
-        'joint_trajectory, for a joint_trajectory_controller (as MoveIt Servo publishes it: '
-        'stamp 0, positions, velocities and accelerations, then a braking tail). velocity '
+        'joint_trajectory, for a joint_trajectory_controller (positions, velocities and '
+        'accelerations, then a braking tail; header stamps per trajectory_stamp). velocity '
         'and position controllers hold each value until the next: run the node at the '
         "driver's rate (UR 500 Hz, Franka 1 kHz), so its samples see the limits the node "
         'keeps; a joint_trajectory_controller splines between points, so 250 Hz is fine.',

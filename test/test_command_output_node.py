@@ -1,6 +1,7 @@
 """In-process tests of ros.command_output: what each interface publishes, and the rest command."""
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -10,8 +11,10 @@ rclpy = pytest.importorskip('rclpy')
 
 from rclpy.node import Node  # noqa: E402
 from ros_helpers import ros_harness  # noqa: E402
+from singular_filter.core.braking_tail import Points  # noqa: E402
 from singular_filter.core.command_output import OutputLimits, OutputSettings  # noqa: E402
 from singular_filter.core.errors import ConfigError, InputError  # noqa: E402
+from singular_filter.core.joint_trajectory import state_at  # noqa: E402
 from singular_filter.ros.command_output import CommandOutput, duration  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
@@ -142,6 +145,43 @@ def test_scheduled_stamps_come_from_the_node_clock_and_zero_stays_zero():
         stamp = listener.received[0].header.stamp
         assert before <= stamp.sec * 1_000_000_000 + stamp.nanosec <= after
         assert len(listener.received[0].points) == 2  # at rest: a schedule keeps two states
+
+
+def _points(msg):
+    """Return the message's points as core.braking_tail.Points (times from its origin)."""
+    fields = [[p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in msg.points]]
+    fields += [[getattr(p, name) for p in msg.points]
+               for name in ('positions', 'velocities', 'accelerations')]  # fmt: skip
+    return Points(*(np.array(x, dtype=float) for x in fields))
+
+
+@pytest.mark.parametrize('stamp', ['zero', 'schedule'])
+def test_a_cycle_later_than_the_horizon_goes_on_from_the_message_the_controller_follows(stamp):
+    with ros_harness() as ros:
+        out, listener = _pair(ros, 'trajectory', OutputSettings(horizon=2 * DT, stamp=stamp),
+                              JointTrajectory, 'joint_trajectory')
+        previous, start = np.zeros(3), 100.0
+        for k, v in enumerate(_stream(6)):  # cycles one period apart on the steady clock
+            if stamp == 'zero':  # (schedule: on the ROS clock, which the test cannot hold)
+                assert out.begin_cycle(start + k * DT, DT) is None
+            out.publish(v, (v - previous) / DT, np.zeros(3), DT, LIMITS)
+            previous = v
+        assert ros.spin_until(lambda: len(listener.received) == 6)
+        late = 2 * DT  # the next cycle two periods late, as a starved process runs
+        if stamp == 'schedule':
+            time.sleep(DT + late)  # the lateness itself, on the clock the stamps are on
+        resumed = out.begin_cycle(start + 6 * DT + late, DT)
+        last = _points(listener.received[-1])
+        elapsed = DT + late
+        if stamp == 'schedule':  # the schedule restarted at the clock's time: from the stamps
+            elapsed = out._origin * 1e-9 - (
+                listener.received[-1].header.stamp.sec
+                + listener.received[-1].header.stamp.nanosec * 1e-9)
+            assert elapsed >= DT + late
+        p, velocity, a = state_at(last, elapsed + DT)  # the newest state of the next message
+        np.testing.assert_allclose(resumed[0], velocity + a * DT / 2, rtol=0, atol=1e-6)
+        np.testing.assert_allclose(resumed[1], a * DT, rtol=0, atol=1e-6)
+        assert np.all(np.abs(velocity) < np.abs(previous))  # braking along the tail
 
 
 def test_new_settings_act_from_the_next_cycle():

@@ -5,15 +5,17 @@ import math
 from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
-from quintic_controller import driver_view, QuinticController, shaped_stream
+from quintic_controller import driver_view, quintic, QuinticController, shaped_stream
 from singular_filter.core.braking_tail import braking_tail
 from singular_filter.core.command_output import (
+    EARLY_SHARE,
     OutputLimits,
     OutputSettings,
     PositionCommand,
     StampSchedule,
     TrajectoryCommand,
 )
+from singular_filter.core.command_shaper import INTERPOLATION_MARGIN
 from singular_filter.core.errors import ConfigError, InputError
 
 SAMPLE = 0.001  # the driver's period: a Franka's 1 kHz
@@ -285,6 +287,28 @@ def test_non_finite_inputs_are_input_errors():
         PositionCommand(OutputSettings(), 2).update(np.zeros(3), np.zeros(2), 0.004)
 
 
+def test_an_early_message_within_the_schedule_stays_within_the_stream_margin():
+    """
+    Keep a message EARLY_SHARE early on its stamp: its quintic stays within the margin.
+
+    The controller's quintic from the receipt then spans the curve state at the stamp. Over
+    the worst change of jerk there, its jerk stays within the stream's margin (the stream
+    keeps 1/INTERPOLATION_MARGIN of the limit).
+    """
+    T = 1.0 + EARLY_SHARE  # from the receipt, early by EARLY_SHARE periods, to points[0]
+    worst = 0.0
+    for j1, j2 in [(1.0, -1.0), (-1.0, 1.0), (1.0, 0.0), (0.0, 1.0)]:
+        s = EARLY_SHARE  # the change of jerk, at the stamp
+        a1, v1, p1 = j1 * s, j1 * s * s / 2, j1 * s ** 3 / 6
+        d = T - s
+        end = (p1 + v1 * d + a1 * d * d / 2 + j2 * d ** 3 / 6, v1 + a1 * d + j2 * d * d / 2,
+               a1 + j2 * d)  # fmt: skip
+        c = quintic(*(np.zeros(1),) * 3, *(np.array([x]) for x in end), T)
+        for t in np.linspace(0.0, T, 401):
+            worst = max(worst, abs(float(6 * c[3, 0] + 24 * c[4, 0] * t + 60 * c[5, 0] * t * t)))
+    assert 1.0 < worst <= INTERPOLATION_MARGIN  # over the pieces' jerk, within the margin
+
+
 def test_stamp_schedule_is_one_period_apart_while_on_time_and_restarts_when_not():
     dt = 0.004
     period = 4_000_000
@@ -301,9 +325,10 @@ def test_stamp_schedule_is_one_period_apart_while_on_time_and_restarts_when_not(
     assert schedule.restarts == 0
     early = StampSchedule()
     early.stamp(start, dt)
-    assert early.stamp(start + period - 2000, dt) == start + period - 2000
-    assert early.restarts == 1  # 2 us early: a restart at the clock's time
-    assert early.stamp(start + 2 * period - 2000 + 500, dt) == start + 2 * period - 2000
+    assert early.stamp(start + period - 60_000, dt) == start + period  # 1.5 % early: kept
+    assert early.stamp(start + 2 * period - 100_000, dt) == start + 2 * period - 100_000
+    assert early.restarts == 1  # 2.5 % early: a restart at the clock's time
+    assert early.stamp(start + 3 * period - 100_000 + 500, dt) == start + 3 * period - 100_000
     assert early.restarts == 1  # then late by 0.5 us: on the new grid
     late = start + 100 * period + period  # a cycle a whole period late
     assert schedule.stamp(late, dt) == late and schedule.restarts == 1

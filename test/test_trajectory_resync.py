@@ -27,10 +27,9 @@ from singular_filter.core.joint_trajectory import state_at
 SAMPLE = 0.001  # the controller's period: a Franka's 1 kHz
 SLACK = 1.0 + 1e-6
 #: the jerk's: a resync merges points less than MIN_PIECE (1 us) apart, so the controller's
-#: quintic from a receipt just before a change of jerk spans it for that long (and quintics
-#: over pieces of microseconds round): 0.05 % over the limit at 1 kHz in the worst example
-#: hypothesis found
-JERK_SLACK = 1.01
+#: quintic from a receipt just before a change of jerk may span it for that long (and
+#: quintics over pieces of microseconds round)
+JERK_SLACK = 1.001
 #: from send to receipt [s]: a receipt never lands exactly on a point's time, where the
 #: stand-in would spline over a zero-length segment
 LATENCY = 2e-5
@@ -43,7 +42,8 @@ def late_streams(draw):
     unit = st.floats(0.0, 1.0)
     vmax = np.array([0.5 + 2.5 * draw(unit) for _ in range(n)])
     amax = np.array([2.0 + 18.0 * draw(unit) for _ in range(n)])
-    jmax = np.array([200.0 + 9800.0 * draw(unit) for _ in range(n)])
+    jerk_off = draw(st.booleans())  # then the tail ends an acceleration in one period
+    jmax = np.array([math.inf if jerk_off else 200.0 + 9800.0 * draw(unit) for _ in range(n)])
     dt = draw(st.sampled_from([0.002, 0.004]))
     cycles = draw(st.integers(10, 50))
     # targets held for a few cycles at a time, as key presses are
@@ -53,9 +53,10 @@ def late_streams(draw):
             target = np.array([draw(st.floats(-1.0, 1.0)) for _ in range(n)]) * vmax
         targets.append(target)
     delays = [draw(st.one_of(st.just(0.0), st.floats(0.0, 3.0), st.none()))
-              for _ in range(cycles)]  # fmt: skip
+              for _ in range(cycles - 1)] + [0.0]  # fmt: skip  (the last is sent: its tail ends)
     stamp = draw(st.sampled_from(['zero', 'schedule']))
-    horizon = draw(st.sampled_from([2, 3])) * dt
+    # zero stamps with one state per message too (horizon 0 or one period)
+    horizon = draw(st.sampled_from([0, 1, 2, 3] if stamp == 'zero' else [2, 3])) * dt
     return vmax, amax, jmax, dt, np.array(targets), delays, stamp, horizon
 
 
@@ -64,7 +65,9 @@ def _run(case, resync=True):
     Send the stream at grid time k dt plus delay_k periods (None: that cycle sends nothing).
 
     Return the controller's velocity samples at 1 kHz until the last tail has ended, and
-    the number of resyncs.
+    the number of resyncs. Zero stamps are resynced here on any offset: the receipt is the
+    send time plus a constant latency (the node resyncs them only beyond half a period,
+    since there the cycle's start predicts the receipt only within its compute time).
     """
     vmax, amax, jmax, dt, targets, delays, stamp, horizon = case
     n = len(vmax)
@@ -106,9 +109,12 @@ def _run(case, resync=True):
 
 
 def _ratios(samples, case):
+    """Return the worst |v|, |a| and |jerk| over their limits (jerk: where there is one)."""
     vmax, amax, jmax, *_ = case
     v, acc, jerk = driver_view(samples, SAMPLE)
-    return float(np.max(v / vmax)), float(np.max(acc / amax)), float(np.max(jerk / jmax))
+    limited = np.isfinite(jmax)
+    worst_jerk = float(np.max(jerk[limited] / jmax[limited])) if limited.any() else 0.0
+    return float(np.max(v / vmax)), float(np.max(acc / amax)), worst_jerk
 
 
 @settings(max_examples=60, deadline=None)
@@ -177,3 +183,35 @@ def test_a_resync_goes_on_from_the_tail_state_the_shaper_can_hold():
     np.testing.assert_allclose(resumed[1], a * dt, rtol=0, atol=1e-15)
     assert np.all(np.abs(velocity) < np.abs(v))  # braking
     assert builder.resync(dt, dt) is None  # one period on: nothing to do
+
+
+def test_a_change_of_period_resyncs_whatever_the_tolerance():
+    """Messages built at 250 Hz, the next at 200 Hz: its states are not one period on."""
+    n, old, new = 2, 0.004, 0.005
+    builder = TrajectoryCommand(OutputSettings(horizon=0.0, stamp='zero'), n)
+    limits = OutputLimits(np.full(n, 10.0), np.full(n, 2000.0))
+    points = builder.update(np.array([0.3, -0.2]), np.zeros(n), np.zeros(n), old, limits)
+    resumed = builder.resync(new, new, tolerance=0.5 * new)
+    p, velocity, a = state_at(points, new)
+    assert resumed is not None
+    np.testing.assert_allclose(resumed[0], velocity + a * new / 2, rtol=0, atol=1e-15)
+
+
+def test_one_state_per_message_resyncs_on_the_spline_to_the_first_point():
+    """With one state a message, a cycle short of one period finds the controller splining."""
+    n, dt = 1, 0.004
+    builder = TrajectoryCommand(OutputSettings(horizon=dt, stamp='zero'), n)
+    limits = OutputLimits(np.full(n, 10.0), np.full(n, 2000.0))
+    v, start = np.zeros(n), None
+    for k in range(4):
+        new = np.array([0.01 * (k + 1)])
+        before = builder.knot
+        points = builder.update(new, (new - v) / dt, np.zeros(n), dt, limits)
+        v, start = new, before
+    ctrl = QuinticController(np.zeros(n))
+    ctrl.receive(0.0, np.array([dt]), *[np.array([start[i]]) for i in range(3)])
+    ctrl.receive(dt, *points)  # the controller at the last message's origin: at `start`
+    resumed = builder.resync(0.4 * dt, dt)
+    p, velocity, a = ctrl.state(dt + 0.4 * dt)
+    np.testing.assert_allclose(resumed[0], velocity + a * dt / 2, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(resumed[1], a * dt, rtol=0, atol=1e-12)

@@ -96,6 +96,14 @@ DEFAULT_HORIZON = 0.008
 #: on the curve's time line: stamps are whole nanoseconds, and a schedule's are exact
 RESYNC_TOLERANCE = 1e-6
 
+#: how early, in periods, a message may be sent and keep the schedule's stamp (StampSchedule):
+#: its stamp names a curve state the controller has not reached, and its quintic from the
+#: receipt spans that state; over a change of jerk from +j to -j that exceeds j by at most
+#: 6.5 % at 2 % of the period (test_command_output), within the stream's 1/1.2 of the limit.
+#: Enough for a timer that drifts (rclpy rounds the period to whole nanoseconds, a /clock
+#: runs slow) without restarting the schedule every few cycles
+EARLY_SHARE = 0.02
+
 
 @dataclass(frozen=True)
 class OutputSettings:
@@ -235,8 +243,11 @@ class TrajectoryCommand(_Source):
         self.knots: deque[tuple[np.ndarray, np.ndarray, np.ndarray]] = deque()
         self._stopped = True  # the last velocity given was zero
         self.sent: Points | None = None  # the last message's points, which the controller follows
+        self._sent_start = None  # the curve state at the last message's origin
+        self._sent_dt: float | None = None  # the period the last message was built with
         self.resyncs = 0  # messages whose curve was taken up where the controller was
         self._inserts: Points | None = None  # the resync's points of the last message
+        self._resynced = False  # the next message is built after a resync
 
     @property
     def knot(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
@@ -247,7 +258,8 @@ class TrajectoryCommand(_Source):
         """Forget the curve: the next message starts at rest at the measured positions."""
         self.knots.clear()
         self._stopped = True
-        self.sent = self._inserts = None
+        self.sent = self._inserts = self._sent_start = None
+        self._resynced = False
 
     def resync(self, elapsed: float, dt: float,
                tolerance: float = RESYNC_TOLERANCE) -> tuple[np.ndarray, np.ndarray] | None:
@@ -261,14 +273,18 @@ class TrajectoryCommand(_Source):
         tail if that is longer than its states: the curve's states are resampled from that
         message at this message's times (:func:`~.joint_trajectory.state_at`), and the
         stream must go on from the newest one. Return its (v, Δv) as the shaper holds them
-        (v = V + A dt / 2, Δv = A dt), or None when there is no last message.
+        (v = V + A dt / 2, Δv = A dt), or None when there is no last message. ``tolerance``
+        [s]: how far from ``dt`` is still one period on; a change of ``dt`` always resyncs.
         """
-        if self.sent is None or abs(elapsed - dt) <= tolerance:
+        if self.sent is None:
+            return None
+        if abs(elapsed - dt) <= tolerance and dt == self._sent_dt:
             return None
         m = self._states(dt)
         elapsed = max(elapsed, 0.0)
-        taus = elapsed + dt * np.arange(1 if m > 1 else 0, m)
-        self.knots = deque(state_at(self.sent, float(tau)) for tau in taus)
+        # from the state at this message's origin (the controller's at its receipt) on
+        taus = elapsed + dt * np.arange(m)
+        self.knots = deque(state_at(self.sent, float(tau), self._sent_start) for tau in taus)
         # the last message's own points between now and the newest resampled state go too:
         # the controller's quintic between two points is then one of its cubic pieces, where
         # a quintic across a change of jerk would exceed the jerk (up to 1.75x the limit)
@@ -278,7 +294,7 @@ class TrajectoryCommand(_Source):
         inside &= np.min(np.abs(sent.times[:, None] - taus[None, :]), axis=1) > MIN_PIECE
         self._inserts = Points(sent.times[inside] - elapsed, sent.positions[inside],
                                sent.velocities[inside], sent.accelerations[inside])
-        self.resyncs += 1
+        self._resynced = True
         _, velocity, a = self.knots[-1]
         v = velocity + a * (dt / 2.0)
         self._stopped = not v.any()
@@ -330,7 +346,11 @@ class TrajectoryCommand(_Source):
             self.knots.appendleft((oldest[0], np.zeros(self.n), np.zeros(self.n)))
         self.knots.append(knot)
         while len(self.knots) > m:
-            self.knots.popleft()
+            self._sent_start = self.knots.popleft()  # the state at this message's origin
+        self._sent_dt = dt
+        if self._resynced:
+            self.resyncs += 1
+            self._resynced = False
         p, v, a = knot
         tail = braking_tail(p, v, a, limits.acceleration, limits.jerk_in_force(dt))
         sent = Points(
@@ -358,7 +378,7 @@ class StampSchedule:
     Header stamps one period apart, for ``trajectory_stamp`` ``schedule`` (module docstring).
 
     The first stamp is the clock's time; each next one is one period later, as long as the
-    clock agrees: not early (by more than :data:`RESYNC_TOLERANCE`), and no later than
+    clock agrees: not early (by more than :data:`EARLY_SHARE` of a period), and no later than
     ``late`` [s] (default half a period; the publisher passes the horizon less one period,
     since a message that late still has all its points ahead of the controller, so the curve
     is kept as it is). Otherwise, and after :meth:`reset`, the schedule restarts at the
@@ -366,8 +386,9 @@ class StampSchedule:
     (:meth:`TrajectoryCommand.resync`). Why not early: the controller has not yet reached the
     curve state at an early message's stamp, which is not among its points (they start one
     period later), so its quintic from the receipt would span a change of jerk: up to 1.75x
-    the jerk limit. A timer fires at or after its time, so after a restart the schedule
-    settles on the earliest phase the cycles start at. Integer nanoseconds, as stamps are.
+    the jerk limit. A timer fires at or after its time, so after a
+    restart the schedule settles on the earliest phase the cycles start at. Integer
+    nanoseconds, as stamps are.
     """
 
     def __init__(self) -> None:
@@ -390,7 +411,7 @@ class StampSchedule:
         if self.origin is not None:
             due = self._due(dt)
             slack = 0.5 * dt if late is None else max(0.5 * dt, late)
-            if -RESYNC_TOLERANCE * 1e9 <= now_ns - due <= slack * 1e9:
+            if -EARLY_SHARE * dt * 1e9 <= now_ns - due <= slack * 1e9:
                 return due
         return now_ns
 

@@ -255,6 +255,9 @@ class CommandShaper:
 
         For a driver that did not follow the stream as sent (a trajectory controller in the
         braking tail of a late message): the next step is within the boxes of its motion.
+        ``v`` is held within the velocity limits: a state the controller reaches within them
+        can read above them as a sample (v = V + A dt / 2 while its acceleration still ends,
+        at most a dt / 2 over with no jerk limit), and the next command averages with it.
         """
         v, dv = (np.array(x, dtype=float).reshape(-1) for x in (v, dv))
         if v.shape != (self.limits.n,) or dv.shape != v.shape:
@@ -262,7 +265,8 @@ class CommandShaper:
                              f'{dv.shape}')
         if not (np.isfinite(v).all() and np.isfinite(dv).all()):
             raise InputError(f'resume needs finite values, got {v.tolist()}, {dv.tolist()}')
-        self._v, self._dv = v, dv
+        lim = self.limits.velocity
+        self._v, self._dv = np.clip(v, -lim, lim), dv
 
     def step(self, target, box=None) -> ShapedStep:
         """

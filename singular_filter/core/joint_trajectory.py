@@ -152,24 +152,27 @@ class SplineReference:
         return _evaluate(self._coeffs[i], t - self._starts[i])
 
 
-def state_at(points, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def state_at(points, tau: float, start=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """
     Return (position, velocity, acceleration) (n,) of a controller following ``points``.
 
     ``points`` has ``times`` (m,) (time_from_start, increasing), ``positions``,
     ``velocities`` and ``accelerations`` (m, n); ``tau`` [s] counts from the message's
     origin. From the first point on the reference is the quintic between the two points
-    around ``tau``; before it, the first point (where the controller came from is not in the
-    message); after the last, the last position at rest.
+    around ``tau``; before it, the quintic from ``start`` = (p, v, a), the controller's
+    state at the origin (None: unknown, the first point is returned); after the last, the
+    last position at rest.
     """
     times = points.times
     if tau >= times[-1]:
         rest = np.zeros(points.positions.shape[1])
         return points.positions[-1].copy(), rest, rest.copy()
     i = int(np.searchsorted(times, tau, side='right')) - 1
-    if i < 0:
-        return (points.positions[0].copy(), points.velocities[0].copy(),
-                points.accelerations[0].copy())  # fmt: skip
+    first = (points.positions[0], points.velocities[0], points.accelerations[0])
+    if i < 0 and start is None:
+        return tuple(x.copy() for x in first)
+    if i < 0:  # on the controller's spline from where it was to the first point
+        return _evaluate(_segment(times[0], start, first, 5), max(tau, 0.0))
     ends = [(points.positions[j], points.velocities[j], points.accelerations[j])
             for j in (i, i + 1)]  # fmt: skip
     return _evaluate(_segment(times[i + 1] - times[i], *ends, 5), tau - times[i])

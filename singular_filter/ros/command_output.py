@@ -81,6 +81,7 @@ class CommandOutput:
         #: this cycle's and the last message's origin [ns] on the controller's time line
         #: (begin_cycle): the stamp (``schedule``) or the steady send time (``zero``)
         self._origin: int | None = None
+        self._origin_time = 0.0  # the steady time begin_cycle timed it at
         self._sent_origin: int | None = None
         if interface == 'trajectory':
             self.publisher = node.create_publisher(JointTrajectory, self.topic, depth)
@@ -138,13 +139,18 @@ class CommandOutput:
         """
         if self.interface != 'trajectory':
             return None
-        self._origin = self._cycle_origin(now, dt)
+        self._origin, self._origin_time = self._cycle_origin(now, dt), time.monotonic()
         if self._sent_origin is None:
             return None
         elapsed = (self._origin - self._sent_origin) * 1e-9
         if self.builder.settings.stamp == 'schedule':
             return self.builder.resync(elapsed, dt)
         return self.builder.resync(elapsed, dt, ZERO_STAMP_RESYNC * dt)
+
+    @property
+    def resyncs(self) -> int:
+        """Return how many trajectory messages went on from where the controller was."""
+        return self.builder.resyncs if self.interface == 'trajectory' else 0
 
     def _cycle_origin(self, now: float, dt: float) -> int:
         """Return the origin [ns] of a message sent now (begin_cycle)."""
@@ -194,8 +200,9 @@ class CommandOutput:
 
     def _send_points(self, points: Points, dt: float) -> None:
         msg = self._msg
-        if self._origin is None:  # sent outside a cycle (begin_cycle not called): now
-            self._origin = self._cycle_origin(time.monotonic(), dt)
+        now = time.monotonic()
+        if self._origin is None or now - self._origin_time > dt:  # not timed in this cycle
+            self._origin = self._cycle_origin(now, dt)
         if self.builder.settings.stamp == 'schedule':
             ns = self._origin
             self.schedule.take(ns, dt)

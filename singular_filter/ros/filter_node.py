@@ -866,6 +866,7 @@ class FilterNode(Node):
                 return  # no position known: nothing a position or trajectory can say
             accel = (qdot - self._sent) / period
             self._output.publish(qdot, accel, q, period, self._output_limits())
+            self.counters.trajectory_resyncs = self._output.resyncs  # once per message sent
         self._sent = np.array(qdot, dtype=float)
 
     def _resync_output(self, now: float) -> None:
@@ -878,8 +879,7 @@ class FilterNode(Node):
         resumed = self._output.begin_cycle(now, 1.0 / self.values['rate_hz'])
         if resumed is not None:
             self.stream.resume(*resumed)
-            self._sent = resumed[0]
-            self.counters.trajectory_resyncs += 1
+            self._sent = self.stream.shaper.qdot  # as the shaper holds it (within the limits)
 
     def _output_limits(self) -> OutputLimits:
         limits = self._limits_in_force

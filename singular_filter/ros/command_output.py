@@ -56,6 +56,9 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 #: transport's jitter; below that the resync would add the error it removes
 ZERO_STAMP_RESYNC = 0.5
 
+#: an origin begin_cycle fixed this many periods before a send is not that cycle's
+STALE_ORIGIN_PERIODS = 10
+
 
 class CommandOutput:
     """
@@ -201,7 +204,10 @@ class CommandOutput:
     def _send_points(self, points: Points, dt: float) -> None:
         msg = self._msg
         now = time.monotonic()
-        if self._origin is None or now - self._origin_time > dt:  # not timed in this cycle
+        # not timed by this cycle's begin_cycle (a send outside a cycle, e.g. at shutdown
+        # after a cycle that sent nothing): now. A cycle's own compute time, however long
+        # under load, keeps the origin its resync used
+        if self._origin is None or now - self._origin_time > STALE_ORIGIN_PERIODS * dt:
             self._origin = self._cycle_origin(now, dt)
         if self.builder.settings.stamp == 'schedule':
             ns = self._origin

@@ -70,9 +70,10 @@ OUTPUT_SPECS: tuple[ParamSpec, ...] = (
         _DEFAULT.stamp,
         'trajectory only: header.stamp of each message. schedule (default): one period '
         'apart on the ROS clock of this node, so a message received late lands on the same '
-        'motion (up to command_horizon less a period late); a cycle later than that, or '
-        'early, restarts the schedule, and that message goes on from where the controller is '
-        'in the last one (counted in trajectory_resyncs on /diagnostics). It uses a '
+        'motion (up to command_horizon less a period late); a cycle later than that, or over '
+        '2 % of a period early, restarts the schedule, and that message goes on from where '
+        'the controller is in the last one (counted in trajectory_resyncs on /diagnostics). '
+        'It uses a '
         'command_horizon of at least 2 periods, and needs the controller on the same clock '
         '(one machine, synchronised clocks, or both on /clock). zero (as MoveIt Servo): the '
         'controller times the points from the receipt, so a late receipt warps the motion in '

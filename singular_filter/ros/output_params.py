@@ -80,10 +80,10 @@ OUTPUT_SPECS: tuple[ParamSpec, ...] = (
         'time (up to 40x the acceleration limit for 1 ms of jitter at 250 Hz, '
         'benchmarks.trajectory_points); only cycles over half a period off are resynced. In '
         'process with the strict simulator (benchmarks.trajectory_margin --stamps-only '
-        '--stamp-runs 12): zero faulted it in 5 of 12 runs on a quiet machine and 12 of 12 '
-        'beside two busy loops, schedule in 0 and 1 of 12 (a run where the simulator received '
-        'messages later than the horizon). Use zero only across machines whose clocks '
-        'disagree.',
+        '--stamp-runs 12): zero faulted it in 10 of 12 runs on a quiet machine and 12 of 12 '
+        'beside two busy loops, schedule in 0 and 4 of 12 (runs where the simulator received '
+        'messages later than the horizon; the figure beside busy loops moves from run to run). '
+        'Use zero only across machines whose clocks disagree.',
         read_only=True,
         choices=STAMPS,
     ),

@@ -920,17 +920,23 @@ class FilterNode(Node):
         """
         Brake to rest within the limits, then send zeros (a controller holds the last one).
 
-        The ramp is published at the node's rate, for at most the time the limits allow.
+        The ramp is published at the node's rate, for as many cycles as the limits need: on a
+        machine too slow to keep the rate it takes longer, rather than ending in a step (a
+        wall-clock guard of a few stopping times still ends a hung one).
         """
         if self.starting:
             return  # no model yet: nothing was ever sent, and the joint count is unknown
         if self.context.ok():
             period = 1.0 / self.values['rate_hz']
-            deadline = time.monotonic() + self.stream.stopping_time()
-            while not self.stream.at_rest and time.monotonic() < deadline:
+            stopping = self.stream.stopping_time()
+            start = time.monotonic()
+            deadline = start + 4.0 * stopping + 0.5
+            for k in range(1, math.ceil(stopping / period) + 2):
+                if self.stream.at_rest or time.monotonic() > deadline:
+                    break
                 self._resync_output(time.monotonic())
                 self._publish_command(self.stream.brake().qdot)
-                time.sleep(period)
+                time.sleep(max(0.0, start + k * period - time.monotonic()))  # on the rate
             self.stream.stop_now()
             if self._output.interface == 'velocity' or self._joint is not None:
                 self._output.publish_rest(period, self._output_limits())

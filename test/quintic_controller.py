@@ -103,6 +103,22 @@ def _stops_within(v, a, vmax, jerk):
     return (np.abs(v) <= vmax) & (np.abs(reach) <= vmax)
 
 
+def draw_limits(draw, st, n: int, amin: float, jmin: float):
+    """
+    Draw per-joint (velocity, acceleration, jerk) limits (n,) for a shaped stream.
+
+    ``draw`` and ``st`` are hypothesis's; velocity 0.5-3, acceleration ``amin``-20, jerk
+    ``jmin``-10000, or no jerk limit (inf) on every joint, drawn once.
+    """
+    unit = st.floats(0.0, 1.0)
+    vmax = np.array([0.5 + 2.5 * draw(unit) for _ in range(n)])
+    amax = np.array([amin + (20.0 - amin) * draw(unit) for _ in range(n)])
+    jerk_off = draw(st.booleans())
+    jmax = np.array([math.inf if jerk_off else jmin + (10000.0 - jmin) * draw(unit)
+                     for _ in range(n)])  # fmt: skip
+    return vmax, amax, jmax
+
+
 def shaped_stream(wishes, vmax, amax, jmax, dt):
     """
     Return velocities (K, n) from wished accelerations (K, n), within the limits.

@@ -5,7 +5,13 @@ import math
 from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
-from quintic_controller import driver_view, quintic, QuinticController, shaped_stream
+from quintic_controller import (
+    draw_limits,
+    driver_view,
+    quintic,
+    QuinticController,
+    shaped_stream,
+)
 from singular_filter.core.braking_tail import braking_tail
 from singular_filter.core.command_output import (
     EARLY_SHARE,
@@ -26,13 +32,7 @@ SLACK = 1.0 + 1e-6  # rounding of the splines' evaluation
 def streams(draw):
     """Limits, a node period, and wished accelerations for a shaped stream."""
     n = draw(st.integers(1, 6))
-    unit = st.floats(0.0, 1.0)
-    vmax = np.array([0.5 + 2.5 * draw(unit) for _ in range(n)])
-    amax = np.array([1.0 + 19.0 * draw(unit) for _ in range(n)])
-    jerk_off = draw(st.booleans())
-    jmax = np.array(
-        [math.inf if jerk_off else 100.0 + 9900.0 * draw(unit) for _ in range(n)]
-    )
+    vmax, amax, jmax = draw_limits(draw, st, n, amin=1.0, jmin=100.0)
     dt = draw(st.sampled_from([0.002, 0.004]))
     cycles = draw(st.integers(5, 120))
     wishes = np.array(draw(st.lists(

@@ -14,7 +14,7 @@ import math
 from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
-from quintic_controller import driver_view, QuinticController
+from quintic_controller import draw_limits, driver_view, QuinticController
 from singular_filter.core.command_output import (
     OutputLimits,
     OutputSettings,
@@ -39,11 +39,8 @@ LATENCY = 2e-5
 def late_streams(draw):
     """Limits, a period, target speeds per cycle, and each cycle's delay (None: skipped)."""
     n = draw(st.integers(1, 4))
-    unit = st.floats(0.0, 1.0)
-    vmax = np.array([0.5 + 2.5 * draw(unit) for _ in range(n)])
-    amax = np.array([2.0 + 18.0 * draw(unit) for _ in range(n)])
-    jerk_off = draw(st.booleans())  # then the tail ends an acceleration in one period
-    jmax = np.array([math.inf if jerk_off else 200.0 + 9800.0 * draw(unit) for _ in range(n)])
+    # without a jerk limit the tail ends an acceleration in one period
+    vmax, amax, jmax = draw_limits(draw, st, n, amin=2.0, jmin=200.0)
     dt = draw(st.sampled_from([0.002, 0.004]))
     cycles = draw(st.integers(10, 50))
     # targets held for a few cycles at a time, as key presses are

@@ -309,13 +309,15 @@ class CommandStream:
         self._forget_command()
         self.shaper.stop_now()
 
-    def resume(self, qdot, step) -> None:
+    def resume(self, qdot, step) -> np.ndarray:
         """
         Go on from the command ``qdot`` after a last step ``step`` (n,), not the one sent.
 
         The command in force and its ramp are kept: the shaper approaches them from there.
+        Return the command gone on from, as the shaper holds it (within the velocity limits).
         """
         self.shaper.resume(qdot, step)
+        return self.shaper.qdot
 
     def _forget_command(self) -> None:
         self._goal, self._frame, self._ramp, self._rate = None, 'base', 0.0, 0.0

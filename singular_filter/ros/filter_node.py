@@ -878,8 +878,7 @@ class FilterNode(Node):
         """
         resumed = self._output.begin_cycle(now, 1.0 / self.values['rate_hz'])
         if resumed is not None:
-            self.stream.resume(*resumed)
-            self._sent = self.stream.shaper.qdot  # as the shaper holds it (within the limits)
+            self._sent = self.stream.resume(*resumed)
 
     def _output_limits(self) -> OutputLimits:
         limits = self._limits_in_force

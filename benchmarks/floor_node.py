@@ -86,12 +86,12 @@ def _interrupt(signum, frame):
     raise KeyboardInterrupt
 
 
-def main(args=None) -> None:
-    """Spin the floor node as the filter node's executable spins the filter."""
+def main(args=None, node_class=None) -> None:
+    """Spin the floor node (or `node_class`, one of its kind) as the filter node is spun."""
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, _interrupt)
-    node = FloorNode()
+    node = (node_class or FloorNode)()
     if node.executor_kind == 'events':
         from rclpy.experimental import EventsExecutor
 

@@ -3,10 +3,12 @@ The filter node in a loop with the simulator, beside its floor, measured from ou
 
 The floor (:mod:`benchmarks.floor_node`) is a minimal rclpy node of the filter node's shape
 (cmd_vel and joint_states subscriptions, best effort; a timer; two Float64MultiArray
-publishes per tick; the same executor and spin loop). Floor and filter run one after the
-other, interleaved, under the same protocol; what the filter costs beyond the floor is its
-own work, and the ratio of their per-cycle CPU (CPU time / commands sent) is the figure
-that survives this machine's day-to-day drift.
+publishes per tick; the same executor and spin loop). ``dls_floor``
+(:mod:`benchmarks.dls_floor_node`) is the floor plus the least damped least-squares step
+(a Pinocchio Jacobian, one numpy solve): what any Python DLS node of this shape costs.
+Floor and filter run one after the other, interleaved, under the same protocol; what the
+filter costs beyond the floor is its own work, and the ratio of their per-cycle CPU (CPU
+time / commands sent) is the figure that survives this machine's day-to-day drift.
 
 Processes: ``python -m singular_filter.ros.filter_node`` (PUMA 560, ``rate_hz`` = R) or the
 floor, and
@@ -78,6 +80,7 @@ from singular_filter.ros.filter_params import SPEC_BY_NAME
 
 DOMAIN_ID = int(os.environ.get('SINGULAR_FILTER_BENCH_DOMAIN', '63'))
 FLOOR_MODULE = 'benchmarks.floor_node'
+DLS_FLOOR_MODULE = 'benchmarks.dls_floor_node'
 TWIST_HZ = 50.0
 SPEED = 0.02  # m/s
 SIM_HZ = 250.0
@@ -208,10 +211,10 @@ def _node_under_test(node: str, rate_hz: float, executor: str, logdir: Path):
     tree = REPO
     if node.startswith('filter@'):
         tree = TREES[node.split('@', 1)[1]]
-    if node in ('floor', 'floor_shaped'):
-        shape = 'filter' if node == 'floor_shaped' else 'minimal'
+    if node in FLOOR_SHAPES:
+        shape = FLOOR_SHAPES[node]
         return _start(
-            FLOOR_MODULE,
+            DLS_FLOOR_MODULE if node == 'dls_floor' else FLOOR_MODULE,
             {
                 'rate_hz': float(rate_hz),
                 'joints': len(PUMA_JOINTS),
@@ -344,6 +347,7 @@ def measure_rate(
 
 EXECUTORS = ('single_threaded', 'events')
 NODES = ('floor', 'filter')
+FLOOR_SHAPES = {'floor': 'minimal', 'floor_shaped': 'filter', 'dls_floor': 'minimal'}
 
 
 def run_all(
@@ -408,7 +412,15 @@ def summary(rows: list[LoopRow]) -> str:
     out = []
     for r in rows:
         f = floor_of(r, rows)
-        if not r.node.startswith('filter') or f is None:
+        if f is None or r.node == 'dls_floor':
+            if f is not None:  # the least a Python DLS node adds: no tighter target is possible
+                out.append(
+                    f'{r.rate_hz:g} Hz, dls_floor ({r.executor}): per-cycle CPU '
+                    f'{r.cpu_per_cycle_us / f.cpu_per_cycle_us:.2f}x floor, '
+                    f'+{r.cpu_per_cycle_us - f.cpu_per_cycle_us:.0f} µs per cycle'
+                )
+            continue
+        if not r.node.startswith('filter'):
             continue
         period_ms = 1e3 / r.rate_hz
         out.append(
@@ -435,7 +447,10 @@ def main(argv=None) -> int:
         '--nodes',
         nargs='+',
         default=list(NODES),
-        help="floor, floor_shaped (with the filter node's other entities), filter, filter@NAME",
+        help=(
+            "floor, floor_shaped (with the filter node's other entities), dls_floor (with "
+            'the least damped least-squares step), filter, filter@NAME'
+        ),
     )
     add_trees_argument(ap, 'the filter (node filter@NAME)')
     ap.add_argument('--short', action='store_true', help='quick look: 5 s windows, one repeat')

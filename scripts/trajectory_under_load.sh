@@ -1,22 +1,39 @@
 #!/usr/bin/env bash
-# How often the in-process end-to-end test faults the strict simulator on the trajectory
-# interface: RUNS runs (default 10) on each harness executor, on a quiet machine and beside
-# BUSY (default 2) busy loops. Prints one line per case. Needs the .venv of setup_env.sh.
+# How often the in-process end-to-end run of the trajectory interface faults the strict
+# simulator (test_interfaces_end_to_end._drive: press, turn, release, key, pause), and how many
+# of those faults a receipt later than the horizon explains: RUNS runs (default 10) on each
+# harness executor, on a quiet machine and beside BUSY (default 2) busy loops. One run per
+# process, as the test. Prints one line per case. Needs the .venv of setup_env.sh.
 set -u
 cd "$(dirname "$0")/.."
 RUNS=${RUNS:-10}
 BUSY=${BUSY:-2}
-TEST='test/test_interfaces_end_to_end.py::test_the_strict_simulator_accepts_the_stream[trajectory]'
 pids=()
 trap 'kill "${pids[@]}" 2>/dev/null' EXIT
 
+one_run() {  # prints "faults late-receipts-before-the-fault"
+    SINGULAR_FILTER_TEST_EXECUTOR=$1 PYTHONPATH=test .venv/bin/python -c '
+from ros_helpers import ros_harness
+import test_interfaces_end_to_end as e2e
+with ros_harness() as ros:
+    moved, drift, driver, late = e2e._drive(ros, "trajectory")
+print("RESULT", driver.faults, len(late))
+' 2>/dev/null | awk '/^RESULT/ {print $2, $3}'
+}
+
 count() {  # count EXECUTOR LABEL
-    local failed=0
+    local faulted=0 explained=0 failed=0 result
     for _ in $(seq "$RUNS"); do
-        SINGULAR_FILTER_TEST_EXECUTOR=$1 .venv/bin/python -m pytest -q -p no:logging "$TEST" \
-            >/dev/null 2>&1 || failed=$((failed + 1))
+        result=$(one_run "$1")
+        if [ -z "$result" ]; then failed=$((failed + 1)); continue; fi
+        read -r faults late <<<"$result"
+        if [ "$faults" -gt 0 ]; then
+            faulted=$((faulted + 1))
+            [ "$late" -gt 0 ] && explained=$((explained + 1))
+        fi
     done
-    echo "$2, $1: the strict simulator faulted in $failed of $RUNS runs"
+    echo "$2, $1: the strict simulator faulted in $faulted of $RUNS runs, $explained of them" \
+        "after a receipt later than the horizon ($failed runs did not finish)"
 }
 
 for executor in events single_threaded; do count "$executor" quiet; done

@@ -11,8 +11,15 @@ each message sees a late message as a sample without motion and the next as a do
 a velocity pulse no shaping of the stream can prevent (docs/command_stream.md). Both nodes
 share one executor here, the worst jitter there is; test_stream_at_the_driver.py holds the
 position interface to the strict driver without transport.
+
+On the trajectory interface, the simulator starved on the shared executor can take a message
+later than command_horizon after its stamp; the controller has then left the curve, and no
+stream survives that (README, "A late cycle is taken up..."). The test tells such a fault
+from the stream's own: it records the receipts, and repeats a run whose fault follows a late
+one (scripts/trajectory_under_load.sh counts both kinds).
 """
 
+import math
 from pathlib import Path
 import time
 
@@ -21,6 +28,7 @@ import numpy as np
 import pytest
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from ros_helpers import ros_harness
 from sensor_msgs.msg import JointState
 from singular_filter.ros.filter_node import FilterNode
 from singular_filter.ros.simulator_node import JointSimulator
@@ -33,14 +41,46 @@ def _params(**values):
     return [Parameter(k, value=v) for k, v in values.items()]
 
 
-@pytest.mark.parametrize('interface', ['velocity', 'position', 'trajectory'])
-def test_the_strict_simulator_accepts_the_stream(ros, interface):
+#: runs of the trajectory case, each fault of which a receipt later than the horizon explains
+TRAJECTORY_ATTEMPTS = 3
+#: how long [s] before a fault a late receipt explains it: the controller's reference is on
+#: that message's points (or the last one's tail) for at most the horizon plus a period
+EXPLAINS = 0.05
+
+
+class _Receipts:
+    """The simulator's trajectory receipts: (arrival, arrival - stamp) on its clock [s]."""
+
+    def __init__(self, sim: JointSimulator) -> None:
+        self.driver = sim.driver
+        self.log = []
+        receive = sim.driver.set_trajectory
+
+        def set_trajectory(points, t, origin=None):
+            self.log.append((t, math.inf if origin is None else t - origin))
+            receive(points, t, origin)
+
+        sim.driver.set_trajectory = set_trajectory
+
+    def late_before_fault(self, horizon: float, period: float) -> list[float]:
+        """Return the lateness [s] of receipts past the horizon in EXPLAINS before the fault."""
+        fault = self.driver.first_violation
+        if fault is None:
+            return []
+        at = self.driver._t0 + fault.sample * self.driver.dt
+        return [late for t, late in self.log
+                if at - EXPLAINS <= t <= at and late > horizon - period]
+
+
+def _drive(ros, interface: str):
+    """Press, turn, release, key again, pause: return what the test asserts, and the receipts."""
     common = {'joint_limits_file': LIMITS, 'command_interface': interface}
     mode = 'driver' if interface == 'position' else 'strict'
     sim = ros.add(JointSimulator(context=ros.context,
                                  parameter_overrides=_params(mode=mode, **common)))
     filt = ros.add(FilterNode(context=ros.context,
                               parameter_overrides=_params(robot_model='puma560', **common)))
+    receipts = _Receipts(sim) if interface == 'trajectory' else None
     peer = ros.add(Node('operator', context=ros.context))
     states = []
     peer.create_subscription(JointState, 'joint_states', states.append, 10)
@@ -68,8 +108,37 @@ def test_the_strict_simulator_accepts_the_stream(ros, interface):
     hold((0.0, 0.0, 0.05), (0.0, 0.0, 0.0), 0.5)  # paused: the operator keeps pressing
     at_pause = np.array(states[-1].position)
     ros.spin_for(0.3)
-    assert moved > 0.01, 'the arm moved'
-    assert np.abs(np.array(states[-1].position) - at_pause).max() < 1e-9, 'and rests paused'
-    assert sim.driver.faults == 0
-    if interface != 'position':
-        assert sim.driver.violations == 0
+    drift = np.abs(np.array(states[-1].position) - at_pause).max()
+    late = []
+    if receipts is not None:
+        late = receipts.late_before_fault(filt.values['command_horizon'],
+                                          1.0 / filt.values['rate_hz'])
+    return moved, drift, sim.driver, late
+
+
+@pytest.mark.parametrize('interface', ['velocity', 'position', 'trajectory'])
+def test_the_strict_simulator_accepts_the_stream(interface):
+    """
+    The arm moves, rests paused, and the strict simulator never faults.
+
+    On the trajectory interface a fault may come from the harness, not the stream: a message
+    the simulator, starved on the shared executor, took later than the horizon after its
+    stamp (the controller had left the curve; the node cannot see it: README, "A late cycle
+    is taken up..."). Such a run is repeated, up to TRAJECTORY_ATTEMPTS runs; a fault with
+    every receipt in the EXPLAINS before it on time fails at once.
+    """
+    attempts = TRAJECTORY_ATTEMPTS if interface == 'trajectory' else 1
+    explained = []
+    for _ in range(attempts):
+        with ros_harness() as ros:
+            moved, drift, driver, late = _drive(ros, interface)
+        if driver.faults and late:
+            explained.append((str(driver.fault), max(late)))
+            continue
+        assert driver.faults == 0, driver.fault
+        assert moved > 0.01, 'the arm moved'
+        assert drift < 1e-9, 'and rests paused'
+        if interface != 'position':
+            assert driver.violations == 0
+        return
+    pytest.fail(f'every run faulted after a receipt later than the horizon: {explained}')

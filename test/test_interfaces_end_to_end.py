@@ -43,8 +43,9 @@ def _params(**values):
 
 #: runs of the trajectory case, each fault of which a receipt later than the horizon explains
 TRAJECTORY_ATTEMPTS = 3
-#: how long [s] before a fault a late receipt explains it: the controller's reference is on
-#: that message's points (or the last one's tail) for at most the horizon plus a period
+#: how long [s] before a fault a late receipt explains it: the spline a late receipt starts
+#: runs to that message's first point still ahead, which may lie in its braking tail, tens of
+#: ms on (PUMA limits file, the test's speeds)
 EXPLAINS = 0.05
 
 

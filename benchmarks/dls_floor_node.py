@@ -31,7 +31,7 @@ class LeastDls:
     def __init__(self) -> None:
         self._model = pin.buildModelFromUrdf(str(builtin_urdf_path('puma560')))
         self._data = self._model.createData()
-        self._tip = self._model.nframes - 1  # the last body frame: the tool
+        self._tip = self._model.getFrameId('tool', pin.FrameType.BODY)
         self._ref = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         self._xdot = np.zeros(6)
 

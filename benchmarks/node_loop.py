@@ -47,8 +47,8 @@ Each rate runs twice (interleaved), and both rows are reported: the spread betwe
 the machine's, shared with other work.
 
 ``python -m benchmarks.node_loop [--short] [--window S] [--repeats N] [--rates 250 1000]
-[--executors single_threaded events] [--nodes floor filter]``; ``--short`` is 5 s windows,
-one repeat. ``SINGULAR_FILTER_BENCH_DOMAIN`` sets the ROS domain (default 63).
+[--executors single_threaded events] [--nodes floor dls_floor filter]``; ``--short`` is 5 s
+windows, one repeat. ``SINGULAR_FILTER_BENCH_DOMAIN`` sets the ROS domain (default 63).
 """
 
 from __future__ import annotations
@@ -412,14 +412,14 @@ def summary(rows: list[LoopRow]) -> str:
     out = []
     for r in rows:
         f = floor_of(r, rows)
-        if f is None or r.node == 'dls_floor':
-            if f is not None:  # the least a Python DLS node adds: no tighter target is possible
-                out.append(
-                    f'{r.rate_hz:g} Hz, dls_floor ({r.executor}): per-cycle CPU '
-                    f'{r.cpu_per_cycle_us / f.cpu_per_cycle_us:.2f}x floor, '
-                    f'+{r.cpu_per_cycle_us - f.cpu_per_cycle_us:.0f} µs per cycle'
-                )
+        if f is None:
             continue
+        if r.node == 'dls_floor':  # one DLS step per tick: what a Python DLS node adds
+            out.append(
+                f'{r.rate_hz:g} Hz, dls_floor ({r.executor}): per-cycle CPU '
+                f'{r.cpu_per_cycle_us / f.cpu_per_cycle_us:.2f}x floor, '
+                f'+{r.cpu_per_cycle_us - f.cpu_per_cycle_us:.0f} µs per cycle'
+            )
         if not r.node.startswith('filter'):
             continue
         period_ms = 1e3 / r.rate_hz

@@ -13,13 +13,13 @@ share one executor here, the worst jitter there is; test_stream_at_the_driver.py
 position interface to the strict driver without transport.
 
 On the trajectory interface, the simulator starved on the shared executor can take a message
-later than command_horizon after its stamp; the controller has then left the curve, and no
-stream survives that (README, "A late cycle is taken up..."). The test tells such a fault
+later than command_horizon less a period after its stamp; the controller has then left the
+curve (for the last message's braking tail), and no stream survives that (README, "A late
+cycle is taken up..."). The test tells such a fault
 from the stream's own: it records the receipts, and repeats a run whose fault follows a late
 one (scripts/trajectory_under_load.sh counts both kinds).
 """
 
-import math
 from pathlib import Path
 import time
 
@@ -41,7 +41,7 @@ def _params(**values):
     return [Parameter(k, value=v) for k, v in values.items()]
 
 
-#: runs of the trajectory case, each fault of which a receipt later than the horizon explains
+#: runs of the trajectory case while a late receipt explains each one's fault (_Receipts)
 TRAJECTORY_ATTEMPTS = 3
 #: how long [s] before a fault a late receipt explains it: the spline a late receipt starts
 #: runs to that message's first point still ahead, which may lie in its braking tail, tens of
@@ -50,7 +50,7 @@ EXPLAINS = 0.05
 
 
 class _Receipts:
-    """The simulator's trajectory receipts: (arrival, arrival - stamp) on its clock [s]."""
+    """The simulator's stamped trajectory receipts: (arrival, arrival - stamp) [s]."""
 
     def __init__(self, sim: JointSimulator) -> None:
         self.driver = sim.driver
@@ -58,23 +58,29 @@ class _Receipts:
         receive = sim.driver.set_trajectory
 
         def set_trajectory(points, t, origin=None):
-            self.log.append((t, math.inf if origin is None else t - origin))
+            if origin is not None:  # stamp 0 (timed from the receipt) is never late
+                self.log.append((t, t - origin))
             receive(points, t, origin)
 
         sim.driver.set_trajectory = set_trajectory
 
     def late_before_fault(self, horizon: float, period: float) -> list[float]:
-        """Return the lateness [s] of receipts past the horizon in EXPLAINS before the fault."""
+        """
+        Return the lateness [s] of the late receipts in the EXPLAINS before the fault.
+
+        Late: more than the horizon less a period after the stamp, when the message's last
+        curve state at most is still ahead (benchmarks.trajectory_margin counts the same).
+        """
         fault = self.driver.first_violation
         if fault is None:
             return []
-        at = self.driver._t0 + fault.sample * self.driver.dt
+        at = self.driver.sample_time(fault.sample)
         return [late for t, late in self.log
                 if at - EXPLAINS <= t <= at and late > horizon - period]
 
 
 def _drive(ros, interface: str):
-    """Press, turn, release, key again, pause: return what the test asserts, and the receipts."""
+    """Press, turn, release, key, pause: return (moved, drift, driver, late receipts)."""
     common = {'joint_limits_file': LIMITS, 'command_interface': interface}
     mode = 'driver' if interface == 'position' else 'strict'
     sim = ros.add(JointSimulator(context=ros.context,
@@ -123,10 +129,10 @@ def test_the_strict_simulator_accepts_the_stream(interface):
     The arm moves, rests paused, and the strict simulator never faults.
 
     On the trajectory interface a fault may come from the harness, not the stream: a message
-    the simulator, starved on the shared executor, took later than the horizon after its
-    stamp (the controller had left the curve; the node cannot see it: README, "A late cycle
-    is taken up..."). Such a run is repeated, up to TRAJECTORY_ATTEMPTS runs; a fault with
-    every receipt in the EXPLAINS before it on time fails at once.
+    the simulator, starved on the shared executor, took later than the horizon less a period
+    after its stamp (the controller had left the curve; the node cannot see it: README, "A
+    late cycle is taken up..."). Such a run is repeated, up to TRAJECTORY_ATTEMPTS runs; a
+    fault with every receipt in the EXPLAINS before it on time fails at once.
     """
     attempts = TRAJECTORY_ATTEMPTS if interface == 'trajectory' else 1
     explained = []
@@ -142,4 +148,4 @@ def test_the_strict_simulator_accepts_the_stream(interface):
         if interface != 'position':
             assert driver.violations == 0
         return
-    pytest.fail(f'every run faulted after a receipt later than the horizon: {explained}')
+    pytest.fail(f'every run faulted after a late receipt (fault, lateness [s]): {explained}')

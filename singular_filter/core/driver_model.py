@@ -189,7 +189,11 @@ class DriverModel:
     @property
     def time(self) -> float | None:
         """Return the last sample's time [s] (None before the first advance)."""
-        return None if self._t0 is None else self._t0 + (self.samples - 1) * self.dt
+        return self.sample_time(self.samples - 1)
+
+    def sample_time(self, sample: int) -> float | None:
+        """Return the time [s] of driver sample ``sample`` (a Violation's; None before any)."""
+        return None if self._t0 is None else self._t0 + sample * self.dt
 
     @property
     def faulted(self) -> bool:

@@ -11,11 +11,11 @@ rclpy = pytest.importorskip('rclpy')
 
 from rclpy.node import Node  # noqa: E402
 from ros_helpers import ros_harness  # noqa: E402
-from singular_filter.core.braking_tail import Points  # noqa: E402
 from singular_filter.core.command_output import OutputLimits, OutputSettings  # noqa: E402
 from singular_filter.core.errors import ConfigError, InputError  # noqa: E402
 from singular_filter.core.joint_trajectory import state_at  # noqa: E402
 from singular_filter.ros.command_output import CommandOutput, duration  # noqa: E402
+from singular_filter.ros.simulator_node import trajectory_points  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
@@ -147,14 +147,6 @@ def test_scheduled_stamps_come_from_the_node_clock_and_zero_stays_zero():
         assert len(listener.received[0].points) == 2  # at rest: a schedule keeps two states
 
 
-def _points(msg):
-    """Return the message's points as core.braking_tail.Points (times from its origin)."""
-    fields = [[p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in msg.points]]
-    fields += [[getattr(p, name) for p in msg.points]
-               for name in ('positions', 'velocities', 'accelerations')]  # fmt: skip
-    return Points(*(np.array(x, dtype=float) for x in fields))
-
-
 @pytest.mark.parametrize('stamp', ['zero', 'schedule'])
 def test_a_cycle_later_than_the_horizon_goes_on_from_the_message_the_controller_follows(stamp):
     with ros_harness() as ros:
@@ -171,7 +163,7 @@ def test_a_cycle_later_than_the_horizon_goes_on_from_the_message_the_controller_
         if stamp == 'schedule':
             time.sleep(DT + late)  # the lateness itself, on the clock the stamps are on
         resumed = out.begin_cycle(start + 6 * DT + late, DT)
-        last = _points(listener.received[-1])
+        last = trajectory_points(listener.received[-1], JOINTS)
         elapsed = DT + late
         if stamp == 'schedule':  # the schedule restarted at the clock's time: from the stamps
             elapsed = out._origin * 1e-9 - (

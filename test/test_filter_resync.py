@@ -15,9 +15,9 @@ import numpy as np
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
-from singular_filter.core.braking_tail import Points
 from singular_filter.core.joint_trajectory import state_at
 from singular_filter.ros.filter_node import FilterNode
+from singular_filter.ros.simulator_node import trajectory_points
 from trajectory_msgs.msg import JointTrajectory
 
 LIMITS = str(Path(__file__).resolve().parents[1] / 'config' / 'limits' / 'puma560.yaml')
@@ -25,12 +25,6 @@ LIMITS = str(Path(__file__).resolve().parents[1] / 'config' / 'limits' / 'puma56
 
 def _seconds(stamp) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
-
-
-def _points(msg) -> Points:
-    times = [_seconds(p.time_from_start) for p in msg.points]
-    return Points(np.array(times), *(np.array([getattr(p, name) for p in msg.points])
-                                     for name in ('positions', 'velocities', 'accelerations')))
 
 
 def test_a_starved_filter_goes_on_from_the_tail_the_controller_is_in(ros):
@@ -57,7 +51,8 @@ def test_a_starved_filter_goes_on_from_the_tail_the_controller_is_in(ros):
             ros.spin_for(0.01)
 
     feed(1.0)
-    assert messages and np.any(_points(messages[-1]).velocities), 'the stream moves'
+    names = filt.joint_names
+    assert messages and np.any(trajectory_points(messages[-1], names).velocities), 'it moves'
     before = len(messages)
     time.sleep(0.03)  # no spinning: the node gets no CPU for 30 ms, 7 periods at 250 Hz
     feed(0.2)
@@ -73,7 +68,7 @@ def test_a_starved_filter_goes_on_from_the_tail_the_controller_is_in(ros):
     assert filt.counters.trajectory_resyncs >= 1
     # its points up to the newest but one are where the controller is then in the message
     # before (the resampled state one period on, and that message's own points in between)
-    last, now = _points(sent_before), _points(after)
+    last, now = trajectory_points(sent_before, names), trajectory_points(after, names)
     resampled = now.times <= period + 1e-9
     assert resampled.any()
     for k in np.flatnonzero(resampled):

@@ -99,3 +99,25 @@ def ros_harness() -> Iterator[RosHarness]:
         yield harness
     finally:
         harness.close()
+
+
+def take_the_stream(node, timeout: float = 5.0):
+    """
+    Subscribe to a filter node's command topic as a driver does; cycle until the link is up.
+
+    The filter leaves rest only once a subscriber has acknowledged its stream
+    (singular_filter.ros.command_link), so a test that drives the node's cycles by hand needs
+    one. Until the link is up the cycles run here hold the arm at rest: they send zeros.
+    Returns the subscription (on ``node``; it goes with the node).
+    """
+    publisher = node.command_link.publisher
+    subscription = node.create_subscription(
+        publisher.msg_type, publisher.topic_name, lambda _msg: None, 10
+    )
+    deadline = time.monotonic() + timeout
+    while not node.command_link.confirmed:
+        if time.monotonic() > deadline:
+            raise TimeoutError(f'no acknowledgement on {publisher.topic_name} in {timeout} s')
+        node._run_cycle(node._now())
+        time.sleep(0.001)
+    return subscription

@@ -16,6 +16,7 @@ from geometry_msgs.msg import Twist, Vector3
 import numpy as np
 import pytest
 from rclpy.parameter import Parameter
+from ros_helpers import take_the_stream
 from singular_filter.core.controller import ControllerConfig, TeleopController
 from singular_filter.core.kinematics import ArmKinematics
 from singular_filter.core.status import (
@@ -115,6 +116,7 @@ def test_blocking_still_counts_as_tracking_error():
 def test_a_cycle_that_solved_nothing_reports_nan(ros):
     """A numerical failure (zeros sent) reports NaN for every solver figure, not 0 or 1."""
     node = ros.add(FilterNode(context=ros.context, parameter_overrides=[PUMA_MODEL]))
+    take_the_stream(node)
     zeros = node.controller.zero_output(Status.NON_FINITE_OUTPUT, 'injected')
     assert math.isnan(zeros.tracking_error) and math.isnan(zeros.sigma_min)
     node.controller.update = lambda *args, **kwargs: zeros

@@ -320,17 +320,12 @@ def test_filter_state_rows_match_core_cycles(ros):
     rig.twist = ((0.03, 0.03, 0.0), (0.0, 0.0, 0.2))
     assert rig.moving()
     produced = [np.array(state_row(o, res)) for o, res in rig.steps if o.step is not None]
-    rows = [
-        np.array(s.data[:-1])
-        for s in rig.states
-        if s.data[-1] != float(Status.COMMAND_STALE)
-        and s.data[-1] != float(Status.WAITING_FOR_JOINT_STATE)
-    ]
+    waiting = {float(s) for s in (Status.COMMAND_STALE, Status.WAITING_FOR_JOINT_STATE,
+                                  Status.WAITING_FOR_DRIVER)}  # fmt: skip
+    rows = [np.array(s.data[:-1]) for s in rig.states if s.data[-1] not in waiting]
     assert rows and is_subsequence(rows, produced)
     allowed = {float(o.status) for o, _ in rig.steps} | STREAM_STATUSES
-    assert all(s.data[-1] in allowed for s in rig.states
-               if s.data[-1] != float(Status.COMMAND_STALE)
-               and s.data[-1] != float(Status.WAITING_FOR_JOINT_STATE))
+    assert all(s.data[-1] in allowed for s in rig.states if s.data[-1] not in waiting)
 
 
 def _set(ros, client, **values):

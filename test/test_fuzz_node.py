@@ -18,6 +18,7 @@ import pytest
 import rclpy
 from rclpy.context import Context
 from rclpy.parameter import Parameter
+from ros_helpers import take_the_stream
 from sensor_msgs.msg import JointState
 from singular_filter.ros.filter_node import FilterNode
 
@@ -37,6 +38,7 @@ def node():
     rclpy.init(context=context)
     puma = [Parameter('robot_model', value='puma560')]
     n = FilterNode(context=context, parameter_overrides=puma)
+    take_the_stream(n)  # a driver takes the stream: the filter may leave rest
     yield n
     n.destroy_node()
     rclpy.shutdown(context=context)

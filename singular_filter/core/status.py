@@ -33,6 +33,7 @@ class Status(IntEnum):
     ACCELERATION_LIMITED = 16
     SLOWED_FOR_SINGULARITY = 17
     PAUSED = 18
+    WAITING_FOR_DRIVER = 19
 
 
 #: the level of each status on /diagnostics (a diagnostic_msgs/DiagnosticStatus level name)
@@ -95,6 +96,11 @@ STATUS_TABLE: dict[Status, tuple[str, str]] = {
         'on ~/filter_state), path and direction kept',
     ),
     Status.PAUSED: ('OK', 'paused by ~/pause: braking to rest, then zeros until resumed'),
+    Status.WAITING_FOR_DRIVER: (
+        'WARN', 'no subscriber of the command topic has acknowledged the stream (none yet, '
+        'one still joining, or the driver gone): held at rest (braking to rest first), since '
+        'a joining driver is sent the messages it missed all at once',
+    ),
 }
 
 
@@ -192,6 +198,7 @@ _HEADLINES = {
     Status.ACCELERATION_LIMITED: 'ramping within the acceleration limits',
     Status.SLOWED_FOR_SINGULARITY: 'near singularity, tip slowed (acceleration limits)',
     Status.PAUSED: 'paused',
+    Status.WAITING_FOR_DRIVER: 'waiting for the driver to take the stream',
 }
 
 

@@ -33,10 +33,13 @@ Every cycle: no joint state yet, or none for ``joint_state_timeout`` of this nod
 late cycle waits once for the state queued meanwhile) -> zero command (status
 WAITING_FOR_JOINT_STATE / JOINT_STATE_STALE); a command older than
 ``command_timeout`` or the last command rejected -> the solver runs on a zero twist, which
-gives exactly zero joint speeds (status COMMAND_STALE / INPUT_REJECTED); otherwise the core's
-output. ``commands`` holds one entry per joint in ``joint_names`` order, for a ros2_control
-JointGroupVelocityController (remap ``commands:=/<controller>/commands``). That controller
-holds its last value forever, so this node also publishes zeros when it shuts down.
+gives exactly zero joint speeds (status COMMAND_STALE / INPUT_REJECTED); no subscriber of the
+command topic that has acknowledged the stream -> the same, status WAITING_FOR_DRIVER (a
+driver still joining is resent the messages it missed at once, so they must all be rest:
+:mod:`singular_filter.ros.command_link`); otherwise the core's output. ``commands`` holds
+one entry per joint in ``joint_names`` order, for a ros2_control JointGroupVelocityController
+(remap ``commands:=/<controller>/commands``). That controller holds its last value forever, so
+this node also publishes zeros when it shuts down.
 
 Inputs are subscribed best-effort: such a subscription matches reliable *and* best-effort
 publishers (teleop_twist_keyboard has used both), and a lost message costs at most one
@@ -110,6 +113,7 @@ from singular_filter.ros import (
     scheduling,
     stream_config,
 )
+from singular_filter.ros.command_link import CommandLink
 from singular_filter.ros.command_output import CommandOutput
 from singular_filter.ros.declare import (
     coerce_integers,
@@ -301,6 +305,8 @@ class FilterNode(Node):
         self.create_subscription(JointState, 'joint_states', self._on_joint_state, best_effort)
         self._output = CommandOutput(self, values['command_interface'], self.joint_names,
                                      output_params.output_settings(values))
+        #: whether a subscriber takes the stream live; the stream leaves rest only then
+        self.command_link = CommandLink(self._output.publisher)
         self._state_pub = self.create_publisher(Float64MultiArray, '~/filter_state', 10)
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_service(SetBool, '~/pause', self._on_pause)
@@ -667,6 +673,7 @@ class FilterNode(Node):
         """
         v = self.values
         zero = self._zero
+        linked = self.command_link.up()  # every cycle: each one publishes (see sent())
         clock = self._judge_clock(now)
         if clock is not None:
             return clock
@@ -702,7 +709,10 @@ class FilterNode(Node):
             self._blind = False
         cmd = self._cmd
         override, detail = None, ''
-        if self._paused:
+        if not linked:
+            twist, frame, override = _ZERO_TWIST, 'base', Status.WAITING_FOR_DRIVER
+            detail = self.command_link.describe(self.resolve_topic_name(self._output.topic))
+        elif self._paused:
             twist, frame, override = _ZERO_TWIST, 'base', Status.PAUSED
             detail = 'paused (~/pause): a command sent after the resume moves the arm again'
         elif cmd is None or not 0.0 <= now - cmd.time <= v['command_timeout']:
@@ -849,6 +859,7 @@ class FilterNode(Node):
         if worst is None or LEVELS[tick.status] >= LEVELS[worst.status]:
             self._period_worst = tick
         self._publish_command(tick.qdot)
+        self.command_link.sent()
         view = self._state_view
         view[:-1] = tick.state
         view[-1] = int(tick.status)

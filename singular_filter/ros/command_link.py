@@ -1,22 +1,27 @@
 """
 Whether a subscriber of the command topic takes the stream live: the filter's gate on motion.
 
-A driver that joins (or restarts) while this node publishes is matched by DDS in two halves.
-When the writer's half comes first, what it sends is dropped by the reader, which does not
-know the writer yet; once the reader's half matches, the reliable protocol resends the
-writer's history (the publisher's depth, 10 messages) at once. A driver that holds the last
-message (a JointGroupVelocityController) then sees 10 cycles of the stream in one sample: a
-step of several cycles' worth, over its acceleration limit if the stream was ramping. Measured
-with the strict simulator in its own process, filter and simulator started together beside two
-busy loops: the burst came 11 messages, 3-38 ms old at their source, inside 1 ms, and faulted
-the arm in 2 of 8 starts (``ros2 launch singular_filter sim.launch.py`` faulted the same way).
+A driver that joins (or restarts) while this node publishes can be sent, as DDS completes
+the match, the writer's recent history (up to the publisher's depth, 10 messages) all at
+once. Observed here: 7-8 messages, 4-40 ms old at their DDS receipt, arriving within 1 ms,
+some of them published while this node's publisher still counted no subscriber. A driver
+that holds the last message (a JointGroupVelocityController) then sees several cycles of the
+stream in one sample: a step over its acceleration limit if the stream was ramping. Filter
+and strict simulator started together with a twist commanded (``python -m
+benchmarks.driver_join``): without this gate 2 of 24 starts faulted the arm, each on a burst
+of 8 messages with motion in it (``ros2 launch singular_filter sim.launch.py`` faulted the
+same way in CI).
 
 So the filter leaves rest only once the link is up: a subscriber is matched and has
-acknowledged everything sent so far (the resent history included). The history it replays is
-then all rest. Once up the link stays up while any subscriber is matched, so a
+acknowledged a message sent while it was matched, so it holds everything before it (the
+resent history included), and that history is all rest (0 of 24 starts faulted, the 4
+bursts were zeros). Once up the link stays up while any subscriber is matched, so a
 ``ros2 topic echo`` joining never stops the arm; with no subscriber left (the driver gone),
-the stream brakes to rest and waits for the next one. An RMW that cannot report
-acknowledgements (rmw_zenoh in Jazzy) gates on the match alone.
+the stream brakes to rest and waits for the next one. Any subscriber counts, as the node
+cannot tell the driver from a recorder: one that took the stream first would let a driver
+join a moving stream (motion also needs joint states, which come from the driver's own
+process on a ros2_control arm). An RMW that cannot report acknowledgements gates on the
+match alone.
 """
 
 from __future__ import annotations

@@ -6,13 +6,16 @@ A driver's first contact with the stream: filter and strict simulator started to
 Each run starts three processes at once on a private domain: a twist publisher (0.05 m/s
 along base x, 20 Hz, so that the operator commands motion from the start), the filter node
 (PUMA 560, its shipped config) and the strict simulator on the velocity interface, which
-faults on the first driver sample over a limit; Fast DDS over UDP, as the launch files run
-them. After 3 s all three get SIGINT. The
-simulator here is ``JoinWatch``: the shipped one that also notes, for every command, how long
-it took from its publication (source timestamp) to the DDS receipt (received timestamp). A
-message more than two periods in transit came in a discovery burst: the reader, on matching
-the writer, was resent the writer's history. Per run: faults, the burst's size and how many
-of its messages carried motion. ``--trees NAME=PATH`` runs the filter of other source trees
+faults on the first driver sample over a limit; Fast DDS's transport as the launch files
+choose it (``dds:=auto``; under the localhost discovery used here, UDP on the loopback). After
+3 s all three get SIGINT. The simulator here is ``JoinWatch``: the shipped one that also
+notes, for every command, its DDS receipt (received timestamp) and how long it took from its
+publication (source timestamp). The join burst is the clump of messages received within
+``CLUMP`` of the first one: the reader, on matching the writer, was sent the writer's history
+(1 message when there was no such replay). Per run: faults, the burst (its size, how many of
+its messages carried motion, the oldest one's transit), and whether and when the arm moved
+(the first command with motion, from the first command received; a run where the arm never
+moved shows no fault for no merit). ``--trees NAME=PATH`` runs the filter of other source trees
 too, alternating runs (a before/after comparison in one sitting); ``--busy N`` starts N busy
 loops beside them.
 """
@@ -21,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 from pathlib import Path
 import subprocess
 import sys
@@ -30,52 +34,60 @@ import time
 from benchmarks.harness import (
     add_trees_argument, FILTER_MODULE, node_command, parse_trees, REPO, spawn, stop,
 )  # fmt: skip
-from singular_filter.ros.dds_profile import UDP
+from singular_filter.ros.dds_profile import AUTO
 
-DOMAIN_ID = 71
+DOMAIN_ID = int(os.environ.get('SINGULAR_FILTER_BENCH_DOMAIN', '71'))
 WINDOW = 3.0  # s each run lasts
 PERIOD = 0.004  # s, the simulator's and the filter's rate (250 Hz)
 TWIST_PERIOD = 0.05  # s
+CLUMP = 0.002  # s after the first receipt within which the join burst is received
 SUMMARY = 'JOIN '  # the simulator's last line: SUMMARY + json
 
 
 def watch_simulator() -> None:
     """Run the shipped simulator, noting every command's transit; print SUMMARY on exit."""
-    import time as clock
-
     from singular_filter.ros import simulator_node
     from std_msgs.msg import Float64MultiArray
 
     class JoinWatch(simulator_node.JointSimulator):
-        """The simulator; its command subscription also records each message's transit."""
-
-        transits: list = []  # (transit [s], moving)
+        """The simulator; its command subscription also records each message's receipt."""
 
         def create_subscription(self, msg_type, topic, callback, qos, **kwargs):
             if msg_type is not Float64MultiArray:
                 return super().create_subscription(msg_type, topic, callback, qos, **kwargs)
+            self.receipts = []  # (received [s], transit [s], moving)
 
             def noted(msg, info):
-                transit = (info['received_timestamp'] - info['source_timestamp']) * 1e-9
-                self.transits.append((transit, any(msg.data)))
+                received, sent = info['received_timestamp'], info['source_timestamp']
+                self.receipts.append((received * 1e-9, (received - sent) * 1e-9, any(msg.data)))
                 callback(msg)
 
             return super().create_subscription(msg_type, topic, noted, qos, **kwargs)
 
         def destroy_node(self):
-            late = [moving for transit, moving in self.transits if transit > 2 * PERIOD]
-            fault = self.driver.first_violation
-            print(SUMMARY + json.dumps({
-                'commands': len(self.transits),
-                'burst': len(late),
-                'burst_moving': sum(late),
-                'faults': self.driver.faults,
-                'fault': fault.describe(self.kinematics.joint_names) if fault else '',
-                'at': clock.monotonic(),
-            }), flush=True)  # fmt: skip
+            print(SUMMARY + json.dumps(summary(self.receipts, self.driver, self.kinematics)),
+                  flush=True)  # fmt: skip
             super().destroy_node()
 
     simulator_node.main_exit(simulator_node.run(JoinWatch, simulator_node.NODE_NAME))
+
+
+def summary(receipts, driver, kinematics) -> dict:
+    """Return one run's figures from the simulator's receipts and driver."""
+    first = receipts[0][0] if receipts else 0.0
+    burst = [(transit, moving) for received, transit, moving in receipts
+             if received - first <= CLUMP]  # fmt: skip
+    moved = [received for received, _, moving in receipts if moving]
+    fault = driver.first_violation
+    return {
+        'commands': len(receipts),
+        'burst': len(burst),
+        'burst_moving': sum(moving for _, moving in burst),
+        'burst_oldest_ms': 1e3 * max((transit for transit, _ in burst), default=0.0),
+        'moved_after_s': moved[0] - first if moved else None,
+        'faults': driver.faults,
+        'fault': fault.describe(kinematics.joint_names) if fault else '',
+    }
 
 
 def twist_publisher() -> None:
@@ -102,14 +114,15 @@ def one_run(tree: Path, logs: Path, k: int) -> dict:
     """Start twist, simulator and filter (from ``tree``) together; return the summary."""
     robot = {'robot_model': 'puma560', 'base_frame': 'base_link', 'tip_frame': 'tool'}
     me = [sys.executable, '-m', 'benchmarks.driver_join']
+    logs.mkdir(parents=True, exist_ok=True)
     sim_log, filter_log = logs / f'simulator_{k}.log', logs / f'filter_{k}.log'
     procs = [
-        spawn([*me, '--twist'], logs / f'twist_{k}.log', DOMAIN_ID, dds=UDP),
+        spawn([*me, '--twist'], logs / f'twist_{k}.log', DOMAIN_ID, dds=AUTO),
         spawn([*me, '--simulator', '--ros-args', '-r', '__node:=joint_simulator',
                *sum((['-p', f'{n}:={v}'] for n, v in robot.items()), [])],
-              sim_log, DOMAIN_ID, dds=UDP),
+              sim_log, DOMAIN_ID, dds=AUTO),
         spawn([*node_command(FILTER_MODULE, {'robot_model': 'puma560'}), '--params-file',
-               str(tree / 'config' / 'puma560.yaml')], filter_log, DOMAIN_ID, tree, UDP),
+               str(tree / 'config' / 'puma560.yaml')], filter_log, DOMAIN_ID, tree, AUTO),
     ]  # fmt: skip
     time.sleep(WINDOW)
     for proc in reversed(procs):
@@ -138,25 +151,36 @@ def main(argv=None) -> int:
     busy = [subprocess.Popen([sys.executable, '-c', 'while True: pass'])
             for _ in range(args.busy)]  # fmt: skip
     results: dict[str, list[dict]] = {name: [] for name in trees}
+    logs = Path(tempfile.mkdtemp(prefix='driver_join_'))
+    print(f'logs in {logs}')
     try:
-        with tempfile.TemporaryDirectory(prefix='driver_join_') as tmp:
-            for k in range(args.runs):
-                for name, tree in trees.items():  # alternating: the same minutes for each
-                    res = one_run(tree, Path(tmp), k)
-                    results[name].append(res)
-                    print(f'{name:>8} run {k + 1:2d}: faults {res["faults"]}, burst '
-                          f'{res["burst"]} messages ({res["burst_moving"]} moving), '
-                          f'{res["commands"]} commands {res["fault"]}', flush=True)
+        for k in range(args.runs):
+            for name, tree in trees.items():  # alternating: the same minutes for each
+                res = one_run(tree, logs / name, k)
+                results[name].append(res)
+                moved = res['moved_after_s']
+                print(f'{name:>8} run {k + 1:2d}: faults {res["faults"]}, burst {res["burst"]} '
+                      f'({res["burst_moving"]} moving, oldest {res["burst_oldest_ms"]:.1f} ms '
+                      f'in transit), moved after '
+                      f'{"never" if moved is None else f"{moved:.3f} s"}, '
+                      f'{res["commands"]} commands {res["fault"]}', flush=True)
     finally:
         for proc in busy:
             proc.kill()
     print(f'\n{args.runs} runs per tree, {args.busy} busy loops beside:')
     for name, runs in results.items():
         faulted = sum(r['faults'] > 0 for r in runs)
-        bursts = [r for r in runs if r['burst']]
+        moved = sorted(r['moved_after_s'] for r in runs if r['moved_after_s'] is not None)
+        bursts = [r for r in runs if r['burst'] > 1]
         moving = sum(r['burst_moving'] > 0 for r in bursts)
-        print(f'{name:>8}: {faulted} of {len(runs)} runs faulted; {len(bursts)} had a '
-              f'discovery burst, {moving} of them with motion in it')
+        sizes = sorted({r['burst'] for r in bursts})
+        ages = [r['burst_oldest_ms'] for r in bursts]
+        when = f', after {moved[0]:.3f}-{moved[-1]:.3f} s' if moved else ''
+        print(f'{name:>8}: {faulted} of {len(runs)} runs faulted; the arm moved in '
+              f'{len(moved)}{when}; {len(bursts)} began with a burst'
+              + (f' ({"/".join(map(str, sizes))} messages, the oldest {min(ages):.0f}-'
+                 f'{max(ages):.0f} ms in transit)' if bursts else '')
+              + f', {moving} of them with motion in it')
     return 0
 
 

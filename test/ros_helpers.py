@@ -107,8 +107,9 @@ def take_the_stream(node, timeout: float = 5.0):
 
     The filter leaves rest only once a subscriber has acknowledged its stream
     (singular_filter.ros.command_link), so a test that drives the node's cycles by hand needs
-    one. Until the link is up the cycles run here hold the arm at rest: they send zeros.
-    Returns the subscription (on ``node``; it goes with the node).
+    one. Until the link is up the cycles run here hold the arm at rest: they send zeros (the
+    velocity interface; position and trajectory send nothing before a joint state). Returns
+    the subscription (on ``node``; it goes with the node).
     """
     publisher = node.command_link.publisher
     subscription = node.create_subscription(

@@ -1,8 +1,9 @@
 """
-The filter node's joint-state watchdog wired to its callbacks (in-process, no DDS, no timing).
+The filter node's joint-state watchdog wired to its callbacks (in-process, no timing).
 
 A late cycle (the node was not scheduled) is given an explicit node time, so the tests do not
-depend on how fast the machine is.
+depend on how fast the machine is. A subscriber on the node's command topic takes the stream
+(ros_helpers.take_the_stream), so that the filter may leave rest.
 """
 
 from geometry_msgs.msg import Twist, Vector3

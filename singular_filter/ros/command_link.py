@@ -12,72 +12,83 @@ benchmarks.driver_join``): without this gate 2 of 24 starts faulted the arm, eac
 of 8 messages with motion in it (``ros2 launch singular_filter sim.launch.py`` faulted the
 same way in CI).
 
-So the filter leaves rest only once the link is up: a subscriber is matched and has
-acknowledged a message sent while it was matched, so it holds everything before it (the
-resent history included), and that history is all rest (0 of 24 starts faulted, the 4
-bursts were zeros). Once up the link stays up while any subscriber is matched, so a
-``ros2 topic echo`` joining never stops the arm; with no subscriber left (the driver gone),
-the stream brakes to rest and waits for the next one. Any subscriber counts, as the node
-cannot tell the driver from a recorder: one that took the stream first would let a driver
-join a moving stream (motion also needs joint states, which come from the driver's own
-process on a ros2_control arm). An RMW that cannot report acknowledgements gates on the
-match alone.
+So the filter leaves rest only once the link is up: a subscriber is matched, and every
+matched one has acknowledged a message sent while it was matched, so it holds everything
+before it (the resent history included), and that history is all rest. A subscriber that
+joins while the stream is at rest must do the same before the next motion (a driver that
+restarts finds the filter at rest: it stopped on the stale joint states). One that joins a
+moving stream does not stop it, so a ``ros2 topic echo`` never brakes the arm; a driver
+joining a moving stream (a recorder took it first) would be sent its history at once, and
+this node cannot tell a driver from a recorder. With no subscriber left (the driver gone) the
+stream brakes to rest and waits for the next one. A matched reader that never acknowledges (a
+process stopped or killed, until DDS's lease on it runs out) keeps the arm at rest: the safe
+side. An RMW that cannot report acknowledgements gates on the match alone, with a warning.
 """
 
 from __future__ import annotations
 
 from rclpy.duration import Duration
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
-_NOW = Duration()  # wait_for_all_acked with no wait: a poll (0.7 us on Fast DDS)
+_NOW = Duration()  # wait_for_all_acked with no wait: a poll
 
 
 class CommandLink:
     """
     The link from ``publisher`` to its subscribers.
 
-    :meth:`up` once per cycle before its publish, :meth:`sent` after it.
-
-    ``confirmed``: a subscriber acknowledged a message sent while it was matched, and one is
-    still matched. A message sent before the match does not count: with nothing sent to the
-    new subscriber, "everything acknowledged" holds vacuously while its half of the match may
-    still be pending.
-    ``acks_unsupported``: the RMW cannot report acknowledgements (the match alone counts).
+    :meth:`up` once per cycle before its publish, :meth:`sent` after a publish.
+    ``confirmed``: every matched subscriber acknowledged a message sent while it was matched.
+    A message sent before the match does not count: with nothing sent to a new subscriber,
+    "everything acknowledged" holds vacuously while its half of the match may still be
+    pending. ``acks_unsupported``: the RMW cannot report acknowledgements (the match alone
+    counts; ``logger`` is warned once).
     """
 
-    def __init__(self, publisher) -> None:
+    def __init__(self, publisher, logger=None) -> None:
         self.publisher = publisher
         self.confirmed = False
         self.acks_unsupported = False
-        self._matched = False  # a subscriber was matched at the last up()
-        self._sent_matched = False  # a message went out while one was matched
+        self._logger = logger
+        self._count = 0  # subscribers matched at the last up()
+        self._sent_matched = False  # a message went out since the last join at rest
 
-    def up(self) -> bool:
-        """Return whether the stream may leave rest (about 1 us a cycle)."""
-        self._matched = self.publisher.get_subscription_count() > 0
-        if not self._matched:
-            self.confirmed = self._sent_matched = False
+    def up(self, at_rest: bool) -> bool:
+        """Return whether the stream may leave rest (``at_rest``: it is at rest now)."""
+        count = self.publisher.get_subscription_count()
+        joined = count > self._count
+        self._count = count
+        if count == 0 or (joined and at_rest):
+            self.confirmed = self._sent_matched = False  # the newcomer must take the stream
         elif not self.confirmed and self._sent_matched:
             self.confirmed = self._acknowledged()
         return self.confirmed
 
     def sent(self) -> None:
         """Record that the cycle published, to the subscribers matched at its up()."""
-        self._sent_matched = self._sent_matched or self._matched
+        self._sent_matched = self._sent_matched or self._count > 0
 
     def _acknowledged(self) -> bool:
         if self.acks_unsupported:
             return True
         try:
             return bool(self.publisher.wait_for_all_acked(_NOW))
-        except Exception:  # noqa: BLE001  rclpy's RCLError / an unsupported-RMW error
+        except _rclpy.RCLError as exc:  # e.g. RMW_RET_UNSUPPORTED
             self.acks_unsupported = True
+            if self._logger is not None:
+                self._logger.warning(
+                    f'{self.publisher.topic_name}: the RMW cannot report acknowledgements '
+                    f'({exc}); the stream leaves rest once a subscriber is matched, and a '
+                    'driver that joins may be sent its missed messages at once'
+                )
             return True
 
     def describe(self, topic: str) -> str:
         """Return why the link is not up, for the status line."""
-        if not self._matched:
+        if self._count == 0:
             return f'no subscriber on {topic}: holding at rest until the driver subscribes'
         return (
-            f'a subscriber of {topic} has not yet acknowledged the stream (it is still '
-            'joining): holding at rest, since it gets the messages it missed at once'
+            f'a subscriber of {topic} has not yet acknowledged the stream (still joining, or '
+            'gone without leaving): holding at rest, since a joining subscriber is sent the '
+            'messages it missed at once'
         )

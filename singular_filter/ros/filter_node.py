@@ -306,7 +306,8 @@ class FilterNode(Node):
         self._output = CommandOutput(self, values['command_interface'], self.joint_names,
                                      output_params.output_settings(values))
         #: whether a subscriber takes the stream live; the stream leaves rest only then
-        self.command_link = CommandLink(self._output.publisher)
+        self.command_link = CommandLink(self._output.publisher, self.get_logger())
+        self._linked = False  # the link was up at the last cycle
         self._state_pub = self.create_publisher(Float64MultiArray, '~/filter_state', 10)
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_service(SetBool, '~/pause', self._on_pause)
@@ -673,7 +674,7 @@ class FilterNode(Node):
         """
         v = self.values
         zero = self._zero
-        linked = self.command_link.up()  # every cycle: each one publishes (see sent())
+        linked = self._judge_link()
         clock = self._judge_clock(now)
         if clock is not None:
             return clock
@@ -819,6 +820,22 @@ class FilterNode(Node):
             text = partial(_braking_text, tick.text)
         return tick._replace(qdot=qdot, text=text, state=state + (1.0, ratio))
 
+    def _judge_link(self) -> bool:
+        """Return whether the stream may leave rest (ros.command_link); log each change."""
+        linked = self.command_link.up(self.stream.at_rest)
+        if linked != self._linked:
+            self._linked = linked
+            topic = self.resolve_topic_name(self._output.topic)
+            if linked:
+                # a twist from before the driver took the stream does not move the arm
+                self._cmd = None
+                self.get_logger().info(f'{topic} is taken: the next command moves the arm')
+            elif self.command_link.publisher.get_subscription_count() == 0:
+                self.get_logger().warning(self.command_link.describe(topic))
+            else:  # one joined at rest (a driver restarting, a ros2 topic echo)
+                self.get_logger().info(self.command_link.describe(topic))
+        return linked
+
     def _judge_clock(self, now: float) -> Tick | None:
         """Return a zero cycle while the ROS clock is unusable, else None (clock_watch)."""
         verdict = self._clock_watch.check(
@@ -858,27 +875,32 @@ class FilterNode(Node):
         worst = self._period_worst
         if worst is None or LEVELS[tick.status] >= LEVELS[worst.status]:
             self._period_worst = tick
-        self._publish_command(tick.qdot)
-        self.command_link.sent()
+        if self._publish_command(tick.qdot):
+            self.command_link.sent()
         view = self._state_view
         view[:-1] = tick.state
         view[-1] = int(tick.status)
         self._state_msg.data = self._state_buf  # an array.array('d') is taken as it is
         self._state_pub.publish(self._state_msg)
 
-    def _publish_command(self, qdot) -> None:
-        """Publish the cycle's velocity in the form of command_interface (ros.command_output)."""
+    def _publish_command(self, qdot) -> bool:
+        """
+        Publish the cycle's velocity in the form of command_interface (ros.command_output).
+
+        Return whether a message went out (position and trajectory need a joint state).
+        """
         period = 1.0 / self.values['rate_hz']
         if self._output.interface == 'velocity':  # the fast path: no acceleration needed
             self._output.publish(qdot, None, None, period, None)
         else:
             q = self._joint.q if self._joint is not None else None
             if q is None:
-                return  # no position known: nothing a position or trajectory can say
+                return False  # no position known: nothing a position or trajectory can say
             accel = (qdot - self._sent) / period
             self._output.publish(qdot, accel, q, period, self._output_limits())
             self.counters.trajectory_resyncs = self._output.resyncs  # once per message sent
         self._sent = np.array(qdot, dtype=float)
+        return True
 
     def _resync_output(self, now: float) -> None:
         """

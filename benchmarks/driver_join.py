@@ -11,13 +11,13 @@ choose it (``dds:=auto``; under the localhost discovery used here, UDP on the lo
 3 s all three get SIGINT. The simulator here is ``JoinWatch``: the shipped one that also
 notes, for every command, its DDS receipt (received timestamp) and how long it took from its
 publication (source timestamp). The join burst is the clump of messages received within
-``CLUMP`` of the first one: the reader, on matching the writer, was sent the writer's history
-(1 message when there was no such replay). Per run: faults, the burst (its size, how many of
-its messages carried motion, the oldest one's transit), and whether and when the arm moved
-(the first command with motion, from the first command received; a run where the arm never
-moved shows no fault for no merit). ``--trees NAME=PATH`` runs the filter of other source trees
-too, alternating runs (a before/after comparison in one sitting); ``--busy N`` starts N busy
-loops beside them.
+``CLUMP`` of the first one; a replay when the oldest of them took over two periods in
+transit: the reader, on matching the writer, was sent the writer's history. Per run: faults,
+the burst (its size, how many of its messages carried motion, the oldest one's transit), and
+whether and when the arm moved (the first command with motion, from the first command
+received; a run where the arm never moved shows no fault for no merit). ``--trees NAME=PATH``
+runs the filter of other source trees too, alternating runs (a before/after comparison in one
+sitting); ``--busy N`` starts N busy loops beside them.
 """
 
 from __future__ import annotations
@@ -171,13 +171,13 @@ def main(argv=None) -> int:
     for name, runs in results.items():
         faulted = sum(r['faults'] > 0 for r in runs)
         moved = sorted(r['moved_after_s'] for r in runs if r['moved_after_s'] is not None)
-        bursts = [r for r in runs if r['burst'] > 1]
+        bursts = [r for r in runs if r['burst'] > 1 and r['burst_oldest_ms'] > 2e3 * PERIOD]
         moving = sum(r['burst_moving'] > 0 for r in bursts)
         sizes = sorted({r['burst'] for r in bursts})
         ages = [r['burst_oldest_ms'] for r in bursts]
         when = f', after {moved[0]:.3f}-{moved[-1]:.3f} s' if moved else ''
         print(f'{name:>8}: {faulted} of {len(runs)} runs faulted; the arm moved in '
-              f'{len(moved)}{when}; {len(bursts)} began with a burst'
+              f'{len(moved)}{when}; {len(bursts)} began with a replay'
               + (f' ({"/".join(map(str, sizes))} messages, the oldest {min(ages):.0f}-'
                  f'{max(ages):.0f} ms in transit)' if bursts else '')
               + f', {moving} of them with motion in it')

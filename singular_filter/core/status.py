@@ -97,9 +97,10 @@ STATUS_TABLE: dict[Status, tuple[str, str]] = {
     ),
     Status.PAUSED: ('OK', 'paused by ~/pause: braking to rest, then zeros until resumed'),
     Status.WAITING_FOR_DRIVER: (
-        'WARN', 'no subscriber of the command topic has acknowledged the stream (none yet, '
-        'one still joining, or the driver gone): held at rest (braking to rest first), since '
-        'a joining driver is sent the messages it missed all at once',
+        'WARN', 'the command topic has no subscriber, or one that has not yet acknowledged '
+        'the stream (still joining; a join at rest counts, a join while moving does not): '
+        'held at rest (braking to rest first), since a joining driver is sent the messages '
+        'it missed all at once; then a command sent after that moves the arm',
     ),
 }
 

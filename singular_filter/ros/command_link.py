@@ -3,14 +3,13 @@ Whether a subscriber of the command topic takes the stream live: the filter's ga
 
 A driver that joins (or restarts) while this node publishes can be sent, as DDS completes
 the match, the writer's recent history (up to the publisher's depth, 10 messages) all at
-once. Observed here: 7-8 messages, 4-40 ms old at their DDS receipt, arriving within 1 ms,
-some of them published while this node's publisher still counted no subscriber. A driver
-that holds the last message (a JointGroupVelocityController) then sees several cycles of the
-stream in one sample: a step over its acceleration limit if the stream was ramping. Filter
-and strict simulator started together with a twist commanded (``python -m
-benchmarks.driver_join``): without this gate 2 of 24 starts faulted the arm, each on a burst
-of 8 messages with motion in it (``ros2 launch singular_filter sim.launch.py`` faulted the
-same way in CI).
+once. A driver that holds the last message (a JointGroupVelocityController) then sees
+several cycles of the stream in one sample: a step over its acceleration limit if the stream
+was ramping. Filter and strict simulator started together with a twist commanded (``python
+-m benchmarks.driver_join``, README "Commands a real arm accepts"): without this gate 6 of
+24 starts faulted the arm, each on such a replay (10-11 messages, up to 39 ms old, received
+within 2 ms) with motion in it; ``ros2 launch singular_filter sim.launch.py`` faulted the
+same way in CI. With it: 0 of 24, the replays all rest.
 
 So the filter leaves rest only once the link is up: a subscriber is matched, and every
 matched one has acknowledged a message sent while it was matched, so it holds everything

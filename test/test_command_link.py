@@ -5,7 +5,9 @@ A driver still joining is resent the messages it missed all at once: the gate ke
 rest. The link's rules on a stand-in publisher, then the node on a real one: held at rest with
 no driver, moving once one acknowledged (on a command sent after that), braking within the
 stream's step box when it leaves; on the position interface, which publishes only with a
-joint state, a subscriber matched before the first state does not open the gate unsent to.
+joint state, a subscriber matched before the first state does not open the gate unsent to;
+and a driver that restarts (the strict simulator, stopped and started again) is driven
+again from rest without a fault.
 """
 
 import time
@@ -14,12 +16,14 @@ from geometry_msgs.msg import Twist, Vector3
 import numpy as np
 import pytest
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.node import Node
 from rclpy.parameter import Parameter
 from ros_helpers import take_the_stream
 from sensor_msgs.msg import JointState
 from singular_filter.core.status import Status
 from singular_filter.ros.command_link import CommandLink
 from singular_filter.ros.filter_node import FilterNode
+from singular_filter.ros.simulator_node import JointSimulator
 from std_msgs.msg import Float64MultiArray
 
 HOME = [0.0, -0.78, 2.36, 0.0, 0.52, 0.0]
@@ -209,3 +213,27 @@ def test_a_position_stream_opens_only_after_a_message_went_to_the_subscriber(ros
     first = _run(node, 1)[0]  # the first state: this cycle sends the subscriber's first message
     assert first.status is Status.WAITING_FOR_DRIVER and not first.qdot.any()
     assert _wait_until(lambda: _run(node, 1)[0].status is not Status.WAITING_FOR_DRIVER)
+
+
+def test_a_restarted_driver_is_driven_again_from_rest_without_a_fault(ros):
+    """The strict simulator stops and starts again: the filter rests, then moves it anew."""
+    robot = [Parameter('robot_model', value='puma560')]
+    filt = _node(ros)
+    operator = ros.add(Node('operator', context=ros.context))
+    twist = operator.create_publisher(Twist, 'cmd_vel', 10)
+    operator.create_timer(0.02, lambda: twist.publish(Twist(linear=Vector3(x=0.03))))
+
+    def moving():
+        return filt.last_tick is not None and filt.last_tick.qdot.any()
+
+    first = ros.add(JointSimulator(context=ros.context, parameter_overrides=robot))
+    assert ros.spin_until(moving, 10.0), 'the filter never moved the first driver'
+    ros.remove(first)  # the driver's process ends
+    assert ros.spin_until(lambda: filt.stream.at_rest and not filt.command_link.confirmed, 5.0)
+    assert filt.last_tick.status in (Status.WAITING_FOR_DRIVER, Status.JOINT_STATE_STALE)
+    second = ros.add(JointSimulator(context=ros.context, parameter_overrides=robot))
+    q0 = second.driver.q
+    assert ros.spin_until(moving, 10.0), 'the filter never moved the restarted driver'
+    ros.spin_for(0.5)
+    assert np.abs(second.driver.q - q0).max() > 1e-3, 'the restarted driver did not move'
+    assert second.driver.faults == 0, second.driver.fault

@@ -116,11 +116,11 @@ def one_run(tree: Path, logs: Path, k: int) -> dict:
     me = [sys.executable, '-m', 'benchmarks.driver_join']
     logs.mkdir(parents=True, exist_ok=True)
     sim_log, filter_log = logs / f'simulator_{k}.log', logs / f'filter_{k}.log'
+    ros_args = node_command('', robot)
+    ros_args = ros_args[ros_args.index('--ros-args'):]  # -p name:=value each
     procs = [
         spawn([*me, '--twist'], logs / f'twist_{k}.log', DOMAIN_ID, dds=AUTO),
-        spawn([*me, '--simulator', '--ros-args', '-r', '__node:=joint_simulator',
-               *sum((['-p', f'{n}:={v}'] for n, v in robot.items()), [])],
-              sim_log, DOMAIN_ID, dds=AUTO),
+        spawn([*me, '--simulator', *ros_args], sim_log, DOMAIN_ID, dds=AUTO),
         spawn([*node_command(FILTER_MODULE, {'robot_model': 'puma560'}), '--params-file',
                str(tree / 'config' / 'puma560.yaml')], filter_log, DOMAIN_ID, tree, AUTO),
     ]  # fmt: skip

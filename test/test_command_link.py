@@ -10,14 +10,13 @@ and a driver that restarts (the strict simulator, stopped and started again) is 
 again from rest without a fault.
 """
 
-import time
-
 from geometry_msgs.msg import Twist, Vector3
 import numpy as np
 import pytest
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from ros2_cli import wait_until
 from ros_helpers import take_the_stream
 from sensor_msgs.msg import JointState
 from singular_filter.core.status import Status
@@ -81,7 +80,7 @@ def test_no_subscriber_is_no_link():
     publisher = StandInPublisher()
     link = CommandLink(publisher)
     assert not any(_cycle(link) for _ in range(3))
-    assert 'no subscriber on /commands' in link.describe('/commands')
+    assert 'no subscriber on /commands' in link.describe()
 
 
 def test_a_match_counts_only_after_a_message_sent_to_it_is_acknowledged():
@@ -94,7 +93,7 @@ def test_a_match_counts_only_after_a_message_sent_to_it_is_acknowledged():
     link.sent()
     publisher.acked = False  # the subscriber's half of the match is pending
     assert not _cycle(link)
-    assert 'not yet acknowledged' in link.describe('/commands')
+    assert 'not yet acknowledged' in link.describe()
     publisher.acked = True
     assert link.up(REST) and link.confirmed
 
@@ -173,13 +172,6 @@ def _run(node, cycles: int, twist: bool = True) -> list:
     return ticks
 
 
-def _wait_until(predicate, timeout: float = 5.0) -> bool:
-    deadline = time.monotonic() + timeout
-    while not predicate() and time.monotonic() < deadline:
-        time.sleep(0.001)
-    return predicate()
-
-
 def test_the_node_holds_rest_until_a_driver_takes_the_stream_and_brakes_when_it_leaves(ros):
     """No subscriber: zeros; one that acknowledged: motion; none left: a ramp to exact zeros."""
     node = _node(ros)
@@ -192,7 +184,8 @@ def test_the_node_holds_rest_until_a_driver_takes_the_stream_and_brakes_when_it_
     moving = _run(node, 40)
     assert np.abs(moving[-1].qdot).max() > 0.0
     node.destroy_subscription(subscription)
-    assert _wait_until(lambda: node.command_link.publisher.get_subscription_count() == 0)
+    publisher = node.command_link.publisher
+    assert wait_until(lambda: publisher.get_subscription_count() == 0, 5.0, 0.001)
     braking = _run(node, 200)
     assert all(t.status is Status.WAITING_FOR_DRIVER for t in braking)
     speeds = [moving[-1].qdot] + [t.qdot for t in braking]
@@ -207,12 +200,14 @@ def test_a_position_stream_opens_only_after_a_message_went_to_the_subscriber(ros
     node = _node(ros, Parameter('command_interface', value='position'))
     publisher = node.command_link.publisher
     node.create_subscription(Float64MultiArray, publisher.topic_name, lambda _msg: None, 10)
-    assert _wait_until(lambda: publisher.get_subscription_count() == 1)
+    assert wait_until(lambda: publisher.get_subscription_count() == 1, 5.0, 0.001)
     for _ in range(5):  # no joint state: no position to send, so nothing is sent
         node._run_cycle(node._now())
     first = _run(node, 1)[0]  # the first state: this cycle sends the subscriber's first message
     assert first.status is Status.WAITING_FOR_DRIVER and not first.qdot.any()
-    assert _wait_until(lambda: _run(node, 1)[0].status is not Status.WAITING_FOR_DRIVER)
+    opened = wait_until(lambda: _run(node, 1)[0].status is not Status.WAITING_FOR_DRIVER, 5.0,
+                        0.001)  # fmt: skip
+    assert opened
 
 
 def test_a_restarted_driver_is_driven_again_from_rest_without_a_fault(ros):

@@ -37,7 +37,8 @@ class CommandLink:
     The link from ``publisher`` to its subscribers.
 
     :meth:`up` once per cycle before its publish, :meth:`sent` after a publish.
-    ``confirmed``: every matched subscriber acknowledged a message sent while it was matched.
+    ``confirmed``: every matched subscriber acknowledged a message sent while it was matched;
+    ``subscribers``: how many were matched at the last :meth:`up`.
     A message sent before the match does not count: with nothing sent to a new subscriber,
     "everything acknowledged" holds vacuously while its half of the match may still be
     pending. ``acks_unsupported``: the RMW cannot report acknowledgements (the match alone
@@ -49,14 +50,14 @@ class CommandLink:
         self.confirmed = False
         self.acks_unsupported = False
         self._logger = logger
-        self._count = 0  # subscribers matched at the last up()
+        self.subscribers = 0  # matched at the last up()
         self._sent_matched = False  # a message went out since the last join at rest
 
     def up(self, at_rest: bool) -> bool:
         """Return whether the stream may leave rest (``at_rest``: it is at rest now)."""
         count = self.publisher.get_subscription_count()
-        joined = count > self._count
-        self._count = count
+        joined = count > self.subscribers
+        self.subscribers = count
         if count == 0 or (joined and at_rest):
             self.confirmed = self._sent_matched = False  # the newcomer must take the stream
         elif not self.confirmed and self._sent_matched:
@@ -65,7 +66,7 @@ class CommandLink:
 
     def sent(self) -> None:
         """Record that the cycle published, to the subscribers matched at its up()."""
-        self._sent_matched = self._sent_matched or self._count > 0
+        self._sent_matched = self._sent_matched or self.subscribers > 0
 
     def _acknowledged(self) -> bool:
         if self.acks_unsupported:
@@ -82,9 +83,10 @@ class CommandLink:
                 )
             return True
 
-    def describe(self, topic: str) -> str:
+    def describe(self) -> str:
         """Return why the link is not up, for the status line."""
-        if self._count == 0:
+        topic = self.publisher.topic_name  # resolved, as the graph names it
+        if self.subscribers == 0:
             return f'no subscriber on {topic}: holding at rest until the driver subscribes'
         return (
             f'a subscriber of {topic} has not yet acknowledged the stream (still joining, or '

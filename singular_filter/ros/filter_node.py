@@ -307,7 +307,6 @@ class FilterNode(Node):
                                      output_params.output_settings(values))
         #: whether a subscriber takes the stream live; the stream leaves rest only then
         self.command_link = CommandLink(self._output.publisher, self.get_logger())
-        self._linked = False  # the link was up at the last cycle
         self._state_pub = self.create_publisher(Float64MultiArray, '~/filter_state', 10)
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_service(SetBool, '~/pause', self._on_pause)
@@ -712,7 +711,7 @@ class FilterNode(Node):
         override, detail = None, ''
         if not linked:
             twist, frame, override = _ZERO_TWIST, 'base', Status.WAITING_FOR_DRIVER
-            detail = self.command_link.describe(self.resolve_topic_name(self._output.topic))
+            detail = self.command_link.describe()
         elif self._paused:
             twist, frame, override = _ZERO_TWIST, 'base', Status.PAUSED
             detail = 'paused (~/pause): a command sent after the resume moves the arm again'
@@ -822,18 +821,17 @@ class FilterNode(Node):
 
     def _judge_link(self) -> bool:
         """Return whether the stream may leave rest (ros.command_link); log each change."""
-        linked = self.command_link.up(self.stream.at_rest)
-        if linked != self._linked:
-            self._linked = linked
-            topic = self.resolve_topic_name(self._output.topic)
-            if linked:
-                # a twist from before the driver took the stream does not move the arm
-                self._cmd = None
-                self.get_logger().info(f'{topic} is taken: the next command moves the arm')
-            elif self.command_link.publisher.get_subscription_count() == 0:
-                self.get_logger().warning(self.command_link.describe(topic))
-            else:  # one joined at rest (a driver restarting, a ros2 topic echo)
-                self.get_logger().info(self.command_link.describe(topic))
+        link = self.command_link
+        was, linked = link.confirmed, link.up(self.stream.at_rest)
+        if linked and not was:
+            self._cmd = None  # a twist from before the driver took the stream does not move it
+            self.get_logger().info(
+                f'{link.publisher.topic_name} is taken: the next command moves the arm'
+            )
+        elif was and not linked and link.subscribers == 0:
+            self.get_logger().warning(link.describe())  # the driver is gone
+        elif was and not linked:  # one joined at rest: a driver restarting, an echo
+            self.get_logger().info(link.describe())
         return linked
 
     def _judge_clock(self, now: float) -> Tick | None:
